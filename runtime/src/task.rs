@@ -1,0 +1,1 @@
+//! Task expressions: Boolean formulas over target-region names (filled in by the sim-host work).

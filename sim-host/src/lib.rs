@@ -1,0 +1,2 @@
+//! microvalue sim-host: the Panda reach simulation, data collection and evaluation.
+#![deny(missing_docs)]

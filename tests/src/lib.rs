@@ -1,0 +1,1 @@
+//! End-to-end and cross-crate tests live in `tests/tests/`.
