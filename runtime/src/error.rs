@@ -200,9 +200,9 @@ impl fmt::Display for Invalid {
             }
             Invalid::BadValue => f.write_str("a value is NaN, infinite or out of its range"),
             Invalid::OutOfRange => f.write_str("a weight, shift or clamp is out of range"),
-            Invalid::AccumulatorOverflow => {
-                f.write_str("the int32 accumulator could overflow (too many inputs or too large a bias)")
-            }
+            Invalid::AccumulatorOverflow => f.write_str(
+                "the int32 accumulator could overflow (too many inputs or too large a bias)",
+            ),
             Invalid::DuplicateName => f.write_str("two entries share a name"),
             Invalid::Empty => f.write_str("an entry is empty"),
         }

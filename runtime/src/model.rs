@@ -4,9 +4,7 @@
 use glam::Vec3;
 
 use crate::error::{Error, Result, Section};
-use crate::format::{
-    Metadata, Payload, Region, SchedulePair, FORMAT_VERSION, HEADER_LEN, MAGIC,
-};
+use crate::format::{Metadata, Payload, Region, SchedulePair, FORMAT_VERSION, HEADER_LEN, MAGIC};
 use crate::kernels::f32s;
 use crate::network::Network;
 use crate::validate::validate_payload;
@@ -75,7 +73,8 @@ impl<'a> Model<'a> {
         let malformed = Error::Malformed {
             section: Section::Payload,
         };
-        let (payload, rest) = postcard::take_from_bytes::<Payload<'a>>(bytes).map_err(|_| malformed)?;
+        let (payload, rest) =
+            postcard::take_from_bytes::<Payload<'a>>(bytes).map_err(|_| malformed)?;
         if !rest.is_empty() {
             return Err(malformed);
         }

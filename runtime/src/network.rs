@@ -116,10 +116,14 @@ impl<'m, 'a> Network<'m, 'a> {
     }
 
     fn output_buffer(&self, index: usize) -> Result<u8> {
-        self.desc.outputs.get(index).copied().ok_or(Error::NoSuchPort {
-            index,
-            count: self.output_count(),
-        })
+        self.desc
+            .outputs
+            .get(index)
+            .copied()
+            .ok_or(Error::NoSuchPort {
+                index,
+                count: self.output_count(),
+            })
     }
 
     fn buffer_len(&self, id: u8) -> usize {
@@ -285,13 +289,13 @@ impl<'m, 'a, 's> Executor<'m, 'a, 's> {
             _ => return Err(corrupt),
         };
         let split = if r.end <= w.start {
-            self.arena.split_at_mut_checked(w.start).and_then(|(low, high)| {
-                Some((low.get(r)?, high.get_mut(..w.end - w.start)?))
-            })
+            self.arena
+                .split_at_mut_checked(w.start)
+                .and_then(|(low, high)| Some((low.get(r)?, high.get_mut(..w.end - w.start)?)))
         } else {
-            self.arena.split_at_mut_checked(r.start).and_then(|(low, high)| {
-                Some((&*high.get(..r.end - r.start)?, low.get_mut(w)?))
-            })
+            self.arena
+                .split_at_mut_checked(r.start)
+                .and_then(|(low, high)| Some((&*high.get(..r.end - r.start)?, low.get_mut(w)?)))
         };
         split.ok_or(corrupt)
     }

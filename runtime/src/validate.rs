@@ -68,7 +68,10 @@ fn expect_len(bytes: &[u8], expected: usize) -> Check {
 }
 
 fn finite_f32s(bytes: &[u8], expected_len: usize) -> Check {
-    expect_len(bytes, expected_len.checked_mul(4).ok_or(Invalid::OutOfRange)?)?;
+    expect_len(
+        bytes,
+        expected_len.checked_mul(4).ok_or(Invalid::OutOfRange)?,
+    )?;
     ensure(f32s(bytes).all(f32::is_finite), Invalid::BadValue)
 }
 
@@ -167,9 +170,7 @@ fn buffer_desc(buffer: &BufferDesc) -> Check {
     ensure(buffer.len > 0, Invalid::Empty)?;
     match buffer.element {
         Element::F32 => Ok(()),
-        Element::I8 { scale, .. } => {
-            ensure(scale.is_finite() && scale > 0.0, Invalid::BadValue)
-        }
+        Element::I8 { scale, .. } => ensure(scale.is_finite() && scale > 0.0, Invalid::BadValue),
     }
 }
 
@@ -216,7 +217,10 @@ fn distinct(a: u8, b: u8) -> Check {
 }
 
 fn same_len(expected: usize, found: usize) -> Check {
-    ensure(expected == found, Invalid::LengthMismatch { expected, found })
+    ensure(
+        expected == found,
+        Invalid::LengthMismatch { expected, found },
+    )
 }
 
 fn op_desc(buffers: &[BufferDesc], op: &Op<'_>) -> Check {
@@ -263,11 +267,17 @@ fn op_desc(buffers: &[BufferDesc], op: &Op<'_>) -> Check {
             distinct(*input, *output)?;
             same_len(1, f32_buffer(buffers, *input)?)?;
             let len = f32_buffer(buffers, *output)?;
-            ensure(len % 2 == 0, Invalid::LengthMismatch {
-                expected: len + 1,
-                found: len,
-            })?;
-            ensure(max_period.is_finite() && *max_period > 1.0, Invalid::BadValue)
+            ensure(
+                len % 2 == 0,
+                Invalid::LengthMismatch {
+                    expected: len + 1,
+                    found: len,
+                },
+            )?;
+            ensure(
+                max_period.is_finite() && *max_period > 1.0,
+                Invalid::BadValue,
+            )
         }
         Op::Quantize { input, output } => {
             same_len(i8_buffer(buffers, *output)?, f32_buffer(buffers, *input)?)

@@ -1,1 +1,5 @@
-//! End-to-end and cross-crate tests live in `tests/tests/`.
+//! End-to-end and cross-crate tests live in `tests/tests/`; this library holds
+//! what several of them share.
+#![deny(missing_docs)]
+
+pub mod firmware;

@@ -1,0 +1,6 @@
+/* qemu mps2-an386: 4 MiB of code memory at 0x0, 4 MiB of SRAM at 0x2000_0000. */
+MEMORY
+{
+  FLASH : ORIGIN = 0x00000000, LENGTH = 4M
+  RAM   : ORIGIN = 0x20000000, LENGTH = 4M
+}

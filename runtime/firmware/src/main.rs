@@ -1,0 +1,217 @@
+//! The microvalue runtime on qemu's `mps2-an386` (Cortex-M4F).
+//!
+//! Loads the golden blobs embedded below, runs every network on its golden
+//! inputs and prints each output's raw bytes in hex over semihosting (no
+//! float formatting, so the host compares bits). Then it counts the
+//! instructions of each benchmark network's 128 x 128 dense layer with
+//! SysTick (under `qemu -icount shift=0`, one tick is 40 instructions) and
+//! reports the peak stack. Exits with status 0, or 1 on any error or panic.
+//!
+//! Output lines (the host test in `tests/tests/firmware_qemu.rs` parses them):
+//! * `output <blob> <network> <case> <port> <hex>`
+//! * `ticks <network> run <n>`: SysTick ticks of one whole run (case 0)
+//! * `ticks <network> last-op <n> overhead <m> macs <k>`: the last op alone
+//! * `memory model <bytes> scratch <bytes> stack-peak <bytes>`
+//! * `done`
+#![no_std]
+#![no_main]
+
+mod stack;
+
+use core::fmt::Write;
+
+use cortex_m::peripheral::syst::SystClkSource;
+use cortex_m::peripheral::SYST;
+use cortex_m_rt::entry;
+use cortex_m_semihosting::{debug, hprintln};
+use heapless::String;
+use microvalue_runtime::{Error, Executor, Model};
+
+/// Why a check failed.
+enum Failure {
+    /// The runtime reported an error.
+    Runtime(Error),
+    /// The golden inputs ran out before the cases did.
+    InputsExhausted,
+    /// The core peripherals or the scratch arena were taken twice.
+    AlreadyTaken,
+}
+
+impl From<Error> for Failure {
+    fn from(error: Error) -> Self {
+        Failure::Runtime(error)
+    }
+}
+
+impl core::fmt::Display for Failure {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Failure::Runtime(error) => write!(f, "{error}"),
+            Failure::InputsExhausted => f.write_str("golden inputs shorter than the cases"),
+            Failure::AlreadyTaken => f.write_str("peripherals or scratch taken twice"),
+        }
+    }
+}
+
+/// A golden blob, its inputs (f32, little-endian) and cases per network.
+struct Golden {
+    tag: &'static str,
+    blob: &'static [u8],
+    inputs: &'static [u8],
+    cases: usize,
+}
+
+const GOLDEN: [Golden; 2] = [
+    Golden {
+        tag: "mixed",
+        blob: include_bytes!("../golden/mixed.mvb"),
+        inputs: include_bytes!("../golden/mixed-inputs.f32"),
+        cases: 4,
+    },
+    Golden {
+        tag: "bench",
+        blob: include_bytes!("../golden/bench.mvb"),
+        inputs: include_bytes!("../golden/bench-inputs.f32"),
+        cases: 1,
+    },
+];
+
+/// Scratch arena for every network of the golden blobs.
+const SCRATCH_LEN: usize = 4096;
+/// Longest network input.
+const MAX_INPUT: usize = 128;
+
+/// SysTick as an instruction counter: a 24-bit down-counter on the core clock.
+struct Ticks(SYST);
+
+impl Ticks {
+    fn start(mut syst: SYST) -> Self {
+        syst.set_clock_source(SystClkSource::Core);
+        syst.set_reload(0x00FF_FFFF);
+        syst.clear_current();
+        syst.enable_counter();
+        Ticks(syst)
+    }
+
+    /// Ticks `f` takes (less than 2^24, about 670 million instructions).
+    fn count<T>(&self, f: impl FnOnce() -> T) -> (T, u32) {
+        let start = SYST::get_current();
+        let value = f();
+        let end = SYST::get_current();
+        (value, start.wrapping_sub(end) & 0x00FF_FFFF)
+    }
+}
+
+#[entry]
+fn main() -> ! {
+    stack::paint();
+    let status = match run() {
+        Ok(()) => debug::EXIT_SUCCESS,
+        Err(error) => {
+            hprintln!("error {}", error);
+            debug::EXIT_FAILURE
+        }
+    };
+    debug::exit(status);
+    loop {}
+}
+
+fn run() -> Result<(), Failure> {
+    let peripherals = cortex_m::Peripherals::take().ok_or(Failure::AlreadyTaken)?;
+    let ticks = Ticks::start(peripherals.SYST);
+    let scratch = cortex_m::singleton!(: [u8; SCRATCH_LEN] = [0; SCRATCH_LEN])
+        .ok_or(Failure::AlreadyTaken)?;
+    for golden in &GOLDEN {
+        check(golden, scratch, &ticks)?;
+    }
+    hprintln!(
+        "memory model {} scratch {} stack-peak {}",
+        core::mem::size_of::<Model<'static>>(),
+        SCRATCH_LEN,
+        stack::peak()
+    );
+    hprintln!("done");
+    Ok(())
+}
+
+/// Runs every network of `golden` on its cases and prints the outputs.
+fn check(golden: &Golden, scratch: &mut [u8], ticks: &Ticks) -> Result<(), Failure> {
+    let model = Model::from_bytes(golden.blob)?;
+    let mut inputs = golden
+        .inputs
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]));
+    for network in model.networks() {
+        let mut executor = network.executor(scratch)?;
+        for case in 0..golden.cases {
+            for port in 0..network.input_count() {
+                let mut values = [0.0f32; MAX_INPUT];
+                let values = &mut values[..network.input_len(port)?];
+                for value in values.iter_mut() {
+                    *value = inputs.next().ok_or(Failure::InputsExhausted)?;
+                }
+                executor.set_input(port, values)?;
+            }
+            let (result, run_ticks) = ticks.count(|| executor.run());
+            result?;
+            if case == 0 {
+                hprintln!("ticks {} run {}", network.name(), run_ticks);
+            }
+            print_outputs(golden.tag, case, &executor)?;
+        }
+        if network.name().starts_with("bench-") {
+            count_last_op(&mut executor, ticks)?;
+        }
+    }
+    Ok(())
+}
+
+fn print_outputs(tag: &str, case: usize, executor: &Executor<'_, '_, '_>) -> Result<(), Error> {
+    let network = executor.network();
+    for port in 0..network.output_count() {
+        let mut line: String<1200> = String::new();
+        for byte in executor.output_bytes(port)? {
+            // The line holds the longest output (128 f32); a full line shows as a mismatch.
+            let _ = write!(line, "{byte:02x}");
+        }
+        hprintln!(
+            "output {} {} {} {} {}",
+            tag,
+            network.name(),
+            case,
+            port,
+            line
+        );
+    }
+    Ok(())
+}
+
+/// Counts the ticks of the network's last op alone, and of an empty
+/// measurement (the overhead to subtract).
+fn count_last_op(executor: &mut Executor<'_, '_, '_>, ticks: &Ticks) -> Result<(), Error> {
+    let network = executor.network();
+    let last = network
+        .op_count()
+        .checked_sub(1)
+        .ok_or(Error::NoSuchOps { end: 1, count: 0 })?;
+    executor.run_ops(0..last)?;
+    let (result, op_ticks) = ticks.count(|| executor.run_ops(last..last + 1));
+    result?;
+    let ((), overhead) = ticks.count(|| ());
+    let macs = network.input_len(0)? * network.output_len(0)?;
+    hprintln!(
+        "ticks {} last-op {} overhead {} macs {}",
+        network.name(),
+        op_ticks,
+        overhead,
+        macs
+    );
+    Ok(())
+}
+
+#[panic_handler]
+fn panic(info: &core::panic::PanicInfo) -> ! {
+    hprintln!("panic {}", info);
+    debug::exit(debug::EXIT_FAILURE);
+    loop {}
+}
