@@ -3,6 +3,8 @@
 
 const POLYNOMIAL: u32 = 0xEDB8_8320;
 
+// Evaluated at compile time: an out-of-bounds index would fail the build.
+#[allow(clippy::indexing_slicing)]
 const TABLE: [u32; 256] = {
     let mut table = [0u32; 256];
     let mut byte = 0;
@@ -31,7 +33,10 @@ const TABLE: [u32; 256] = {
 pub fn crc32(bytes: &[u8]) -> u32 {
     !bytes.iter().fold(!0u32, |crc, &byte| {
         let index = ((crc ^ u32::from(byte)) & 0xFF) as u8;
-        (crc >> 8) ^ TABLE[usize::from(index)]
+        // A u8 index into a 256-entry table cannot be out of bounds.
+        #[allow(clippy::indexing_slicing)]
+        let entry = TABLE[usize::from(index)];
+        (crc >> 8) ^ entry
     })
 }
 

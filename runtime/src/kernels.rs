@@ -6,32 +6,37 @@
 use crate::fixed_point::multiply_by_quantized_multiplier;
 use crate::format::Activation;
 
+/// The 4-byte words of a byte slice (a short tail is ignored).
+fn words(bytes: &[u8]) -> impl Iterator<Item = [u8; 4]> + '_ {
+    bytes.chunks_exact(4).flat_map(<[u8; 4]>::try_from)
+}
+
+/// The 4-byte words of a byte slice, writable.
+fn words_mut(bytes: &mut [u8]) -> impl Iterator<Item = &mut [u8; 4]> + '_ {
+    bytes.chunks_exact_mut(4).flat_map(<&mut [u8; 4]>::try_from)
+}
+
 /// Reads the f32 values of a little-endian byte slice.
 pub(crate) fn f32s(bytes: &[u8]) -> impl Iterator<Item = f32> + '_ {
-    bytes
-        .chunks_exact(4)
-        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    words(bytes).map(f32::from_le_bytes)
 }
 
 /// Reads the i32 values of a little-endian byte slice.
 pub(crate) fn i32s(bytes: &[u8]) -> impl Iterator<Item = i32> + '_ {
-    bytes
-        .chunks_exact(4)
-        .map(|b| i32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    words(bytes).map(i32::from_le_bytes)
 }
 
 /// Writes `values` into a byte slice, 4 bytes each.
 pub(crate) fn write_f32s(bytes: &mut [u8], values: impl Iterator<Item = f32>) {
-    for (slot, value) in bytes.chunks_exact_mut(4).zip(values) {
-        slot.copy_from_slice(&value.to_le_bytes());
+    for (slot, value) in words_mut(bytes).zip(values) {
+        *slot = value.to_le_bytes();
     }
 }
 
 /// Applies `f` to every f32 of a byte slice in place.
 fn map_f32s_in_place(bytes: &mut [u8], f: impl Fn(f32) -> f32) {
-    for slot in bytes.chunks_exact_mut(4) {
-        let value = f32::from_le_bytes([slot[0], slot[1], slot[2], slot[3]]);
-        slot.copy_from_slice(&f(value).to_le_bytes());
+    for slot in words_mut(bytes) {
+        *slot = f(f32::from_le_bytes(*slot)).to_le_bytes();
     }
 }
 
@@ -154,17 +159,16 @@ pub(crate) fn layer_norm(bytes: &mut [u8], gain: &[u8], bias: &[u8], epsilon: f3
     let variance = f32s(bytes).fold(0.0f32, |acc, x| acc + (x - mean) * (x - mean)) / len;
     let inverse_std = 1.0 / libm::sqrtf(variance + epsilon);
     let scales = f32s(gain).zip(f32s(bias));
-    for (slot, (g, b)) in bytes.chunks_exact_mut(4).zip(scales) {
-        let x = f32::from_le_bytes([slot[0], slot[1], slot[2], slot[3]]);
-        slot.copy_from_slice(&((x - mean) * inverse_std * g + b).to_le_bytes());
+    for (slot, (g, b)) in words_mut(bytes).zip(scales) {
+        let x = f32::from_le_bytes(*slot);
+        *slot = ((x - mean) * inverse_std * g + b).to_le_bytes();
     }
 }
 
 /// `y += x`, elementwise.
 pub(crate) fn add_in_place(x: &[u8], y: &mut [u8]) {
-    for (slot, x) in y.chunks_exact_mut(4).zip(f32s(x)) {
-        let sum = f32::from_le_bytes([slot[0], slot[1], slot[2], slot[3]]) + x;
-        slot.copy_from_slice(&sum.to_le_bytes());
+    for (slot, x) in words_mut(y).zip(f32s(x)) {
+        *slot = (f32::from_le_bytes(*slot) + x).to_le_bytes();
     }
 }
 

@@ -11,11 +11,22 @@
 #![cfg_attr(not(test), no_std)]
 #![deny(unsafe_code)]
 #![deny(missing_docs)]
+#![cfg_attr(
+    not(test),
+    deny(
+        clippy::indexing_slicing,
+        clippy::unwrap_used,
+        clippy::expect_used,
+        clippy::panic
+    )
+)]
 
 mod crc32;
 mod error;
 pub mod fixed_point;
 pub mod format;
+#[cfg(test)]
+mod kernel_tests;
 mod kernels;
 mod layout;
 mod model;

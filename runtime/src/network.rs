@@ -191,18 +191,19 @@ impl<'m, 'a, 's> Executor<'m, 'a, 's> {
             .range(input.buffer)
             .and_then(|range| self.arena.get_mut(range))
             .ok_or(corrupt)?;
-        let offsets = f32s(input.offset).chain(core::iter::repeat(0.0));
-        let scales = f32s(input.scale).chain(core::iter::repeat(1.0));
-        let normalised = values.iter().zip(offsets.zip(scales));
-        for (position, (slot, (&raw, (offset, scale)))) in
-            bytes.chunks_exact_mut(4).zip(normalised).enumerate()
-        {
-            let value = (raw - offset) * scale;
-            if !raw.is_finite() || !value.is_finite() {
-                return Err(Error::NonFiniteInput { position });
-            }
-            slot.copy_from_slice(&value.to_le_bytes());
+        let normalised = || {
+            let offsets = f32s(input.offset).chain(core::iter::repeat(0.0));
+            let scales = f32s(input.scale).chain(core::iter::repeat(1.0));
+            values
+                .iter()
+                .zip(offsets.zip(scales))
+                .map(|(&raw, (offset, scale))| (raw, (raw - offset) * scale))
+        };
+        let bad = |(raw, value): (f32, f32)| !raw.is_finite() || !value.is_finite();
+        if let Some(position) = normalised().position(bad) {
+            return Err(Error::NonFiniteInput { position });
         }
+        kernels::write_f32s(bytes, normalised().map(|(_, value)| value));
         Ok(())
     }
 
@@ -295,7 +296,7 @@ impl<'m, 'a, 's> Executor<'m, 'a, 's> {
         } else {
             self.arena
                 .split_at_mut_checked(r.start)
-                .and_then(|(low, high)| Some((&*high.get(..r.end - r.start)?, low.get_mut(w)?)))
+                .and_then(|(low, high)| Some((high.get(..r.end - r.start)?, low.get_mut(w)?)))
         };
         split.ok_or(corrupt)
     }
