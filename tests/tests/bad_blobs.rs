@@ -1,0 +1,450 @@
+//! Bad blobs and bad inputs give typed errors, never a panic.
+
+use microvalue_export::blob::{
+    encode_payload, frame_payload, BlobBuilder, BlobError, BlobMetadata, NetworkBuilder, W8A8Layer,
+};
+use microvalue_export::golden::mixed_model;
+use microvalue_runtime::format::{Op, Region, FORMAT_VERSION, MAX_NETWORKS};
+use microvalue_runtime::{Error, Invalid, Model, Section};
+
+fn metadata() -> BlobMetadata {
+    BlobMetadata {
+        gamma: 0.95,
+        observation_dim: 3,
+        action_dim: 3,
+        goal_dim: 3,
+        producer: "bad-blob tests".to_owned(),
+        dataset_digest: [0; 32],
+    }
+}
+
+/// A valid network `q`: 3 inputs, 2 outputs, one f32 dense layer.
+fn small_network(name: &str) -> NetworkBuilder {
+    let mut net = NetworkBuilder::new(name);
+    let x = net.f32_buffer(3).unwrap();
+    let y = net.f32_buffer(2).unwrap();
+    net.input(x, None).output(y);
+    net.dense_f32(x, y, &[0.5; 6], &[0.0; 2]).unwrap();
+    net
+}
+
+fn small_blob() -> Vec<u8> {
+    BlobBuilder::new(metadata())
+        .network(small_network("q"))
+        .build()
+        .unwrap()
+}
+
+/// The runtime error a builder reports for a blob that does not load.
+fn load_error(builder: BlobBuilder) -> Error {
+    match builder.build() {
+        Err(BlobError::Invalid(error)) => error,
+        other => panic!("expected a load error, got {other:?}"),
+    }
+}
+
+fn op_error(reason: Invalid) -> Error {
+    Error::Invalid {
+        section: Section::Op { network: 0, op: 0 },
+        reason,
+    }
+}
+
+#[test]
+fn header_errors_are_reported() {
+    let blob = small_blob();
+    assert_eq!(
+        Model::from_bytes(&[]).unwrap_err(),
+        Error::Truncated {
+            needed: 16,
+            found: 0
+        }
+    );
+    let mut bad_magic = blob.clone();
+    bad_magic[0] = b'X';
+    assert!(matches!(
+        Model::from_bytes(&bad_magic),
+        Err(Error::BadMagic { found }) if &found == b"XVBL"
+    ));
+    let mut version = blob.clone();
+    version[4] = 2;
+    assert_eq!(
+        Model::from_bytes(&version).unwrap_err(),
+        Error::UnsupportedVersion {
+            found: 2,
+            supported: FORMAT_VERSION
+        }
+    );
+    let mut flags = blob.clone();
+    flags[6] = 1;
+    assert_eq!(
+        Model::from_bytes(&flags).unwrap_err(),
+        Error::Malformed {
+            section: Section::Header
+        }
+    );
+    assert!(matches!(
+        Model::from_bytes(&blob[..blob.len() - 1]),
+        Err(Error::Truncated { .. })
+    ));
+    let mut longer = blob.clone();
+    longer.push(0);
+    assert!(matches!(
+        Model::from_bytes(&longer),
+        Err(Error::TrailingBytes { .. })
+    ));
+    let mut damaged = blob.clone();
+    *damaged.last_mut().unwrap() ^= 0x40;
+    assert!(matches!(
+        Model::from_bytes(&damaged),
+        Err(Error::ChecksumMismatch { .. })
+    ));
+}
+
+#[test]
+fn inconsistent_model_tables_are_reported() {
+    let section_error = |section, reason| Error::Invalid { section, reason };
+    let gamma_one = BlobMetadata {
+        gamma: 1.0,
+        ..metadata()
+    };
+    let builder = BlobBuilder::new(gamma_one).network(small_network("q"));
+    assert_eq!(
+        load_error(builder),
+        section_error(Section::Metadata, Invalid::BadValue)
+    );
+    let pair = microvalue_runtime::format::SchedulePair {
+        abar_t: 0.9,
+        abar_prev: 0.5,
+    };
+    let builder = BlobBuilder::new(metadata())
+        .network(small_network("q"))
+        .schedule(&[pair]);
+    assert_eq!(
+        load_error(builder),
+        section_error(Section::Schedule, Invalid::BadValue)
+    );
+    let builder = BlobBuilder::new(metadata())
+        .network(small_network("q"))
+        .actions(&[1.0, 0.0]);
+    assert!(matches!(
+        load_error(builder),
+        Error::Invalid {
+            section: Section::Actions,
+            reason: Invalid::LengthMismatch { .. }
+        }
+    ));
+    let region = Region {
+        name: b'A',
+        centre: [0.0; 3],
+        radius: 0.05,
+    };
+    let builder = BlobBuilder::new(metadata())
+        .network(small_network("q"))
+        .regions(&[region, region]);
+    assert_eq!(
+        load_error(builder),
+        section_error(Section::Regions, Invalid::DuplicateName)
+    );
+    let builder = BlobBuilder::new(metadata())
+        .network(small_network("q"))
+        .network(small_network("q"));
+    assert_eq!(
+        load_error(builder),
+        section_error(Section::Network(1), Invalid::DuplicateName)
+    );
+    let too_many = (0..=MAX_NETWORKS).fold(BlobBuilder::new(metadata()), |b, i| {
+        b.network(small_network(&format!("n{i}")))
+    });
+    assert!(matches!(
+        too_many.build(),
+        Err(BlobError::Capacity {
+            what: "networks",
+            ..
+        })
+    ));
+}
+
+#[test]
+fn inconsistent_ops_are_reported() {
+    let with = |build: &dyn Fn(&mut NetworkBuilder, u8, u8)| {
+        let mut net = NetworkBuilder::new("q");
+        let x = net.f32_buffer(3).unwrap();
+        let y = net.f32_buffer(2).unwrap();
+        net.input(x, None).output(y);
+        build(&mut net, x, y);
+        load_error(BlobBuilder::new(metadata()).network(net))
+    };
+    assert_eq!(
+        with(&|net, x, y| {
+            net.dense_f32(x, y, &[0.5; 5], &[0.0; 2]).unwrap();
+        }),
+        op_error(Invalid::LengthMismatch {
+            expected: 24,
+            found: 20
+        })
+    );
+    assert_eq!(
+        with(&|net, x, _| {
+            net.dense_f32(x, x, &[0.5; 9], &[0.0; 3]).unwrap();
+        }),
+        op_error(Invalid::Aliasing { buffer: 0 })
+    );
+    assert_eq!(
+        with(&|net, x, _| {
+            net.dense_f32(x, 9, &[0.5; 6], &[0.0; 2]).unwrap();
+        }),
+        op_error(Invalid::NoSuchBuffer { buffer: 9 })
+    );
+    assert_eq!(
+        with(&|net, x, y| {
+            net.op(&Op::Quantize {
+                input: x,
+                output: y,
+            })
+            .unwrap();
+        }),
+        op_error(Invalid::WrongElementType { buffer: 1 })
+    );
+    assert_eq!(
+        with(&|net, x, y| {
+            net.dense_f32(x, y, &[f32::NAN; 6], &[0.0; 2]).unwrap();
+        }),
+        op_error(Invalid::BadValue)
+    );
+}
+
+fn integer_layer(weight: i8, bias: i32) -> W8A8Layer {
+    W8A8Layer {
+        weights: vec![weight; 6],
+        bias: vec![bias; 2],
+        multipliers: vec![1 << 30; 2],
+        shifts: vec![-3; 2],
+        activation_min: -128,
+        activation_max: 127,
+    }
+}
+
+fn integer_error(layer: &W8A8Layer) -> Error {
+    let mut net = NetworkBuilder::new("q");
+    let x = net.f32_buffer(3).unwrap();
+    let q = net.i8_buffer(3, 0.1, 0).unwrap();
+    let y = net.i8_buffer(2, 0.1, 0).unwrap();
+    net.input(x, None).output(y);
+    net.op(&Op::Quantize {
+        input: x,
+        output: q,
+    })
+    .unwrap();
+    net.dense_w8a8(q, y, layer).unwrap();
+    match BlobBuilder::new(metadata()).network(net).build() {
+        Err(BlobError::Invalid(error)) => error,
+        other => panic!("expected a load error, got {other:?}"),
+    }
+}
+
+#[test]
+fn integer_layers_out_of_range_are_reported() {
+    let op1 = |reason| Error::Invalid {
+        section: Section::Op { network: 0, op: 1 },
+        reason,
+    };
+    assert_eq!(
+        integer_error(&integer_layer(-128, 0)),
+        op1(Invalid::OutOfRange)
+    );
+    assert_eq!(
+        integer_error(&integer_layer(1, i32::MAX - 1000)),
+        op1(Invalid::AccumulatorOverflow)
+    );
+    let mut shifted = integer_layer(1, 0);
+    shifted.shifts[1] = 31;
+    assert_eq!(integer_error(&shifted), op1(Invalid::OutOfRange));
+}
+
+#[test]
+fn trailing_bytes_after_the_ops_are_reported() {
+    let blob = small_blob();
+    let model = Model::from_bytes(&blob).unwrap();
+    let mut ops = model.payload().networks[0].ops.to_vec();
+    ops.push(0);
+    let mut payload = model.payload().clone();
+    payload.networks[0].ops = &ops;
+    let error = Model::from_bytes(&encode_payload(&payload).unwrap()).unwrap_err();
+    assert_eq!(
+        error,
+        Error::Malformed {
+            section: Section::Network(0)
+        }
+    );
+}
+
+#[test]
+fn bad_calls_after_loading_are_reported() {
+    let blob = small_blob();
+    let model = Model::from_bytes(&blob).unwrap();
+    assert_eq!(model.network("nope").unwrap_err(), Error::NoSuchNetwork);
+    let network = model.network("q").unwrap();
+    let mut small = [0u8; 8];
+    assert_eq!(
+        network.executor(&mut small).err(),
+        Some(Error::ScratchTooSmall {
+            needed: 20,
+            available: 8
+        })
+    );
+    let mut scratch = vec![0u8; model.scratch_len()];
+    let mut executor = network.executor(&mut scratch).unwrap();
+    assert_eq!(
+        executor.set_input(0, &[1.0; 2]),
+        Err(Error::WrongLength {
+            expected: 3,
+            found: 2
+        })
+    );
+    assert_eq!(
+        executor.set_input(1, &[1.0; 3]),
+        Err(Error::NoSuchPort { index: 1, count: 1 })
+    );
+    assert_eq!(
+        executor.set_input(0, &[1.0, f32::NAN, 0.0]),
+        Err(Error::NonFiniteInput { position: 1 })
+    );
+    assert_eq!(
+        executor.set_input(0, &[1.0, 0.0, f32::NEG_INFINITY]),
+        Err(Error::NonFiniteInput { position: 2 })
+    );
+    assert_eq!(
+        executor.run_ops(0..2),
+        Err(Error::NoSuchOps { end: 2, count: 1 })
+    );
+}
+
+#[test]
+fn overflowing_outputs_are_reported() {
+    let mut net = NetworkBuilder::new("q");
+    let x = net.f32_buffer(3).unwrap();
+    let y = net.f32_buffer(2).unwrap();
+    net.input(x, None).output(y);
+    net.dense_f32(x, y, &[3e38; 6], &[0.0; 2]).unwrap();
+    let blob = BlobBuilder::new(metadata()).network(net).build().unwrap();
+    let model = Model::from_bytes(&blob).unwrap();
+    let mut scratch = vec![0u8; model.scratch_len()];
+    let mut executor = model.network("q").unwrap().executor(&mut scratch).unwrap();
+    executor.set_input(0, &[10.0, 10.0, 10.0]).unwrap();
+    executor.run().unwrap();
+    let mut out = [0.0; 2];
+    assert_eq!(
+        executor.read_output(0, &mut out),
+        Err(Error::NonFiniteOutput { position: 0 })
+    );
+}
+
+#[test]
+fn error_messages_say_what_to_do() {
+    let version = Error::UnsupportedVersion {
+        found: 7,
+        supported: 1,
+    }
+    .to_string();
+    assert!(version.contains('7') && version.contains('1') && version.contains("re-export"));
+    let scratch = Error::ScratchTooSmall {
+        needed: 100,
+        available: 10,
+    }
+    .to_string();
+    assert!(scratch.contains("100") && scratch.contains("10") && scratch.contains("larger"));
+    let invalid = op_error(Invalid::AccumulatorOverflow).to_string();
+    assert!(invalid.contains("network 0, op 0") && invalid.contains("overflow"));
+}
+
+/// Deterministic xorshift numbers for the mutations.
+struct Mutator(u64);
+
+impl Mutator {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+
+    /// One to four byte-level edits: flip, set, insert, delete, truncate.
+    fn mutate(&mut self, bytes: &mut Vec<u8>) {
+        for _ in 0..1 + self.below(4) {
+            let at = self.below(bytes.len());
+            match self.below(5) {
+                0 => bytes[at] ^= 1 << self.below(8),
+                1 => bytes[at] = self.next() as u8,
+                2 => bytes.insert(at, self.next() as u8),
+                3 if !bytes.is_empty() => {
+                    bytes.remove(at);
+                }
+                _ => bytes.truncate(at),
+            }
+            if bytes.is_empty() {
+                return;
+            }
+        }
+    }
+}
+
+/// Runs every network of a model that loaded, on ordinary and on
+/// non-finite inputs; any panic fails the test.
+fn exercise(model: &Model<'_>) {
+    let mut scratch = vec![0u8; model.scratch_len()];
+    for network in model.networks() {
+        let mut executor = network.executor(&mut scratch).unwrap();
+        for fill in [0.5f32, -3.0, f32::NAN] {
+            for port in 0..network.input_count() {
+                let len = network.input_len(port).unwrap();
+                let _ = executor.set_input(port, &vec![fill; len]);
+            }
+            executor.run().unwrap();
+            for port in 0..network.output_count() {
+                let mut out = vec![0.0; network.output_len(port).unwrap()];
+                let _ = executor.read_output(port, &mut out);
+            }
+        }
+    }
+}
+
+#[test]
+fn thousands_of_mutated_blobs_never_panic() {
+    let valid = mixed_model().unwrap().blob;
+    let payload = &valid[16..];
+    let mut mutator = Mutator(0x2545_F491_4F6C_DD1D);
+    let (mut loaded, mut past_checksum) = (0, 0);
+    for round in 0..4000 {
+        let blob = if round % 4 == 0 {
+            // Raw damage: mostly caught by the header checks and the CRC.
+            let mut blob = valid.clone();
+            mutator.mutate(&mut blob);
+            blob
+        } else {
+            // Damage behind a recomputed CRC, to reach the decoder and validator.
+            let mut body = payload.to_vec();
+            mutator.mutate(&mut body);
+            frame_payload(&body).unwrap()
+        };
+        match Model::from_bytes(&blob) {
+            Ok(model) => {
+                loaded += 1;
+                exercise(&model);
+            }
+            Err(Error::ChecksumMismatch { .. }) => {}
+            Err(_) => past_checksum += 1,
+        };
+    }
+    // Most re-framed mutations must be rejected by decoding or validation,
+    // and some (edits inside weights) must still load and run.
+    assert!(
+        past_checksum > 2000,
+        "only {past_checksum} reached validation"
+    );
+    assert!(loaded > 50, "only {loaded} mutated blobs loaded");
+}
