@@ -6,9 +6,12 @@
 use crate::fixed_point::multiply_by_quantized_multiplier;
 use crate::format::Activation;
 
-/// The 4-byte words of a byte slice (a short tail is ignored).
+/// The 4-byte words of a byte slice (a short tail is ignored). A mapped
+/// `chunks_exact` keeps random access, so zipped loops compile tight.
 fn words(bytes: &[u8]) -> impl Iterator<Item = [u8; 4]> + '_ {
-    bytes.chunks_exact(4).flat_map(<[u8; 4]>::try_from)
+    bytes
+        .chunks_exact(4)
+        .map(|word| <[u8; 4]>::try_from(word).unwrap_or_default())
 }
 
 /// The 4-byte words of a byte slice, writable.
@@ -40,9 +43,45 @@ fn map_f32s_in_place(bytes: &mut [u8], f: impl Fn(f32) -> f32) {
     }
 }
 
-/// Dot product of f32 bytes, starting from `start`, in index order.
+/// Dot product of f32 bytes, starting from `start`, in index order. Blocks
+/// of four keep the loop overhead off most terms without changing the order.
 fn dot_f32(start: f32, a: &[u8], b: &[u8]) -> f32 {
-    f32s(a).zip(f32s(b)).fold(start, |acc, (a, b)| acc + a * b)
+    let (blocks_a, blocks_b) = (a.chunks_exact(16), b.chunks_exact(16));
+    let tails = (blocks_a.remainder(), blocks_b.remainder());
+    let mut acc = start;
+    for (a, b) in blocks_a.zip(blocks_b) {
+        acc = f32s(a).zip(f32s(b)).fold(acc, |acc, (a, b)| acc + a * b);
+    }
+    f32s(tails.0)
+        .zip(f32s(tails.1))
+        .fold(acc, |acc, (a, b)| acc + a * b)
+}
+
+/// `sum_i q_i x_i` of int8 and f32 bytes in index order, in blocks of four.
+fn dot_i8_f32(q: &[u8], x: &[u8]) -> f32 {
+    let (blocks_q, blocks_x) = (q.chunks_exact(4), x.chunks_exact(16));
+    let tails = (blocks_q.remainder(), blocks_x.remainder());
+    let term = |acc: f32, (&q, x): (&u8, f32)| acc + f32::from(q as i8) * x;
+    let mut acc = 0.0f32;
+    for (q, x) in blocks_q.zip(blocks_x) {
+        acc = q.iter().zip(f32s(x)).fold(acc, term);
+    }
+    tails.0.iter().zip(f32s(tails.1)).fold(acc, term)
+}
+
+/// `bias + sum_i w_i (x_i - zero)` of int8 bytes, in blocks of four; the
+/// wrapping adds are exact under the load-time accumulator bound.
+fn dot_i8(bias: i32, w: &[u8], x: &[u8], zero: i32) -> i32 {
+    let (blocks_w, blocks_x) = (w.chunks_exact(4), x.chunks_exact(4));
+    let tails = (blocks_w.remainder(), blocks_x.remainder());
+    let term = |acc: i32, (&w, &x): (&u8, &u8)| {
+        acc.wrapping_add(i32::from(w as i8) * (i32::from(x as i8) - zero))
+    };
+    let mut acc = bias;
+    for (w, x) in blocks_w.zip(blocks_x) {
+        acc = w.iter().zip(x).fold(acc, term);
+    }
+    tails.0.iter().zip(tails.1).fold(acc, term)
 }
 
 /// f32 dense layer: `y_j = b_j + sum_i w_ji x_i`.
@@ -64,13 +103,7 @@ pub(crate) fn dense_w8(x: &[u8], y: &mut [u8], weights: &[u8], scales: &[u8], bi
     let outputs = weights
         .chunks_exact(in_len)
         .zip(f32s(scales).zip(f32s(bias)))
-        .map(|(row, (scale, b))| {
-            let sum = row
-                .iter()
-                .zip(f32s(x))
-                .fold(0.0f32, |acc, (&q, x)| acc + f32::from(q as i8) * x);
-            scale * sum + b
-        });
+        .map(|(row, (scale, b))| scale * dot_i8_f32(row, x) + b);
     write_f32s(y, outputs);
 }
 
@@ -104,11 +137,7 @@ pub(crate) fn dense_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params:
         .zip(i32s(layer.bias))
         .zip(i32s(layer.multipliers).zip(layer.shifts.iter()));
     for (out, ((row, bias), (multiplier, &shift))) in y.iter_mut().zip(channels) {
-        // Products are at most 127 * 255 in magnitude; the load-time bound on
-        // the accumulator makes the wrapping adds exact.
-        let acc = row.iter().zip(x).fold(bias, |acc, (&w, &x)| {
-            acc.wrapping_add(i32::from(w as i8) * (i32::from(x as i8) - zero_in))
-        });
+        let acc = dot_i8(bias, row, x, zero_in);
         let scaled = multiply_by_quantized_multiplier(acc, multiplier, i32::from(shift as i8));
         let shifted = scaled.saturating_add(i32::from(params.output_zero_point));
         let clamped = shifted.clamp(

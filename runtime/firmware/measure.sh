@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Measures the runtime on the emulated Cortex-M4 (qemu mps2-an386):
+# flash and RAM of the firmware (llvm-size), the peak stack (stack painting),
+# and instructions per multiply-accumulate of a 128 x 128 dense layer in each
+# mode (SysTick under `-icount shift=0`: 1 tick = 40 instructions).
+# Usage: bash runtime/firmware/measure.sh
+set -euo pipefail
+cd "$(dirname "$0")"
+
+cargo build --release --target-dir target --quiet
+elf=target/thumbv7em-none-eabihf/release/microvalue-firmware
+llvm_bin="$(rustc --print sysroot)/lib/rustlib/$(rustc -vV | sed -n 's/^host: //p')/bin"
+if [ ! -x "$llvm_bin/llvm-size" ]; then
+  rustup component add llvm-tools >/dev/null
+fi
+
+section() { "$llvm_bin/llvm-size" -A "$elf" | awk -v s="$1" '$1 == s { print $2 }'; }
+text=$(section .text)
+rodata=$(section .rodata)
+vectors=$(section .vector_table)
+data=$(section .data)
+bss=$(section .bss)
+blobs=$(cat golden/*.mvb | wc -c)
+runtime_symbols=$("$llvm_bin/llvm-nm" --print-size --size-sort --radix=d -C "$elf" \
+  | awk '/microvalue_runtime::/ { sum += $2 } END { print sum + 0 }')
+
+output=$(qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -display none -monitor none \
+  -serial null -semihosting-config enable=on,target=native -icount shift=0 -kernel "$elf")
+grep -qx done <<<"$output" || { echo "firmware failed:"; echo "$output"; exit 1; }
+
+echo "firmware (release, opt-level 3, LTO), thumbv7em-none-eabihf"
+echo "  flash: .text $text B (of which microvalue_runtime:: symbols $runtime_symbols B), .rodata $rodata B (golden blobs $blobs B), .vector_table $vectors B"
+echo "  RAM:   .data $data B, .bss $bss B (scratch arena included)"
+awk '/^memory/ { printf "  Model struct %d B, scratch arena %d B, peak stack %d B\n", $3, $5, $7 }' <<<"$output"
+echo "128 x 128 dense layer, instructions (SysTick ticks x 40, less the empty measurement):"
+awk '/^ticks .* last-op/ {
+  instructions = ($4 - $6) * 40
+  printf "  %-11s %7d instructions, %.2f per multiply-accumulate\n", $2, instructions, instructions / $8
+}' <<<"$output"
+echo "whole golden networks (case 0), instructions:"
+awk '/^ticks mix-.* run/ { printf "  %-11s %7d\n", $2, $4 * 40 }' <<<"$output"
