@@ -6,14 +6,22 @@ cd "$(dirname "$0")/.."
 
 echo "== toolchain"
 rustup target add thumbv7em-none-eabihf thumbv6m-none-eabi
+rustup component add llvm-tools
 if ! command -v qemu-system-arm >/dev/null 2>&1; then
   apt-get update -qq
   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq qemu-system-arm
 fi
 
-echo "== runtime on bare metal"
+echo "== runtime on bare metal (Cortex-M4F and Cortex-M0), no-panic lints"
 cargo build -p microvalue-runtime --target thumbv7em-none-eabihf
 cargo build -p microvalue-runtime --target thumbv6m-none-eabi
+cargo clippy -p microvalue-runtime --lib --target thumbv7em-none-eabihf -- -D warnings
 
-echo "== workspace tests"
+echo "== firmware (thumbv7em-none-eabihf, qemu mps2-an386)"
+(cd runtime/firmware && cargo build --release --target-dir target)
+
+echo "== workspace tests (the firmware in qemu against the host: tests/tests/firmware_qemu.rs)"
 cargo test --workspace
+
+echo "== firmware measurements"
+bash runtime/firmware/measure.sh

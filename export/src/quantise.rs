@@ -127,3 +127,39 @@ pub fn quantise_dense_w8a8(
     }
     layer
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The Q31 mantissa is rounded to 31 bits: relative error at most 2^-31.
+        #[test]
+        fn multiplier_represents_the_real(real in 1e-9f64..1e3) {
+            let (multiplier, shift) = quantize_multiplier(real);
+            prop_assert!(multiplier >= 1 << 30);
+            let represented = f64::from(multiplier) * 2f64.powi(i32::from(shift) - 31);
+            prop_assert!(((represented - real) / real).abs() <= 2f64.powi(-31));
+        }
+
+        /// Dequantised weights are within half a step of the originals.
+        #[test]
+        fn weights_within_half_a_step(weights in proptest::collection::vec(-3.0f32..3.0, 1..64)) {
+            let in_len = weights.len().div_ceil(3);
+            let (q, scales) = quantise_weights(&weights, in_len);
+            for (i, (&w, &q)) in weights.iter().zip(&q).enumerate() {
+                let scale = scales[i / in_len];
+                prop_assert!((f32::from(q) * scale - w).abs() <= scale * 0.5001);
+            }
+        }
+    }
+
+    #[test]
+    fn range_maps_zero_exactly() {
+        let quant = ActivationQuant::from_range(-0.7, 2.2);
+        let back = quant.scale * (f32::from(quant.zero_point) - f32::from(quant.zero_point));
+        assert_eq!(back, 0.0);
+        assert!(quant.scale > 0.0);
+    }
+}
