@@ -1,8 +1,10 @@
 //! The firmware check: the golden blobs, what the host runtime computes on
 //! them, and building and running the firmware in qemu.
 
+use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
 
 use microvalue_export::golden::{bench_model, mixed_model, GoldenModel};
 use microvalue_runtime::Model;
@@ -98,12 +100,23 @@ pub fn host_output_lines(set: &GoldenSet) -> Result<Vec<String>, microvalue_runt
 
 /// Builds the firmware (release) in its own target folder; returns the ELF.
 pub fn build_firmware() -> Result<PathBuf, String> {
+    build_firmware_in("target", &[])
+}
+
+/// Builds the firmware that panics at start-up (feature `deliberate-panic`),
+/// in a target folder of its own so that it never replaces the real one.
+pub fn build_panicking_firmware() -> Result<PathBuf, String> {
+    build_firmware_in("target/panic-check", &["--features", "deliberate-panic"])
+}
+
+fn build_firmware_in(target: &str, extra: &[&str]) -> Result<PathBuf, String> {
     let dir = firmware_dir();
-    let target_dir = dir.join("target");
+    let target_dir = dir.join(target);
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_owned());
     let status = Command::new(cargo)
         .current_dir(&dir)
         .args(["build", "--release", "--target", "thumbv7em-none-eabihf"])
+        .args(extra)
         .arg("--target-dir")
         .arg(&target_dir)
         .status()
@@ -122,21 +135,50 @@ pub struct FirmwareRun {
     pub success: bool,
 }
 
+/// Longest a firmware run may take before it counts as hung.
+pub const QEMU_TIMEOUT: Duration = Duration::from_secs(120);
+
 /// Runs `elf` on qemu's mps2-an386 with `-icount shift=0` (SysTick counts
-/// instructions, 40 per tick).
+/// instructions, 40 per tick); a run that does not exit within
+/// [`QEMU_TIMEOUT`] is killed and reported as an error.
 pub fn run_in_qemu(elf: &Path) -> Result<FirmwareRun, String> {
-    let output = Command::new("qemu-system-arm")
+    let mut child = Command::new("qemu-system-arm")
         .args(["-machine", "mps2-an386", "-cpu", "cortex-m4"])
         .args(["-display", "none", "-monitor", "none", "-serial", "null"])
         .args(["-semihosting-config", "enable=on,target=native"])
         .args(["-icount", "shift=0", "-kernel"])
         .arg(elf)
-        .output()
+        .stdout(Stdio::piped())
+        .spawn()
         .map_err(|e| {
             format!("cannot start qemu-system-arm ({e}); install it (Debian: apt-get install qemu-system-arm)")
         })?;
+    let mut stdout = child.stdout.take().ok_or("qemu's stdout is not piped")?;
+    // Read on a thread so that a full pipe cannot stall qemu while we wait.
+    let reader = std::thread::spawn(move || {
+        let mut text = String::new();
+        stdout.read_to_string(&mut text).map(|_| text)
+    });
+    let started = Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait().map_err(|e| e.to_string())? {
+            break status;
+        }
+        if started.elapsed() > QEMU_TIMEOUT {
+            let _ = child.kill();
+            let _ = child.wait();
+            return Err(format!(
+                "firmware still running after {QEMU_TIMEOUT:?}: it hangs"
+            ));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let stdout = reader
+        .join()
+        .map_err(|_| "reading qemu's output panicked")?
+        .map_err(|e| format!("reading qemu's output: {e}"))?;
     Ok(FirmwareRun {
-        stdout: String::from_utf8_lossy(&output.stdout).into_owned(),
-        success: output.status.success(),
+        stdout,
+        success: status.success(),
     })
 }

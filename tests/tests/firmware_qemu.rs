@@ -3,7 +3,9 @@
 
 use std::fs;
 
-use microvalue_tests::firmware::{build_firmware, golden_sets, host_output_lines, run_in_qemu};
+use microvalue_tests::firmware::{
+    build_firmware, build_panicking_firmware, golden_sets, host_output_lines, run_in_qemu,
+};
 
 /// The embedded golden files are exactly what the generator writes today;
 /// `MICROVALUE_BLESS=1` rewrites them after a deliberate change.
@@ -61,4 +63,12 @@ fn firmware_outputs_equal_host_outputs_bit_for_bit() {
     for (device, host) in firmware.iter().zip(&host) {
         assert_eq!(*device, host.as_str());
     }
+}
+
+#[test]
+fn a_panic_exits_qemu_with_failure() {
+    let elf = build_panicking_firmware().expect("firmware builds");
+    let run = run_in_qemu(&elf).expect("qemu runs");
+    assert!(!run.success, "{}", run.stdout);
+    assert!(run.stdout.contains("panic"), "{}", run.stdout);
 }

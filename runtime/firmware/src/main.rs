@@ -117,6 +117,9 @@ fn main() -> ! {
 }
 
 fn run() -> Result<(), Failure> {
+    if cfg!(feature = "deliberate-panic") {
+        panic!("deliberate panic (feature deliberate-panic)");
+    }
     let peripherals = cortex_m::Peripherals::take().ok_or(Failure::AlreadyTaken)?;
     let ticks = Ticks::start(peripherals.SYST);
     let scratch = cortex_m::singleton!(: [u8; SCRATCH_LEN] = [0; SCRATCH_LEN])
