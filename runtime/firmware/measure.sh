@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Measures the runtime on the emulated Cortex-M4 (qemu mps2-an386):
-# flash and RAM of the firmware (llvm-size), the peak stack (stack painting),
+# flash and RAM of the firmware (llvm-size), the runtime's stack (painting),
 # and instructions per multiply-accumulate of a 128 x 128 dense layer in each
 # mode (SysTick under `-icount shift=0`: 1 tick = 40 instructions).
 # Usage: bash runtime/firmware/measure.sh
@@ -8,13 +8,16 @@ set -euo pipefail
 cd "$(dirname "$0")"
 
 cargo build --release --target-dir target --quiet
+cargo build --release --bin minimal --config 'profile.release.opt-level="s"' --target-dir target/opt-s --quiet
 elf=target/thumbv7em-none-eabihf/release/microvalue-firmware
+minimal=target/thumbv7em-none-eabihf/release/minimal
+minimal_s=target/opt-s/thumbv7em-none-eabihf/release/minimal
 llvm_bin="$(rustc --print sysroot)/lib/rustlib/$(rustc -vV | sed -n 's/^host: //p')/bin"
 if [ ! -x "$llvm_bin/llvm-size" ]; then
   rustup component add llvm-tools >/dev/null
 fi
 
-section() { "$llvm_bin/llvm-size" -A "$elf" | awk -v s="$1" '$1 == s { print $2 }'; }
+section() { "$llvm_bin/llvm-size" -A "${2:-$elf}" | awk -v s="$1" '$1 == s { print $2 }'; }
 text=$(section .text)
 rodata=$(section .rodata)
 vectors=$(section .vector_table)
@@ -28,10 +31,15 @@ output=$(qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -display none -monit
   -serial null -semihosting-config enable=on,target=native -icount shift=0 -kernel "$elf")
 grep -qx done <<<"$output" || { echo "firmware failed:"; echo "$output"; exit 1; }
 
-echo "firmware (release, opt-level 3, LTO), thumbv7em-none-eabihf"
-echo "  flash: .text $text B (of which microvalue_runtime:: symbols $runtime_symbols B), .rodata $rodata B (golden blobs $blobs B), .vector_table $vectors B"
+mixed_blob=$(wc -c < golden/mixed.mvb)
+echo "runtime alone (src/bin/minimal.rs: load the mixed blob, run every network; no printing), thumbv7em-none-eabihf, LTO"
+echo "  opt-level 3:   .text $(section .text "$minimal") B, .rodata $(section .rodata "$minimal") B (blob $mixed_blob B), .data + .bss $(( $(section .data "$minimal") + $(section .bss "$minimal") )) B"
+echo "  opt-level s:   .text $(section .text "$minimal_s") B, .rodata $(section .rodata "$minimal_s") B (blob $mixed_blob B), .data + .bss $(( $(section .data "$minimal_s") + $(section .bss "$minimal_s") )) B"
+echo "golden-check firmware (src/main.rs, release, opt-level 3, LTO), thumbv7em-none-eabihf"
+echo "  flash: .text $text B (symbols named microvalue_runtime:: $runtime_symbols B; inlining moves code between crates), .rodata $rodata B (golden blobs $blobs B), .vector_table $vectors B"
 echo "  RAM:   .data $data B, .bss $bss B (scratch arena included)"
-awk '/^memory/ { printf "  Model struct %d B, scratch arena %d B, peak stack %d B\n", $3, $5, $7 }' <<<"$output"
+awk '/^memory/ { printf "  Model struct %d B, scratch arena %d B\n", $3, $5 }' <<<"$output"
+awk '/^stack/ { printf "  stack (painting, 32 B resolution), %s blob: Model::from_bytes %d B, deepest Executor::run %d B\n", $2, $4, $6 }' <<<"$output"
 echo "128 x 128 dense layer, instructions (SysTick ticks x 40, less the empty measurement):"
 awk '/^ticks .* last-op/ {
   instructions = ($4 - $6) * 40

@@ -72,3 +72,13 @@ fn a_panic_exits_qemu_with_failure() {
     assert!(!run.success, "{}", run.stdout);
     assert!(run.stdout.contains("panic"), "{}", run.stdout);
 }
+
+/// The size-probe binary (the runtime alone) loads and runs the mixed blob.
+#[test]
+fn minimal_firmware_runs_the_mixed_blob() {
+    let elf = build_firmware()
+        .expect("firmware builds")
+        .with_file_name("minimal");
+    let run = run_in_qemu(&elf).expect("qemu runs");
+    assert!(run.success, "{}", run.stdout);
+}

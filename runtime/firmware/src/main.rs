@@ -11,7 +11,9 @@
 //! * `output <blob> <network> <case> <port> <hex>`
 //! * `ticks <network> run <n>`: SysTick ticks of one whole run (case 0)
 //! * `ticks <network> last-op <n> overhead <m> macs <k>`: the last op alone
-//! * `memory model <bytes> scratch <bytes> stack-peak <bytes>`
+//! * `stack <blob> load <bytes> run <bytes>`: stack of `Model::from_bytes`
+//!   and the deepest `Executor::run` of the blob's networks
+//! * `memory model <bytes> scratch <bytes>`
 //! * `done`
 #![no_std]
 #![no_main]
@@ -104,7 +106,6 @@ impl Ticks {
 
 #[entry]
 fn main() -> ! {
-    stack::paint();
     let status = match run() {
         Ok(()) => debug::EXIT_SUCCESS,
         Err(error) => {
@@ -128,10 +129,9 @@ fn run() -> Result<(), Failure> {
         check(golden, scratch, &ticks)?;
     }
     hprintln!(
-        "memory model {} scratch {} stack-peak {}",
+        "memory model {} scratch {}",
         core::mem::size_of::<Model<'static>>(),
-        SCRATCH_LEN,
-        stack::peak()
+        SCRATCH_LEN
     );
     hprintln!("done");
     Ok(())
@@ -139,7 +139,9 @@ fn run() -> Result<(), Failure> {
 
 /// Runs every network of `golden` on its cases and prints the outputs.
 fn check(golden: &Golden, scratch: &mut [u8], ticks: &Ticks) -> Result<(), Failure> {
-    let model = Model::from_bytes(golden.blob)?;
+    let (model, load_stack) = stack::measure(|| Model::from_bytes(golden.blob));
+    let model = model?;
+    let mut run_stack = 0;
     let mut inputs = golden
         .inputs
         .chunks_exact(4)
@@ -155,10 +157,13 @@ fn check(golden: &Golden, scratch: &mut [u8], ticks: &Ticks) -> Result<(), Failu
                 }
                 executor.set_input(port, values)?;
             }
-            let (result, run_ticks) = ticks.count(|| executor.run());
-            result?;
             if case == 0 {
+                let ((result, run_ticks), used) = stack::measure(|| ticks.count(|| executor.run()));
+                result?;
+                run_stack = run_stack.max(used);
                 hprintln!("ticks {} run {}", network.name(), run_ticks);
+            } else {
+                executor.run()?;
             }
             print_outputs(golden.tag, case, &executor)?;
         }
@@ -166,6 +171,7 @@ fn check(golden: &Golden, scratch: &mut [u8], ticks: &Ticks) -> Result<(), Failu
             count_last_op(&mut executor, ticks)?;
         }
     }
+    hprintln!("stack {} load {} run {}", golden.tag, load_stack, run_stack);
     Ok(())
 }
 
