@@ -8,6 +8,23 @@
 //! * [`Network`] and [`Executor`]: run a network's op sequence in one
 //!   caller-owned scratch arena of [`Network::scratch_len`] bytes.
 //! * [`fixed_point`]: TFLite-Micro / CMSIS-NN requantisation arithmetic.
+//!
+//! ```
+//! use microvalue_runtime::Model;
+//! // The firmware's golden blob: networks `mix-f32`, `mix-w8`, `mix-w8a8`.
+//! let blob = include_bytes!("../firmware/golden/mixed.mvb");
+//! let model = Model::from_bytes(blob)?;
+//! let network = model.network("mix-w8a8")?;
+//! let mut scratch = [0u8; 256];
+//! assert!(network.scratch_len() <= scratch.len());
+//! let mut executor = network.executor(&mut scratch)?;
+//! executor.set_input(0, &[0.1, -0.4, 0.0, 1.2, 0.3, -0.9, 0.5])?;
+//! executor.run()?;
+//! let mut tanh_out = [0.0f32; 13];
+//! executor.read_output(1, &mut tanh_out)?;
+//! assert!(tanh_out.iter().all(|v| v.abs() <= 1.0));
+//! # Ok::<(), microvalue_runtime::Error>(())
+//! ```
 #![cfg_attr(not(test), no_std)]
 #![deny(unsafe_code)]
 #![deny(missing_docs)]

@@ -152,15 +152,20 @@ impl<'m, 'a> Network<'m, 'a> {
 /// Runs a network's ops in a scratch arena.
 ///
 /// ```
-/// # fn demo(model: &microvalue_runtime::Model<'_>) -> microvalue_runtime::Result<()> {
-/// let network = model.network("q")?;
-/// let mut scratch = [0u8; 4096];
+/// # use microvalue_runtime::Model;
+/// let model = Model::from_bytes(include_bytes!("../firmware/golden/mixed.mvb"))?;
+/// let network = model.network("mix-f32")?;
+/// let mut scratch = [0u8; 512];
 /// let mut executor = network.executor(&mut scratch)?;
-/// executor.set_input(0, &[0.1, 0.2, 0.3])?;
-/// executor.run()?;
-/// let mut q = [0.0f32; 27];
-/// executor.read_output(0, &mut q)?;
-/// # Ok(()) }
+/// executor.set_input(0, &[0.0; 7])?; // the observation
+/// executor.run_ops(0..3)?; // its part only
+/// for t in [99.0, 74.0, 49.0, 24.0] {
+///     executor.set_input(1, &[t])?; // the timestep
+///     executor.run_ops(3..network.op_count())?; // reuses ops 0..3
+/// }
+/// let mut y = [0.0f32; 5];
+/// executor.read_output(0, &mut y)?;
+/// # Ok::<(), microvalue_runtime::Error>(())
 /// ```
 pub struct Executor<'m, 'a, 's> {
     network: Network<'m, 'a>,
