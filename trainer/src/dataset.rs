@@ -3,6 +3,9 @@
 //! The sim-host writes these files; the trainer only reads them, so the trainer
 //! never depends on the simulator. The byte layout is specified in `FORMAT.md`
 //! beside this file.
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
 use serde::{Deserialize, Serialize};
 
 /// Current dataset format version.
@@ -96,4 +99,510 @@ pub struct Step {
     pub reward: f32,
     /// Achieved goal after the action: phi(s_{t+1}).
     pub achieved_goal: [f32; GOAL_DIM],
+}
+
+/// The eight bytes every dataset file starts with.
+pub const MAGIC: [u8; 8] = *b"MVDATA\r\n";
+/// Bytes before the payload: magic, version, payload length, payload CRC-32.
+pub const HEADER_LEN: usize = 8 + 4 + 8 + 4;
+
+/// Why a dataset could not be read or written.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum DatasetError {
+    /// The file system refused.
+    #[error("{action} {path}: {source}")]
+    Io {
+        /// What was being done (`reading`, `writing`, ...).
+        action: &'static str,
+        /// The file.
+        path: PathBuf,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// The bytes do not start with [`MAGIC`]: not a microvalue dataset.
+    #[error("not a microvalue dataset (first bytes {found:02x?}, expected {MAGIC:02x?})")]
+    BadMagic {
+        /// The first bytes found (up to 8).
+        found: Vec<u8>,
+    },
+    /// Written by another format version; re-collect or convert it.
+    #[error("dataset format version {found} is not supported (this build reads version {FORMAT_VERSION})")]
+    UnsupportedVersion {
+        /// Version in the header.
+        found: u32,
+    },
+    /// Fewer bytes than the header announces: the file was cut short.
+    #[error("dataset truncated: header announces {expected} bytes, {actual} present")]
+    Truncated {
+        /// Bytes the header says the file holds.
+        expected: u64,
+        /// Bytes actually present.
+        actual: u64,
+    },
+    /// More bytes than the header announces.
+    #[error("{extra} unexpected bytes after the dataset payload")]
+    TrailingBytes {
+        /// How many.
+        extra: u64,
+    },
+    /// The payload does not match its checksum: the file is corrupt.
+    #[error("dataset checksum mismatch: header says {expected:#010x}, payload hashes to {actual:#010x}; the file is corrupt")]
+    ChecksumMismatch {
+        /// CRC-32 stored in the header.
+        expected: u32,
+        /// CRC-32 of the payload.
+        actual: u32,
+    },
+    /// The payload passed its checksum but does not decode: written by a buggy writer.
+    #[error("dataset payload does not decode: {0}")]
+    Decode(#[from] postcard::Error),
+    /// The dataset is too large for one `.npz` member (4 GiB, no zip64).
+    #[error("array {name} is {bytes} bytes, more than an .npz member without zip64 can hold")]
+    TooLargeForNpz {
+        /// The array.
+        name: &'static str,
+        /// Its size.
+        bytes: u64,
+    },
+}
+
+/// Result of dataset operations.
+pub type Result<T, E = DatasetError> = std::result::Result<T, E>;
+
+impl Dataset {
+    /// Number of transitions (actions) over all episodes.
+    pub fn transitions(&self) -> usize {
+        self.episodes.iter().map(|e| e.steps.len()).sum()
+    }
+
+    /// Encodes the dataset as a version-1 file (see `FORMAT.md`).
+    pub fn to_bytes(&self) -> Vec<u8> {
+        // Serialising plain structs and vectors into a Vec cannot fail.
+        let payload = postcard::to_stdvec(self).expect("postcard encodes datasets infallibly");
+        let mut bytes = Vec::with_capacity(HEADER_LEN + payload.len());
+        bytes.extend_from_slice(&MAGIC);
+        bytes.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        bytes.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
+        bytes.extend_from_slice(&payload);
+        bytes
+    }
+
+    /// Decodes a file written by [`Dataset::to_bytes`], checking magic, version,
+    /// length and checksum before decoding.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
+        if bytes.len() < MAGIC.len() || bytes[..MAGIC.len()] != MAGIC {
+            return Err(DatasetError::BadMagic {
+                found: bytes[..bytes.len().min(MAGIC.len())].to_vec(),
+            });
+        }
+        if bytes.len() < HEADER_LEN {
+            return Err(DatasetError::Truncated {
+                expected: HEADER_LEN as u64,
+                actual: bytes.len() as u64,
+            });
+        }
+        let field = |at: usize, n: usize| &bytes[at..at + n];
+        let version = u32::from_le_bytes(field(8, 4).try_into().expect("4 bytes"));
+        if version != FORMAT_VERSION {
+            return Err(DatasetError::UnsupportedVersion { found: version });
+        }
+        let length = u64::from_le_bytes(field(12, 8).try_into().expect("8 bytes"));
+        let expected_crc = u32::from_le_bytes(field(20, 4).try_into().expect("4 bytes"));
+        let payload = &bytes[HEADER_LEN..];
+        let present = payload.len() as u64;
+        if present < length {
+            return Err(DatasetError::Truncated {
+                expected: HEADER_LEN as u64 + length,
+                actual: bytes.len() as u64,
+            });
+        }
+        if present > length {
+            return Err(DatasetError::TrailingBytes {
+                extra: present - length,
+            });
+        }
+        let actual_crc = crc32fast::hash(payload);
+        if actual_crc != expected_crc {
+            return Err(DatasetError::ChecksumMismatch {
+                expected: expected_crc,
+                actual: actual_crc,
+            });
+        }
+        Ok(postcard::from_bytes(payload)?)
+    }
+
+    /// Writes the dataset to `path` atomically: a reader sees the old file or the
+    /// complete new one, never a partial write.
+    pub fn write(&self, path: &Path) -> Result<()> {
+        write_atomically(path, &self.to_bytes())
+    }
+
+    /// Reads and checks a dataset file.
+    pub fn read(path: &Path) -> Result<Self> {
+        let bytes = std::fs::read(path).map_err(|source| DatasetError::Io {
+            action: "reading",
+            path: path.to_owned(),
+            source,
+        })?;
+        Self::from_bytes(&bytes)
+    }
+
+    /// Writes the transitions as a NumPy `.npz` archive with D4RL-style keys
+    /// (see `FORMAT.md`), atomically.
+    pub fn write_npz(&self, path: &Path) -> Result<()> {
+        write_atomically(path, &self.to_npz()?)
+    }
+
+    /// The `.npz` archive of [`Dataset::write_npz`], in memory.
+    pub fn to_npz(&self) -> Result<Vec<u8>> {
+        let n = self.transitions();
+        let mut observations = Vec::with_capacity(n * OBS_DIM);
+        let mut next_observations = Vec::with_capacity(n * OBS_DIM);
+        let mut actions = Vec::with_capacity(n * ACTION_DIM);
+        let mut action_indices = Vec::with_capacity(n);
+        let mut rewards = Vec::with_capacity(n);
+        let mut terminals = Vec::with_capacity(n);
+        let mut timeouts = Vec::with_capacity(n);
+        let mut achieved_goals = Vec::with_capacity(n * GOAL_DIM);
+        let mut desired_goals = Vec::with_capacity(n * GOAL_DIM);
+        for episode in &self.episodes {
+            for (t, step) in episode.steps.iter().enumerate() {
+                let last = t + 1 == episode.steps.len();
+                let next = match episode.steps.get(t + 1) {
+                    Some(next) => &next.observation,
+                    None => &episode.final_observation,
+                };
+                observations.extend_from_slice(&step.observation);
+                next_observations.extend_from_slice(next);
+                actions.extend_from_slice(&step.action);
+                action_indices.push(step.action_index);
+                rewards.push(step.reward);
+                terminals.push(u8::from(last && episode.terminated));
+                timeouts.push(u8::from(last && episode.truncated));
+                achieved_goals.extend_from_slice(&step.achieved_goal);
+                desired_goals.extend_from_slice(&episode.desired_goal);
+            }
+        }
+        let f32_bytes = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+        let members = [
+            npy(
+                "observations",
+                "<f4",
+                &[n, OBS_DIM],
+                f32_bytes(&observations),
+            ),
+            npy(
+                "next_observations",
+                "<f4",
+                &[n, OBS_DIM],
+                f32_bytes(&next_observations),
+            ),
+            npy("actions", "<f4", &[n, ACTION_DIM], f32_bytes(&actions)),
+            npy("action_indices", "|u1", &[n], action_indices),
+            npy("rewards", "<f4", &[n], f32_bytes(&rewards)),
+            npy("terminals", "|b1", &[n], terminals),
+            npy("timeouts", "|b1", &[n], timeouts),
+            npy(
+                "achieved_goals",
+                "<f4",
+                &[n, GOAL_DIM],
+                f32_bytes(&achieved_goals),
+            ),
+            npy(
+                "desired_goals",
+                "<f4",
+                &[n, GOAL_DIM],
+                f32_bytes(&desired_goals),
+            ),
+        ];
+        stored_zip(&members)
+    }
+}
+
+/// One `.npy` member: its name in the archive and its bytes.
+struct NpyMember {
+    name: &'static str,
+    bytes: Vec<u8>,
+}
+
+/// Encodes a C-order array as a NumPy `.npy` (format 1.0) file.
+fn npy(name: &'static str, descr: &str, shape: &[usize], data: Vec<u8>) -> NpyMember {
+    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+    let shape = match dims.as_slice() {
+        [one] => format!("({one},)"),
+        _ => format!("({})", dims.join(", ")),
+    };
+    let mut header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}");
+    // NumPy pads the header with spaces and a newline so the data starts on a
+    // 64-byte boundary.
+    let unpadded = 10 + header.len() + 1;
+    header.push_str(&" ".repeat(unpadded.next_multiple_of(64) - unpadded));
+    header.push('\n');
+    let mut bytes = Vec::with_capacity(10 + header.len() + data.len());
+    bytes.extend_from_slice(b"\x93NUMPY\x01\x00");
+    bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    bytes.extend_from_slice(header.as_bytes());
+    bytes.extend_from_slice(&data);
+    NpyMember { name, bytes }
+}
+
+/// A zip archive of uncompressed ("stored") members, which is what `numpy.savez` writes.
+fn stored_zip(members: &[NpyMember]) -> Result<Vec<u8>> {
+    let mut out = Vec::new();
+    let mut central = Vec::new();
+    for member in members {
+        let size = u32::try_from(member.bytes.len()).map_err(|_| DatasetError::TooLargeForNpz {
+            name: member.name,
+            bytes: member.bytes.len() as u64,
+        })?;
+        let offset = u32::try_from(out.len()).map_err(|_| DatasetError::TooLargeForNpz {
+            name: member.name,
+            bytes: out.len() as u64,
+        })?;
+        let file_name = format!("{}.npy", member.name);
+        let crc = crc32fast::hash(&member.bytes);
+        // Fields shared by the local header and the central directory entry:
+        // version needed 2.0, no flags, method 0 (stored), DOS time and date 0.
+        let mut common = Vec::new();
+        common.extend_from_slice(&20u16.to_le_bytes());
+        common.extend_from_slice(&0u16.to_le_bytes());
+        common.extend_from_slice(&0u16.to_le_bytes());
+        common.extend_from_slice(&0u16.to_le_bytes());
+        common.extend_from_slice(&0u16.to_le_bytes());
+        common.extend_from_slice(&crc.to_le_bytes());
+        common.extend_from_slice(&size.to_le_bytes());
+        common.extend_from_slice(&size.to_le_bytes());
+        common.extend_from_slice(&(file_name.len() as u16).to_le_bytes());
+        common.extend_from_slice(&0u16.to_le_bytes());
+
+        out.extend_from_slice(&0x0403_4b50u32.to_le_bytes());
+        out.extend_from_slice(&common);
+        out.extend_from_slice(file_name.as_bytes());
+        out.extend_from_slice(&member.bytes);
+
+        central.extend_from_slice(&0x0201_4b50u32.to_le_bytes());
+        central.extend_from_slice(&20u16.to_le_bytes()); // version made by
+        central.extend_from_slice(&common);
+        central.extend_from_slice(&0u16.to_le_bytes()); // comment length
+        central.extend_from_slice(&0u16.to_le_bytes()); // disk number
+        central.extend_from_slice(&0u16.to_le_bytes()); // internal attributes
+        central.extend_from_slice(&0u32.to_le_bytes()); // external attributes
+        central.extend_from_slice(&offset.to_le_bytes());
+        central.extend_from_slice(file_name.as_bytes());
+    }
+    let central_offset = u32::try_from(out.len()).map_err(|_| DatasetError::TooLargeForNpz {
+        name: "archive",
+        bytes: out.len() as u64,
+    })?;
+    let count = members.len() as u16;
+    out.extend_from_slice(&central);
+    out.extend_from_slice(&0x0605_4b50u32.to_le_bytes());
+    out.extend_from_slice(&0u16.to_le_bytes()); // this disk
+    out.extend_from_slice(&0u16.to_le_bytes()); // disk with the directory
+    out.extend_from_slice(&count.to_le_bytes());
+    out.extend_from_slice(&count.to_le_bytes());
+    out.extend_from_slice(&(central.len() as u32).to_le_bytes());
+    out.extend_from_slice(&central_offset.to_le_bytes());
+    out.extend_from_slice(&0u16.to_le_bytes()); // comment length
+    Ok(out)
+}
+
+/// Writes `bytes` to a temporary file beside `path`, flushes it to disk and
+/// renames it over `path`, so `path` is never seen half-written.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    let io = |action: &'static str, path: &Path| {
+        let path = path.to_owned();
+        move |source| DatasetError::Io {
+            action,
+            path,
+            source,
+        }
+    };
+    let file_name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let temp = path.with_file_name(format!(".{file_name}.tmp-{}", std::process::id()));
+    let result = (|| {
+        let mut file = std::fs::File::create(&temp).map_err(io("creating", &temp))?;
+        file.write_all(bytes).map_err(io("writing", &temp))?;
+        file.sync_all().map_err(io("syncing", &temp))?;
+        std::fs::rename(&temp, path).map_err(io("renaming into", path))
+    })();
+    if result.is_err() {
+        // Best effort: the temporary file is garbage after a failed write.
+        let _ = std::fs::remove_file(&temp);
+    }
+    result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tiny() -> Dataset {
+        let step = |t: f32| Step {
+            observation: [t, 0.0, 0.5, 0.0, 0.0, 0.0],
+            joint_positions: [0.0; JOINTS],
+            joint_velocities: [0.0; JOINTS],
+            action: [1.0, 0.0, -1.0],
+            action_index: 20,
+            reward: -1.0,
+            achieved_goal: [t, 0.0, 0.5],
+        };
+        Dataset {
+            meta: DatasetMeta {
+                scenario: "reach".into(),
+                behaviour: "noisy".into(),
+                seed: 7,
+                regions: vec![Region {
+                    name: 'A',
+                    centre: [0.0, 0.0, 0.25],
+                    radius: 0.05,
+                }],
+                goal_range: ([-0.15, -0.15, 0.0], [0.15, 0.15, 0.3]),
+                success_distance: 0.05,
+                max_episode_steps: 50,
+                action_scale: 0.05,
+                action_table: vec![[-1.0, 0.0, 1.0]],
+            },
+            episodes: vec![Episode {
+                desired_goal: [0.1, 0.0, 0.2],
+                steps: vec![step(0.0), step(0.5)],
+                final_observation: [1.0, 0.0, 0.5, 0.0, 0.0, 0.0],
+                final_joint_positions: [0.0; JOINTS],
+                terminated: true,
+                truncated: false,
+                region_entered: Some(0),
+            }],
+        }
+    }
+
+    fn hex(bytes: &[u8]) -> String {
+        bytes.iter().map(|b| format!("{b:02x}")).collect()
+    }
+
+    #[test]
+    fn test_emit_golden_header() {
+        let bytes = tiny().to_bytes();
+        // magic, version 1, payload length, CRC-32 of the payload.
+        assert_eq!(hex(&bytes[..8]), "4d56444154410d0a");
+        assert_eq!(hex(&bytes[8..12]), "01000000");
+        let length = u64::from_le_bytes(bytes[12..20].try_into().unwrap());
+        assert_eq!(length as usize, bytes.len() - HEADER_LEN);
+        assert_eq!(
+            u32::from_le_bytes(bytes[20..24].try_into().unwrap()),
+            crc32fast::hash(&bytes[HEADER_LEN..])
+        );
+    }
+
+    #[test]
+    fn test_emit_golden_payload() {
+        // Pins the postcard layout of the v1 types: a change here is a format change.
+        let bytes = tiny().to_bytes();
+        assert_eq!(hex(&bytes), GOLDEN_TINY);
+    }
+
+    const GOLDEN_TINY: &str = concat!(
+        "4d56444154410d0a010000006e010000000000009dbd4a11057265616368056e",
+        "6f6973790701014100000000000000000000803ecdcc4c3d9a9919be9a9919be",
+        "000000009a99193e9a99193e9a99993ecdcc4c3d32cdcc4c3d01000080bf0000",
+        "00000000803f01cdcccc3d00000000cdcc4c3e0200000000000000000000003f",
+        "0000000000000000000000000000000000000000000000000000000000000000",
+        "0000000000000000000000000000000000000000000000000000000000000000",
+        "000000000000803f00000000000080bf14000080bf0000000000000000000000",
+        "3f0000003f000000000000003f00000000000000000000000000000000000000",
+        "0000000000000000000000000000000000000000000000000000000000000000",
+        "00000000000000000000000000000000000000803f00000000000080bf140000",
+        "80bf0000003f000000000000003f0000803f000000000000003f000000000000",
+        "0000000000000000000000000000000000000000000000000000000000000000",
+        "000001000100",
+    );
+
+    #[test]
+    fn test_parse_round_trip() {
+        let dataset = tiny();
+        assert_eq!(Dataset::from_bytes(&dataset.to_bytes()).unwrap(), dataset);
+    }
+
+    #[test]
+    fn test_parse_rejects_bad_input() {
+        let good = tiny().to_bytes();
+        assert!(matches!(
+            Dataset::from_bytes(b"PK\x03\x04"),
+            Err(DatasetError::BadMagic { .. })
+        ));
+        let mut version = good.clone();
+        version[8] = 2;
+        assert!(matches!(
+            Dataset::from_bytes(&version),
+            Err(DatasetError::UnsupportedVersion { found: 2 })
+        ));
+        assert!(matches!(
+            Dataset::from_bytes(&good[..good.len() - 1]),
+            Err(DatasetError::Truncated { .. })
+        ));
+        assert!(matches!(
+            Dataset::from_bytes(&good[..HEADER_LEN - 1]),
+            Err(DatasetError::Truncated { .. })
+        ));
+        let mut longer = good.clone();
+        longer.push(0);
+        assert!(matches!(
+            Dataset::from_bytes(&longer),
+            Err(DatasetError::TrailingBytes { extra: 1 })
+        ));
+        let mut flipped = good.clone();
+        *flipped.last_mut().unwrap() ^= 1;
+        assert!(matches!(
+            Dataset::from_bytes(&flipped),
+            Err(DatasetError::ChecksumMismatch { .. })
+        ));
+    }
+
+    #[test]
+    fn test_write_read_atomic() {
+        let dir = std::env::temp_dir().join(format!("mv-dataset-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("tiny.mvd");
+        tiny().write(&path).unwrap();
+        assert_eq!(Dataset::read(&path).unwrap(), tiny());
+        // No temporary file is left beside it.
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
+        let missing = Dataset::read(&dir.join("missing.mvd")).unwrap_err();
+        assert!(missing.to_string().contains("missing.mvd"), "{missing}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn test_npy_header_golden() {
+        let member = npy("rewards", "<f4", &[2], vec![0; 8]);
+        let header = "{'descr': '<f4', 'fortran_order': False, 'shape': (2,), }";
+        assert_eq!(&member.bytes[..10], b"\x93NUMPY\x01\x00\x76\x00");
+        assert_eq!(&member.bytes[10..10 + header.len()], header.as_bytes());
+        assert_eq!(member.bytes.len(), 128 + 8);
+        assert_eq!(member.bytes[127], b'\n');
+    }
+
+    #[test]
+    fn test_npz_layout() {
+        let npz = tiny().to_npz().unwrap();
+        assert_eq!(&npz[..4], b"PK\x03\x04");
+        // End of central directory: nine members.
+        let eocd = &npz[npz.len() - 22..];
+        assert_eq!(&eocd[..4], b"PK\x05\x06");
+        assert_eq!(u16::from_le_bytes([eocd[10], eocd[11]]), 9);
+        // Each member is stored uncompressed, so its .npy bytes appear verbatim.
+        let find = |needle: &[u8]| npz.windows(needle.len()).position(|w| w == needle);
+        let terminals = find(b"terminals.npy").unwrap();
+        let timeouts = find(b"timeouts.npy").unwrap();
+        // terminals: the last step of a terminated episode, data after a 128-byte header.
+        let data = terminals + "terminals.npy".len() + 128;
+        assert_eq!(&npz[data..data + 2], &[0, 1]);
+        let data = timeouts + "timeouts.npy".len() + 128;
+        assert_eq!(&npz[data..data + 2], &[0, 0]);
+        assert!(find(b"'shape': (2, 6)").is_some());
+    }
 }
