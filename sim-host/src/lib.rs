@@ -1,2 +1,14 @@
 //! microvalue sim-host: the Panda reach simulation, data collection and evaluation.
+//!
+//! * [`panda`]: the Panda's modified-DH kinematics, limits and inverse kinematics;
+//! * [`arm`]: the rapier3d multibody built from the same table, with joint servos;
+//! * [`scenario`]: single-goal reach and multi-goal region layouts;
+//! * [`env`]: the gym-like environment (`reset`, `step`, state save / restore);
+//! * [`controller`]: the `Controller` interface and the behaviour policies.
 #![deny(missing_docs)]
+
+pub mod arm;
+pub mod controller;
+pub mod env;
+pub mod panda;
+pub mod scenario;
