@@ -39,8 +39,9 @@ use core::str::FromStr;
 
 /// Most regions a scenario can name (`A` to `Z`).
 pub const MAX_REGIONS: usize = 26;
-/// Most operators and region names in one expression.
-pub const MAX_NODES: usize = 32;
+/// Most operators and region names in one expression (enough for the union of
+/// all 26 regions: 26 names and 25 operators).
+pub const MAX_NODES: usize = 64;
 /// Deepest nesting of parentheses and `!` the parser accepts.
 pub const MAX_DEPTH: usize = 16;
 /// Longest canonical text of any expression (each node prints at most 3 characters
@@ -672,8 +673,9 @@ mod tests {
             TaskExpr::parse(&long).unwrap_err().kind,
             ParseErrorKind::TooLong
         );
-        let fits = ["A"; MAX_NODES / 2].join("|");
-        assert!(TaskExpr::parse(&fits).is_ok());
+        let every_region: Vec<String> = (b'A'..=b'Z').map(|c| char::from(c).to_string()).collect();
+        let all = TaskExpr::parse(&every_region.join("|")).unwrap();
+        assert_eq!(all.regions(MAX_REGIONS), RegionSet::all(MAX_REGIONS));
     }
 
     #[test]

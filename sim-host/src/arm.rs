@@ -75,8 +75,10 @@ pub struct PandaArm {
 impl PandaArm {
     /// Builds the arm at rest in `state`, with servo `gains`.
     pub fn new(state: &ArmState, gains: ServoGains) -> Self {
-        let mut world = PhysicsWorld::default();
-        world.gravity = Vector::new(0.0, 0.0, -9.81);
+        let mut world = PhysicsWorld {
+            gravity: Vector::new(0.0, 0.0, -9.81),
+            ..PhysicsWorld::default()
+        };
         world.integration_parameters.dt = PHYSICS_DT;
         // Two solver iterations instead of rapier's default four: the same step
         // response within 0.5 mm (README, "Speed") at about half the cost.
@@ -213,11 +215,11 @@ impl PandaArm {
         let gains = self.gains;
         for _ in 0..SUBSTEPS {
             let multibody = self.multibody_mut();
-            for i in 0..JOINTS {
+            for (i, &target) in target.iter().enumerate() {
                 let link = multibody.link_mut(i + 1).expect("seven links");
                 let q = link.joint.coords()[3];
                 let limit = panda::QD_MAX[i] as f32;
-                let error = target[i] - q;
+                let error = target - q;
                 let speed = (gains.position_gain * error.abs())
                     .min((2.0 * gains.deceleration[i] * error.abs()).sqrt())
                     .min(limit);

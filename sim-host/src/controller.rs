@@ -18,8 +18,8 @@ pub enum TaskSpec {
     Regions {
         /// The scenario's regions.
         regions: Vec<Region>,
-        /// The task over their names.
-        task: TaskExpr,
+        /// The task over their names (boxed: an expression is a few hundred bytes).
+        task: Box<TaskExpr>,
     },
 }
 
@@ -285,7 +285,7 @@ mod tests {
         for (i, a) in table.iter().enumerate() {
             assert_eq!(usize::from(nearest_table_index(a)), i);
         }
-        assert_eq!(nearest_table_index(&[0.49, -0.51, 7.0]), 9 + 0 + 2);
+        assert_eq!(nearest_table_index(&[0.49, -0.51, 7.0]), 9 + 2);
     }
 
     #[test]
@@ -308,7 +308,7 @@ mod tests {
         ];
         let spec = |t: &str| TaskSpec::Regions {
             regions: regions.clone(),
-            task: t.parse().unwrap(),
+            task: Box::new(t.parse().unwrap()),
         };
         assert_eq!(Oracle.act(&obs, &spec("A|B")), [0.0, 0.0, -1.0]);
         assert_eq!(Oracle.act(&obs, &spec("!A")), [0.0, 0.0, 1.0]);

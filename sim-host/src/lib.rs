@@ -4,11 +4,15 @@
 //! * [`arm`]: the rapier3d multibody built from the same table, with joint servos;
 //! * [`scenario`]: single-goal reach and multi-goal region layouts;
 //! * [`env`]: the gym-like environment (`reset`, `step`, state save / restore);
-//! * [`controller`]: the `Controller` interface and the behaviour policies.
+//! * [`controller`]: the `Controller` interface and the behaviour policies;
+//! * [`collect`]: datasets from behaviour policies, parallel and thread-count independent;
+//! * [`evaluate`]: success rates with confidence intervals.
 #![deny(missing_docs)]
 
 pub mod arm;
+pub mod collect;
 pub mod controller;
 pub mod env;
+pub mod evaluate;
 pub mod panda;
 pub mod scenario;

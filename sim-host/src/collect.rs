@@ -1,0 +1,203 @@
+//! Data collection: run a behaviour policy for many episodes into a dataset.
+//!
+//! Episode `i` is simulated from seeds derived from `(seed, i)` alone, so the
+//! dataset is the same whatever the number of threads.
+use microvalue_runtime::task::TaskExpr;
+use microvalue_trainer::dataset::{self, Dataset, DatasetMeta, Episode};
+use rayon::prelude::*;
+
+use crate::controller::{self, Controller, TaskSpec};
+use crate::env::{EnvConfig, ReachEnv};
+use crate::scenario::{self, Scenario};
+
+/// The seeds of episode `index` of a run seeded `seed`: one for the environment,
+/// one for the controller (SplitMix64 of the pair, so nearby seeds decorrelate).
+pub fn episode_seeds(seed: u64, index: u64) -> (u64, u64) {
+    let base = splitmix64(seed ^ splitmix64(index));
+    (splitmix64(base), splitmix64(base ^ 0x5851_f42d_4c95_7f2d))
+}
+
+fn splitmix64(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// The task a behaviour is given in `scenario` during collection: reach its goal,
+/// or (multi-goal) enter any region; behaviours aim at the episode's desired goal.
+pub fn collection_task(scenario: &Scenario) -> TaskSpec {
+    match scenario {
+        Scenario::Reach => TaskSpec::Reach,
+        Scenario::Regions(regions) => {
+            let names: Vec<String> = regions.iter().map(|r| r.name.to_string()).collect();
+            TaskSpec::Regions {
+                regions: regions.clone(),
+                // At most 26 names and 25 `|`: within TaskExpr's capacity.
+                task: Box::new(TaskExpr::parse(&names.join("|")).expect("region names parse")),
+            }
+        }
+    }
+}
+
+/// Runs one episode of `controller` from the seeds of episode `index`, recording it.
+pub fn run_episode(
+    env: &mut ReachEnv,
+    controller: &mut dyn Controller,
+    task: &TaskSpec,
+    seed: u64,
+    index: u64,
+) -> Episode {
+    let (env_seed, controller_seed) = episode_seeds(seed, index);
+    let mut obs = env.reset(env_seed);
+    controller.reset(controller_seed);
+    let mut steps = Vec::with_capacity(env.config().max_episode_steps as usize);
+    loop {
+        let action =
+            controller
+                .act(&obs, task)
+                .map(|a| if a.is_nan() { 0.0 } else { a.clamp(-1.0, 1.0) });
+        let step = env.step(action);
+        steps.push(dataset::Step {
+            observation: obs.observation,
+            joint_positions: obs.joint_positions,
+            joint_velocities: obs.joint_velocities,
+            action,
+            action_index: controller::nearest_table_index(&action),
+            reward: goal_reward(env, &step.observation.achieved_goal, &obs.desired_goal),
+            achieved_goal: step.observation.achieved_goal,
+        });
+        obs = step.observation;
+        if step.terminated || step.truncated {
+            return Episode {
+                desired_goal: obs.desired_goal,
+                steps,
+                final_observation: obs.observation,
+                final_joint_positions: obs.joint_positions,
+                terminated: step.terminated,
+                truncated: step.truncated,
+                region_entered: step.info.region_entered,
+            };
+        }
+    }
+}
+
+/// The dataset's reward: sparse, for the episode's desired goal (FORMAT.md).
+fn goal_reward(env: &ReachEnv, achieved: &[f32; 3], desired: &[f32; 3]) -> f32 {
+    if scenario::distance(achieved, desired) < env.config().success_distance {
+        0.0
+    } else {
+        -1.0
+    }
+}
+
+/// Collects `episodes` episodes of the controller `make_controller` builds, in
+/// parallel over rayon's threads, calling `progress` after each episode.
+pub fn collect<C, F>(
+    config: &EnvConfig,
+    scenario: &Scenario,
+    behaviour: &str,
+    make_controller: F,
+    episodes: u64,
+    seed: u64,
+    progress: &(dyn Fn() + Sync),
+) -> Dataset
+where
+    C: Controller,
+    F: Fn() -> C + Sync,
+{
+    let task = collection_task(scenario);
+    let episodes = (0..episodes)
+        .into_par_iter()
+        .map_init(
+            || {
+                (
+                    ReachEnv::new(config.clone(), scenario.clone()),
+                    make_controller(),
+                )
+            },
+            |(env, controller), index| {
+                let episode = run_episode(env, controller, &task, seed, index);
+                progress();
+                episode
+            },
+        )
+        .collect();
+    Dataset {
+        meta: DatasetMeta {
+            scenario: scenario.name(),
+            behaviour: behaviour.to_owned(),
+            seed,
+            regions: scenario.region_list().to_vec(),
+            goal_range: (scenario::GOAL_MIN, scenario::GOAL_MAX),
+            success_distance: config.success_distance,
+            max_episode_steps: config.max_episode_steps,
+            action_scale: config.action_scale,
+            action_table: controller::action_table(),
+        },
+        episodes,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controller::{NoisyReacher, NoisyReacherSettings};
+
+    fn small(threads: usize, scenario: &Scenario) -> Dataset {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            collect(
+                &EnvConfig::default(),
+                scenario,
+                "noisy",
+                || NoisyReacher::new(NoisyReacherSettings::default()),
+                6,
+                11,
+                &|| {},
+            )
+        })
+    }
+
+    #[test]
+    fn output_is_identical_for_any_thread_count() {
+        let scenario = Scenario::regions4(0);
+        let one = small(1, &scenario);
+        assert_eq!(one.to_bytes(), small(3, &scenario).to_bytes());
+        assert_eq!(one.episodes.len(), 6);
+    }
+
+    #[test]
+    fn episodes_are_consistent_records() {
+        let data = small(2, &Scenario::Reach);
+        let table = controller::action_table();
+        for e in &data.episodes {
+            assert!(e.terminated != e.truncated);
+            assert!(e.steps.len() <= 50);
+            for (t, s) in e.steps.iter().enumerate() {
+                // The noisy behaviour executes table entries exactly.
+                assert_eq!(s.action, table[usize::from(s.action_index)]);
+                let next = e
+                    .steps
+                    .get(t + 1)
+                    .map_or(&e.final_observation, |n| &n.observation);
+                assert_eq!(s.achieved_goal, next[..3]);
+                let last = t + 1 == e.steps.len();
+                assert_eq!(s.reward == 0.0, last && e.terminated);
+            }
+        }
+    }
+
+    #[test]
+    fn episode_seeds_differ() {
+        let mut seen = std::collections::HashSet::new();
+        for seed in 0..20 {
+            for index in 0..20 {
+                assert!(seen.insert(episode_seeds(seed, index)));
+            }
+        }
+    }
+}
