@@ -1,0 +1,443 @@
+//! The dataset seen as WVF training data: transitions, the goal buffer, normalisation and the
+//! extended reward of every head.
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::dataset::{Dataset, ACTION_DIM, GOAL_DIM, OBS_DIM};
+use crate::{Result, TrainerError};
+
+/// Width of a WVF state-goal input: normalised observation, normalised goal, and their
+/// difference in position (which lets one network generalise across goals).
+pub const STATE_GOAL_DIM: usize = OBS_DIM + 2 * GOAL_DIM;
+
+/// One head of a WVF network: the task whose terminal rewards it learns.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Head {
+    /// Single-goal reach: reaching the goal is the task.
+    Reach,
+    /// The base task of one target region: entering it gives R_MAX, entering another R_MIN.
+    Region(char),
+    /// Every region gives R_MAX (the SUP task that NOT needs).
+    Sup,
+    /// Every region gives R_MIN (the INF task that NOT needs).
+    Inf,
+}
+
+impl Head {
+    /// Short name used in manifests and reports.
+    pub fn name(&self) -> String {
+        match self {
+            Head::Reach => "reach".into(),
+            Head::Region(c) => c.to_string(),
+            Head::Sup => "SUP".into(),
+            Head::Inf => "INF".into(),
+        }
+    }
+}
+
+/// The reward constants of the extended reward (METHOD.md section 4).
+///
+/// Every non-terminal step costs 1 (the dataset's sparse reward), ending in a desired goal gives
+/// R_MAX = 0 and ending in an undesired one R_MIN = -1 / (1 - gamma), the value of wandering
+/// forever, so every return lies in [R_MIN, R_MAX]. R_bar_MIN = min(R_MIN, (R_MIN - R_MAX) * D)
+/// with D the diameter in steps (goal-range diagonal over the step length).
+///
+/// Measured: with the same rewards scaled by (1 - gamma) (step -0.02, R_MIN = -1) offline DQN's
+/// values drifted upwards without bound on the point world, because the difference between
+/// neighbouring actions (0.02) was below the network's fitting noise; at step -1 they converge.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Rewards {
+    /// Reward of ending in a desired goal.
+    pub r_max: f32,
+    /// Reward of ending in an undesired goal.
+    pub r_min: f32,
+    /// Reward of every other step.
+    pub step: f32,
+    /// Extended reward of ending anywhere but the conditioning goal.
+    pub r_bar_min: f32,
+    /// Distance below which an achieved position is the conditioning goal (metres).
+    pub goal_tolerance: f32,
+}
+
+impl Rewards {
+    /// The constants for `dataset` at discount `gamma`.
+    pub fn for_dataset(dataset: &Dataset, gamma: f32) -> Self {
+        let (lo, hi) = dataset.meta.goal_range;
+        let diagonal = (0..GOAL_DIM)
+            .map(|i| (hi[i] - lo[i]).powi(2))
+            .sum::<f32>()
+            .sqrt();
+        let diameter = (diagonal / dataset.meta.action_scale.max(1e-6))
+            .ceil()
+            .max(1.0);
+        let step = -1.0;
+        let (r_max, r_min) = (0.0, step / (1.0 - gamma));
+        Rewards {
+            r_max,
+            r_min,
+            step,
+            r_bar_min: f32::min(r_min, (r_min - r_max) * diameter),
+            goal_tolerance: dataset.meta.success_distance,
+        }
+    }
+
+    /// Terminal reward of `head` for an episode that ended in region `region` at the
+    /// conditioning goal.
+    fn terminal(&self, head: Head, region: Option<char>) -> f32 {
+        match head {
+            Head::Reach | Head::Sup => self.r_max,
+            Head::Inf => self.r_min,
+            Head::Region(c) if region == Some(c) => self.r_max,
+            Head::Region(_) => self.r_min,
+        }
+    }
+}
+
+/// Per-dimension affine normalisation of observations (goals use the position part).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Normaliser {
+    /// Mean of each observation dimension.
+    pub mean: [f32; OBS_DIM],
+    /// Standard deviation of each observation dimension (at least 1e-3).
+    pub std: [f32; OBS_DIM],
+}
+
+impl Normaliser {
+    fn fit(observations: &[[f32; OBS_DIM]]) -> Self {
+        let n = observations.len().max(1) as f64;
+        let mut mean = [0.0f32; OBS_DIM];
+        let mut std = [0.0f32; OBS_DIM];
+        for d in 0..OBS_DIM {
+            let m = observations.iter().map(|o| o[d] as f64).sum::<f64>() / n;
+            let v = observations
+                .iter()
+                .map(|o| (o[d] as f64 - m).powi(2))
+                .sum::<f64>()
+                / n;
+            mean[d] = m as f32;
+            std[d] = (v.sqrt() as f32).max(1e-3);
+        }
+        Normaliser { mean, std }
+    }
+
+    /// Normalised observation.
+    pub fn observation(&self, obs: &[f32; OBS_DIM]) -> [f32; OBS_DIM] {
+        std::array::from_fn(|d| (obs[d] - self.mean[d]) / self.std[d])
+    }
+
+    /// Appends the network input of state `obs` and goal `goal` to `out`.
+    pub fn push_state_goal(
+        &self,
+        obs: &[f32; OBS_DIM],
+        goal: &[f32; GOAL_DIM],
+        out: &mut Vec<f32>,
+    ) {
+        let o = self.observation(obs);
+        let g: [f32; GOAL_DIM] = std::array::from_fn(|d| (goal[d] - self.mean[d]) / self.std[d]);
+        out.extend_from_slice(&o);
+        out.extend_from_slice(&g);
+        out.extend((0..GOAL_DIM).map(|d| g[d] - o[d]));
+    }
+}
+
+/// The dataset flattened into transitions, with the goal buffer.
+#[derive(Clone, Debug)]
+pub struct WvfData {
+    /// s_t.
+    pub obs: Vec<[f32; OBS_DIM]>,
+    /// s_{t+1}.
+    pub next_obs: Vec<[f32; OBS_DIM]>,
+    /// Continuous action a_t.
+    pub action: Vec<[f32; ACTION_DIM]>,
+    /// Index of a_t in the action table.
+    pub action_index: Vec<u8>,
+    /// phi(s_{t+1}).
+    pub achieved: Vec<[f32; GOAL_DIM]>,
+    /// Whether s_{t+1} is absorbing (the episode terminated there).
+    pub terminal: Vec<bool>,
+    /// Name of the region s_{t+1} lies in, for terminal transitions of a regions scenario.
+    pub region: Vec<Option<char>>,
+    /// One past the last transition of each transition's episode.
+    pub episode_end: Vec<usize>,
+    /// The final achieved goal of each transition's episode, when it terminated.
+    pub episode_goal: Vec<Option<[f32; GOAL_DIM]>>,
+    /// Goal buffer: the terminal achieved states of the data.
+    pub goals: Vec<[f32; GOAL_DIM]>,
+    /// Region of each buffer goal (regions scenario).
+    pub goal_regions: Vec<Option<char>>,
+    /// The heads trained for this scenario.
+    pub heads: Vec<Head>,
+    /// Observation normalisation fitted on the data.
+    pub normaliser: Normaliser,
+    /// Reward constants.
+    pub rewards: Rewards,
+    /// Size of the discrete action table.
+    pub actions: usize,
+}
+
+/// How training goals are drawn for each sampled transition.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GoalSampling {
+    /// Probability of a hindsight goal from the transition's own episode (reach: a future
+    /// achieved position; regions: the episode's terminal state); otherwise a uniform draw from
+    /// the goal buffer.
+    pub hindsight: f32,
+}
+
+/// A sampled training batch, flattened row-major.
+#[derive(Clone, Debug, Default)]
+pub struct Batch {
+    /// Rows of [`STATE_GOAL_DIM`]: (s_t, g).
+    pub state_goal: Vec<f32>,
+    /// Rows of [`STATE_GOAL_DIM`]: (s_{t+1}, g).
+    pub next_state_goal: Vec<f32>,
+    /// Rows of `OBS_DIM`: normalised s_t.
+    pub obs: Vec<f32>,
+    /// Rows of `OBS_DIM`: normalised s_{t+1}.
+    pub next_obs: Vec<f32>,
+    /// Action table index of each row.
+    pub action_index: Vec<i64>,
+    /// Rows of `ACTION_DIM`: continuous actions.
+    pub action: Vec<f32>,
+    /// Rows of `heads`: extended reward of each head.
+    pub reward: Vec<f32>,
+    /// Rows of `heads`: gamma when s_{t+1} continues the episode for that goal, else 0.
+    pub discount: Vec<f32>,
+}
+
+impl WvfData {
+    /// Flattens `dataset` for discount `gamma`; fails if it has no transitions or no terminal
+    /// states.
+    pub fn new(dataset: &Dataset, gamma: f32) -> Result<Self> {
+        let regions = &dataset.meta.regions;
+        let heads: Vec<Head> = if regions.is_empty() {
+            vec![Head::Reach]
+        } else {
+            regions
+                .iter()
+                .map(|r| Head::Region(r.name))
+                .chain([Head::Sup, Head::Inf])
+                .collect()
+        };
+        let actions = dataset.meta.action_table.len();
+        if actions == 0 {
+            return Err(TrainerError::BadDataset("the action table is empty".into()));
+        }
+        let mut data = WvfData {
+            obs: vec![],
+            next_obs: vec![],
+            action: vec![],
+            action_index: vec![],
+            achieved: vec![],
+            terminal: vec![],
+            region: vec![],
+            episode_end: vec![],
+            episode_goal: vec![],
+            goals: vec![],
+            goal_regions: vec![],
+            heads,
+            normaliser: Normaliser {
+                mean: [0.0; OBS_DIM],
+                std: [1.0; OBS_DIM],
+            },
+            rewards: Rewards::for_dataset(dataset, gamma),
+            actions,
+        };
+        for (e, episode) in dataset.episodes.iter().enumerate() {
+            let n = episode.steps.len();
+            if n == 0 {
+                continue;
+            }
+            let start = data.obs.len();
+            let region_name = match episode.region_entered {
+                Some(i) => Some(regions.get(i as usize).map(|r| r.name).ok_or_else(|| {
+                    TrainerError::BadDataset(format!(
+                        "episode {e} entered region {i} of {}",
+                        regions.len()
+                    ))
+                })?),
+                None => None,
+            };
+            let final_goal = episode
+                .terminated
+                .then(|| episode.steps[n - 1].achieved_goal);
+            for (t, step) in episode.steps.iter().enumerate() {
+                if step.action_index as usize >= actions {
+                    return Err(TrainerError::BadDataset(format!(
+                        "episode {e} step {t}: action index {} outside the table of {actions}",
+                        step.action_index
+                    )));
+                }
+                let last = t + 1 == n;
+                data.obs.push(step.observation);
+                data.next_obs.push(if last {
+                    episode.final_observation
+                } else {
+                    episode.steps[t + 1].observation
+                });
+                data.action.push(step.action);
+                data.action_index.push(step.action_index);
+                data.achieved.push(step.achieved_goal);
+                let terminal = last && episode.terminated;
+                data.terminal.push(terminal);
+                data.region.push(if terminal { region_name } else { None });
+                data.episode_goal.push(final_goal);
+            }
+            data.episode_end.extend(std::iter::repeat_n(start + n, n));
+            if let Some(goal) = final_goal {
+                data.goals.push(goal);
+                data.goal_regions.push(region_name);
+            }
+        }
+        if data.obs.is_empty() {
+            return Err(TrainerError::BadDataset("no transitions".into()));
+        }
+        if data.goals.is_empty() {
+            return Err(TrainerError::BadDataset(
+                "no episode terminated, so the goal buffer is empty".into(),
+            ));
+        }
+        data.normaliser = Normaliser::fit(&data.obs);
+        Ok(data)
+    }
+
+    /// Number of transitions.
+    pub fn len(&self) -> usize {
+        self.obs.len()
+    }
+
+    /// Whether there are no transitions (never true for a constructed value).
+    pub fn is_empty(&self) -> bool {
+        self.obs.is_empty()
+    }
+
+    fn is_regions(&self) -> bool {
+        !matches!(self.heads[..], [Head::Reach])
+    }
+
+    /// Draws a training goal for transition `i`.
+    fn sample_goal(&self, i: usize, sampling: GoalSampling, rng: &mut impl Rng) -> [f32; GOAL_DIM] {
+        if rng.random::<f32>() < sampling.hindsight {
+            if self.is_regions() {
+                if let Some(goal) = self.episode_goal[i] {
+                    return goal;
+                }
+            } else {
+                return self.achieved[rng.random_range(i..self.episode_end[i])];
+            }
+        }
+        self.goals[rng.random_range(0..self.goals.len())]
+    }
+
+    /// Extended reward and discount of transition `i` under goal `goal`, for every head.
+    ///
+    /// Reach: termination depends on the goal (the episode stops when the tool is within the
+    /// success distance of it), so reaching `goal` is terminal with R_MAX, and the data's stops
+    /// at other episodes' goals are not terminal for `goal` (the simulator would have gone on):
+    /// they bootstrap from s_{t+1} like any step. Regions: the regions are absorbing whatever
+    /// the goal; ending at `goal` gives the head's terminal reward, ending elsewhere R_bar_MIN.
+    fn extended_reward(
+        &self,
+        i: usize,
+        goal: &[f32; GOAL_DIM],
+        gamma: f32,
+        reward: &mut Vec<f32>,
+        discount: &mut Vec<f32>,
+    ) {
+        let r = &self.rewards;
+        let at_goal = distance(&self.achieved[i], goal) < r.goal_tolerance;
+        let terminal = if self.is_regions() {
+            self.terminal[i]
+        } else {
+            at_goal
+        };
+        for &head in &self.heads {
+            if !terminal {
+                reward.push(r.step);
+                discount.push(gamma);
+            } else if at_goal {
+                reward.push(r.terminal(head, self.region[i]));
+                discount.push(0.0);
+            } else {
+                reward.push(r.r_bar_min);
+                discount.push(0.0);
+            }
+        }
+    }
+
+    /// Samples `size` transitions with goals.
+    pub fn sample(
+        &self,
+        size: usize,
+        sampling: GoalSampling,
+        gamma: f32,
+        rng: &mut impl Rng,
+    ) -> Batch {
+        let mut batch = Batch::default();
+        for _ in 0..size {
+            let i = rng.random_range(0..self.len());
+            let goal = self.sample_goal(i, sampling, rng);
+            let norm = &self.normaliser;
+            norm.push_state_goal(&self.obs[i], &goal, &mut batch.state_goal);
+            norm.push_state_goal(&self.next_obs[i], &goal, &mut batch.next_state_goal);
+            batch.obs.extend_from_slice(&norm.observation(&self.obs[i]));
+            batch
+                .next_obs
+                .extend_from_slice(&norm.observation(&self.next_obs[i]));
+            batch.action_index.push(self.action_index[i] as i64);
+            batch.action.extend_from_slice(&self.action[i]);
+            self.extended_reward(i, &goal, gamma, &mut batch.reward, &mut batch.discount);
+        }
+        batch
+    }
+
+    /// A goal set for acting in the regions scenario: up to `per_region` buffer goals of each
+    /// region, spread out by farthest-point selection (deterministic: it starts from the first
+    /// buffer goal of the region).
+    pub fn goal_set(&self, per_region: usize) -> Vec<[f32; GOAL_DIM]> {
+        let mut names: Vec<char> = self.goal_regions.iter().flatten().copied().collect();
+        names.sort_unstable();
+        names.dedup();
+        let mut set = Vec::new();
+        for name in names {
+            let members: Vec<[f32; GOAL_DIM]> = self
+                .goals
+                .iter()
+                .zip(&self.goal_regions)
+                .filter(|(_, r)| **r == Some(name))
+                .map(|(g, _)| *g)
+                .collect();
+            set.extend(farthest_points(&members, per_region));
+        }
+        set
+    }
+}
+
+/// Euclidean distance between two positions.
+pub fn distance(a: &[f32; GOAL_DIM], b: &[f32; GOAL_DIM]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f32>()
+        .sqrt()
+}
+
+fn farthest_points(points: &[[f32; GOAL_DIM]], k: usize) -> Vec<[f32; GOAL_DIM]> {
+    let mut chosen: Vec<[f32; GOAL_DIM]> = Vec::new();
+    let mut nearest = vec![f32::INFINITY; points.len()];
+    while chosen.len() < k.min(points.len()) {
+        let next = if chosen.is_empty() {
+            0
+        } else {
+            (0..points.len())
+                .max_by(|&a, &b| nearest[a].total_cmp(&nearest[b]))
+                .unwrap_or(0)
+        };
+        let p = points[next];
+        for (d, q) in nearest.iter_mut().zip(points) {
+            *d = d.min(distance(&p, q));
+        }
+        chosen.push(p);
+    }
+    chosen
+}

@@ -1,0 +1,190 @@
+//! Offline DQN and discrete BCQ over the action table (METHOD.md section 4).
+//!
+//! Both learn `Q_bar(s, g, .)` for every head at once: the network maps a state-goal input to
+//! `heads x actions` values. Targets come from a target network copied every
+//! `target_every` steps:
+//!
+//! * DQN: `y = r_bar + gamma (1 - done) max_a' Q_target(s', g, a')`;
+//! * BCQ: `a' = argmax over A(s') of Q(s', g, .)` with `A(s') = { a : G(a|s') / max G(.|s') >= tau }`
+//!   and `y = r_bar + gamma (1 - done) Q_target(s', g, a')`, where the behaviour model `G(a | s)`
+//!   is trained by cross-entropy on the data's actions alongside.
+//!
+//! The Q loss is Huber (delta 1) averaged over the batch and the heads.
+use burn::module::Module;
+use burn::nn::loss::{
+    CrossEntropyLoss, CrossEntropyLossConfig, HuberLoss, HuberLossConfig, Reduction,
+};
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::tensor::activation::softmax;
+use burn::tensor::{Device, Int, Tensor, TensorData};
+
+use super::data::{WvfData, STATE_GOAL_DIM};
+use super::policy::ModelInfo;
+use super::{Algo, WvfConfig};
+use crate::checkpoint::{TrainState, Weights};
+use crate::dataset::OBS_DIM;
+use crate::mlp::{Mlp, MlpShape};
+use crate::training::{step_rng, Learner};
+use crate::Result;
+
+use super::nets::{
+    load_module, load_optimiser, module_bytes, optimiser_bytes, state_blob, tensor2,
+};
+
+/// Offline DQN (`behaviour` absent) or discrete BCQ (`behaviour` present).
+pub struct DiscreteLearner {
+    data: WvfData,
+    config: WvfConfig,
+    info: ModelInfo,
+    device: Device,
+    q: Mlp,
+    target: Mlp,
+    q_opt: ModuleOptimizer,
+    behaviour: Option<(Mlp, ModuleOptimizer)>,
+    huber: HuberLoss,
+    cross_entropy: CrossEntropyLoss,
+}
+
+impl DiscreteLearner {
+    /// A learner with freshly initialised networks (seeded by `config.seed`).
+    pub fn new(data: WvfData, config: WvfConfig, info: ModelInfo) -> Self {
+        let device = crate::backend::training_device();
+        device.seed(config.seed);
+        let q_shape = MlpShape {
+            input: STATE_GOAL_DIM,
+            hidden: config.hidden.clone(),
+            output: data.heads.len() * data.actions,
+        };
+        let q = Mlp::new(&q_shape, &device);
+        let target = q.valid();
+        let behaviour = (config.algo == Algo::Bcq).then(|| {
+            let shape = MlpShape {
+                input: OBS_DIM,
+                hidden: config.hidden.clone(),
+                output: data.actions,
+            };
+            (Mlp::new(&shape, &device), AdamConfig::new().init())
+        });
+        DiscreteLearner {
+            data,
+            info,
+            q,
+            target,
+            q_opt: AdamConfig::new().init(),
+            behaviour,
+            huber: HuberLossConfig::new(1.0).init(),
+            cross_entropy: CrossEntropyLossConfig::new().init(&device),
+            device,
+            config,
+        }
+    }
+}
+
+impl Learner for DiscreteLearner {
+    fn train_step(&mut self, step: u64) -> Result<f32> {
+        let mut rng = step_rng(self.config.seed, step);
+        let (b, h, a) = (self.config.batch, self.data.heads.len(), self.data.actions);
+        let batch = self
+            .data
+            .sample(b, self.config.goal_sampling, self.config.gamma, &mut rng);
+        let device = &self.device;
+        let plain = device.clone().inner();
+
+        let x = tensor2(batch.state_goal, b, STATE_GOAL_DIM, device);
+        let x_next = tensor2(batch.next_state_goal.clone(), b, STATE_GOAL_DIM, device);
+        let q_both = self.q.forward(Tensor::cat(vec![x, x_next], 0));
+        let q_now = q_both.clone().narrow(0, 0, b).reshape([b, h, a]);
+        let q_next_online = q_both.narrow(0, b, b).inner().reshape([b, h, a]);
+        let taken =
+            Tensor::<1, Int>::from_data(TensorData::new(batch.action_index.clone(), [b]), device)
+                .reshape([b, 1, 1])
+                .repeat_dim(1, h);
+        let q_taken = q_now.gather(2, taken).reshape([b, h]);
+
+        let q_next_target = self
+            .target
+            .forward(tensor2(batch.next_state_goal, b, STATE_GOAL_DIM, &plain))
+            .reshape([b, h, a]);
+        let next_value = match &self.behaviour {
+            None => q_next_target.max_dim(2),
+            Some((model, _)) => {
+                let logits = model
+                    .valid()
+                    .forward(tensor2(batch.next_obs, b, OBS_DIM, &plain));
+                let p = softmax(logits, 1);
+                let ratio = p.clone().div(p.max_dim(1));
+                let excluded = ratio
+                    .greater_equal_elem(self.config.bcq_tau)
+                    .bool_not()
+                    .reshape([b, 1, a])
+                    .repeat_dim(1, h);
+                let best = q_next_online.mask_fill(excluded, -1.0e9).argmax(2);
+                q_next_target.gather(2, best)
+            }
+        }
+        .reshape([b, h]);
+        let reward = tensor2(batch.reward, b, h, &plain);
+        let discount = tensor2(batch.discount, b, h, &plain);
+        let y = reward.add(discount.mul(next_value));
+        let q_loss = self.huber.forward(q_taken, y, Reduction::Mean);
+
+        let loss_value = q_loss.clone().into_scalar::<f32>();
+        let loss = match &self.behaviour {
+            None => q_loss,
+            Some((model, _)) => {
+                let logits = model.forward(tensor2(batch.obs, b, OBS_DIM, device));
+                let targets =
+                    Tensor::<1, Int>::from_data(TensorData::new(batch.action_index, [b]), device);
+                q_loss.add(self.cross_entropy.forward(logits, targets))
+            }
+        };
+        let mut grads = loss.backward();
+        let q_grads = GradientsParams::from_module(&mut grads, &self.q);
+        self.q = self.q_opt.step(self.config.lr, self.q.clone(), q_grads);
+        if let Some((model, opt)) = &mut self.behaviour {
+            let g = GradientsParams::from_module(&mut grads, model);
+            *model = opt.step(self.config.lr, model.clone(), g);
+        }
+        if (step + 1) % self.config.target_every == 0 {
+            self.target = self.q.valid();
+        }
+        Ok(loss_value)
+    }
+
+    fn state(&self) -> Result<TrainState> {
+        let mut state = vec![
+            ("q".to_string(), module_bytes(&self.q)?),
+            ("target".to_string(), module_bytes(&self.target)?),
+            ("q_opt".to_string(), optimiser_bytes(&self.q_opt)?),
+        ];
+        if let Some((model, opt)) = &self.behaviour {
+            state.push(("behaviour".into(), module_bytes(model)?));
+            state.push(("behaviour_opt".into(), optimiser_bytes(opt)?));
+        }
+        Ok(state)
+    }
+
+    fn restore(&mut self, state: TrainState) -> Result<()> {
+        self.q = load_module(self.q.clone(), state_blob(&state, "q")?)?;
+        self.target = load_module(self.target.clone(), state_blob(&state, "target")?)?;
+        self.q_opt = load_optimiser(state_blob(&state, "q_opt")?)?;
+        if let Some((model, opt)) = &mut self.behaviour {
+            *model = load_module(model.clone(), state_blob(&state, "behaviour")?)?;
+            *opt = load_optimiser(state_blob(&state, "behaviour_opt")?)?;
+        }
+        Ok(())
+    }
+
+    fn weights(&self) -> Weights {
+        let mut weights = Weights::default();
+        weights.insert_network("q", &self.q.to_dense());
+        if let Some((model, _)) = &self.behaviour {
+            weights.insert_network("behaviour", &model.to_dense());
+        }
+        weights
+    }
+
+    fn model_info(&self) -> serde_json::Value {
+        serde_json::to_value(&self.info).expect("model info encodes")
+    }
+}

@@ -1,0 +1,202 @@
+//! World Value Functions (METHOD.md section 4) learned offline from a dataset.
+//!
+//! A WVF `Q_bar(s, g, a)` is the value of ending at goal `g`. One network holds every head the
+//! scenario needs ([`Head`]): the single goal-conditioned WVF of reach, or one base WVF per region
+//! plus SUP and INF for the regions scenario, so one pass per goal gives every head's values.
+//!
+//! * [`data`]: transitions, the goal buffer (terminal achieved states of the data), hindsight
+//!   goal sampling and the extended reward;
+//! * [`discrete`]: offline DQN and discrete BCQ over the action table;
+//! * [`continuous`]: continuous BCQ (VAE generator, perturbation actor, twin critics);
+//! * [`compose`]: OR / AND / NOT of base WVFs at evaluation time, without retraining;
+//! * [`policy`]: a trained checkpoint as a policy: arg-max over actions of the max over goals.
+use serde::{Deserialize, Serialize};
+
+use crate::checkpoint::DatasetInfo;
+use crate::dataset::Dataset;
+use crate::training::{self, Learner, RunReport, RunSpec};
+use crate::{Result, TrainerError};
+
+pub mod compose;
+pub mod continuous;
+pub mod data;
+pub mod discrete;
+mod nets;
+pub mod policy;
+#[cfg(test)]
+mod synthetic;
+#[cfg(test)]
+mod tests;
+
+pub use data::{GoalSampling, Head, Rewards, WvfData};
+pub use policy::{ModelInfo, WvfPolicy};
+
+/// Which offline learner trains the WVF.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Algo {
+    /// Offline DQN over the action table.
+    Dqn,
+    /// Discrete BCQ over the action table.
+    Bcq,
+    /// Continuous BCQ over continuous actions.
+    Cbcq,
+}
+
+impl std::str::FromStr for Algo {
+    type Err = TrainerError;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "dqn" => Ok(Algo::Dqn),
+            "bcq" => Ok(Algo::Bcq),
+            "cbcq" => Ok(Algo::Cbcq),
+            other => Err(TrainerError::BadConfig(format!(
+                "unknown algorithm {other:?}: use dqn, bcq or cbcq"
+            ))),
+        }
+    }
+}
+
+impl std::fmt::Display for Algo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Algo::Dqn => "dqn",
+            Algo::Bcq => "bcq",
+            Algo::Cbcq => "cbcq",
+        })
+    }
+}
+
+/// Continuous-BCQ settings (METHOD.md section 4 defaults).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CbcqConfig {
+    /// Latent width of the VAE generator.
+    pub latent: usize,
+    /// Latent samples are clipped to `[-latent_clip, latent_clip]` when decoding.
+    pub latent_clip: f32,
+    /// Largest perturbation the actor adds, Phi.
+    pub phi: f32,
+    /// Candidate actions sampled per state, n.
+    pub candidates: usize,
+    /// Weight of the smaller twin critic in the target, lambda.
+    pub lambda: f32,
+}
+
+impl Default for CbcqConfig {
+    fn default() -> Self {
+        CbcqConfig {
+            latent: 6,
+            latent_clip: 0.5,
+            phi: 0.05,
+            candidates: 10,
+            lambda: 0.75,
+        }
+    }
+}
+
+/// Configuration of a WVF training run (everything but the number of steps, which may grow on
+/// resume).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WvfConfig {
+    /// The learner.
+    pub algo: Algo,
+    /// Seed of weights, batches and goals.
+    pub seed: u64,
+    /// Hidden widths of every network.
+    pub hidden: Vec<usize>,
+    /// Transitions per step.
+    pub batch: usize,
+    /// Adam learning rate.
+    pub lr: f64,
+    /// Discount.
+    pub gamma: f32,
+    /// Target networks are copied from the online ones every this many steps.
+    pub target_every: u64,
+    /// Discrete BCQ threshold tau.
+    pub bcq_tau: f32,
+    /// How training goals are drawn.
+    pub goal_sampling: GoalSampling,
+    /// Goals per region in the acting goal set (regions scenario).
+    pub goals_per_region: usize,
+    /// Continuous-BCQ settings.
+    pub cbcq: CbcqConfig,
+}
+
+impl WvfConfig {
+    /// The defaults for `algo`.
+    pub fn new(algo: Algo) -> Self {
+        WvfConfig {
+            algo,
+            seed: 0,
+            hidden: vec![64, 64],
+            batch: 256,
+            lr: 1e-3,
+            gamma: 0.98,
+            target_every: 500,
+            bcq_tau: 0.3,
+            goal_sampling: GoalSampling { hindsight: 0.5 },
+            goals_per_region: 4,
+            cbcq: CbcqConfig::default(),
+        }
+    }
+
+    fn check(&self) -> Result<()> {
+        let bad = |m: &str| Err(TrainerError::BadConfig(m.into()));
+        if self.batch == 0 {
+            return bad("batch must be at least 1");
+        }
+        if self.hidden.is_empty() || self.hidden.contains(&0) {
+            return bad("hidden widths must be non-empty and positive");
+        }
+        if !(0.0..1.0).contains(&self.gamma) {
+            return bad("gamma must lie in [0, 1)");
+        }
+        if !(0.0..=1.0).contains(&self.bcq_tau) {
+            return bad("bcq tau must lie in [0, 1]");
+        }
+        if self.target_every == 0 {
+            return bad("target_every must be at least 1");
+        }
+        if self.algo == Algo::Cbcq && self.cbcq.candidates == 0 {
+            return bad("continuous BCQ needs at least one candidate action");
+        }
+        Ok(())
+    }
+}
+
+/// Trains a WVF on `dataset` as `run` says (progress bar, checkpoints, resume), returning the
+/// run's report. `run.kind` and `run.config` are filled in from `config`.
+pub fn train(dataset: &Dataset, config: &WvfConfig, mut run: RunSpec) -> Result<RunReport> {
+    config.check()?;
+    let data = WvfData::new(dataset, config.gamma)?;
+    let goal_set = if data.heads == [Head::Reach] {
+        Vec::new()
+    } else {
+        data.goal_set(config.goals_per_region)
+    };
+    let info = policy::ModelInfo {
+        algo: config.algo,
+        heads: data.heads.clone(),
+        normaliser: data.normaliser.clone(),
+        action_table: dataset.meta.action_table.clone(),
+        goal_set,
+        rewards: data.rewards,
+        bcq_tau: (config.algo == Algo::Bcq).then_some(config.bcq_tau),
+        cbcq: (config.algo == Algo::Cbcq).then(|| config.cbcq.clone()),
+        regions: dataset.meta.regions.clone(),
+    };
+    run.kind = "wvf".into();
+    run.config = serde_json::to_value(config).expect("config encodes");
+    run.dataset = DatasetInfo::of(dataset);
+    let mut learner: Box<dyn Learner> = match config.algo {
+        Algo::Dqn | Algo::Bcq => {
+            Box::new(discrete::DiscreteLearner::new(data, config.clone(), info))
+        }
+        Algo::Cbcq => Box::new(continuous::ContinuousLearner::new(
+            data,
+            config.clone(),
+            info,
+        )),
+    };
+    training::run(learner.as_mut(), &run)
+}

@@ -1,0 +1,53 @@
+//! Small burn helpers the WVF learners share: tensors from host rows, and records as bytes.
+use burn::module::Module;
+use burn::optim::{AdamConfig, ModuleOptimizer};
+use burn::store::ModuleRecord;
+use burn::tensor::{Bytes, Device, Tensor, TensorData};
+
+use crate::checkpoint::TrainState;
+use crate::{Result, TrainerError};
+
+/// A `[rows, cols]` tensor from row-major host values.
+pub(crate) fn tensor2(values: Vec<f32>, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
+    Tensor::from_data(TensorData::new(values, [rows, cols]), device)
+}
+
+pub(crate) fn module_bytes<M: Module + Clone>(module: &M) -> Result<Vec<u8>> {
+    let bytes = module
+        .clone()
+        .into_record()
+        .into_bytes()
+        .map_err(|e| TrainerError::Record(e.to_string()))?;
+    Ok(bytes.to_vec())
+}
+
+pub(crate) fn load_module<M: Module>(module: M, bytes: &[u8]) -> Result<M> {
+    let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))
+        .map_err(|e| TrainerError::Record(e.to_string()))?;
+    module
+        .try_load_record(record)
+        .map_err(|e| TrainerError::Record(e.to_string()))
+}
+
+pub(crate) fn optimiser_bytes(optimiser: &ModuleOptimizer) -> Result<Vec<u8>> {
+    let bytes = optimiser
+        .into_bytes()
+        .map_err(|e| TrainerError::Record(e.to_string()))?;
+    Ok(bytes.to_vec())
+}
+
+/// An Adam optimiser (the trainer's only kind) with the state saved in `bytes`.
+pub(crate) fn load_optimiser(bytes: &[u8]) -> Result<ModuleOptimizer> {
+    AdamConfig::new()
+        .init()
+        .from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))
+        .map_err(|e| TrainerError::Record(e.to_string()))
+}
+
+pub(crate) fn state_blob<'a>(state: &'a TrainState, name: &str) -> Result<&'a [u8]> {
+    state
+        .iter()
+        .find(|(n, _)| n == name)
+        .map(|(_, b)| b.as_slice())
+        .ok_or_else(|| TrainerError::Record(format!("training state has no {name:?}")))
+}

@@ -1,0 +1,233 @@
+//! A trained WVF checkpoint as a policy: `pi(s) = argmax_a max_{g in G} Q(s, g, a)` for a goal
+//! (single-goal reach) or a composed task (regions).
+use std::path::Path;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
+
+use super::compose::{ComposeError, HeadValues, TaskFormula};
+use super::data::{Head, Normaliser, Rewards};
+use super::{Algo, CbcqConfig};
+use crate::checkpoint::Checkpoint;
+use crate::dataset::{Region, ACTION_DIM, GOAL_DIM, OBS_DIM};
+use crate::mlp::DenseNetwork;
+use crate::{Result, TrainerError};
+
+/// What acting needs beside the weights; stored in the checkpoint manifest's `model` field.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelInfo {
+    /// The learner that trained the model.
+    pub algo: Algo,
+    /// The heads of the network's output, in order.
+    pub heads: Vec<Head>,
+    /// Observation normalisation.
+    pub normaliser: Normaliser,
+    /// The discrete action table (the `q` network's outputs follow it).
+    pub action_table: Vec<[f32; ACTION_DIM]>,
+    /// The acting goal set G (regions scenario; empty for reach, whose goal comes with the task).
+    pub goal_set: Vec<[f32; GOAL_DIM]>,
+    /// Reward constants the model was trained with.
+    pub rewards: Rewards,
+    /// Discrete BCQ threshold, used at acting time too.
+    pub bcq_tau: Option<f32>,
+    /// Continuous BCQ settings.
+    pub cbcq: Option<CbcqConfig>,
+    /// The scenario's target regions.
+    pub regions: Vec<Region>,
+}
+
+enum Networks {
+    Discrete {
+        q: DenseNetwork,
+        behaviour: Option<(DenseNetwork, f32)>,
+    },
+    Continuous {
+        critic: DenseNetwork,
+        actor: DenseNetwork,
+        decoder: DenseNetwork,
+        config: CbcqConfig,
+        rng: ChaCha8Rng,
+    },
+}
+
+/// A WVF policy loaded from a checkpoint.
+pub struct WvfPolicy {
+    info: ModelInfo,
+    networks: Networks,
+}
+
+impl WvfPolicy {
+    /// Loads the WVF checkpoint in `dir`. `seed` seeds continuous BCQ's candidate sampling.
+    pub fn load(dir: &Path, seed: u64) -> Result<Self> {
+        let checkpoint = Checkpoint::load(dir)?;
+        if checkpoint.manifest.kind != "wvf" {
+            return Err(TrainerError::BadCheckpoint {
+                path: dir.to_path_buf(),
+                reason: format!("it holds a {} model, not a WVF", checkpoint.manifest.kind),
+            });
+        }
+        let info: ModelInfo =
+            serde_json::from_value(checkpoint.manifest.model.clone()).map_err(|e| {
+                TrainerError::BadCheckpoint {
+                    path: dir.to_path_buf(),
+                    reason: format!("model description: {e}"),
+                }
+            })?;
+        let w = &checkpoint.weights;
+        let networks = match info.algo {
+            Algo::Dqn | Algo::Bcq => Networks::Discrete {
+                q: w.network("q")?,
+                behaviour: match info.bcq_tau {
+                    Some(tau) => Some((w.network("behaviour")?, tau)),
+                    None => None,
+                },
+            },
+            Algo::Cbcq => Networks::Continuous {
+                critic: w.network("critic")?,
+                actor: w.network("actor")?,
+                decoder: w.network("decoder")?,
+                config: info.cbcq.clone().unwrap_or_default(),
+                rng: ChaCha8Rng::seed_from_u64(seed),
+            },
+        };
+        Ok(WvfPolicy { info, networks })
+    }
+
+    /// The model description.
+    pub fn info(&self) -> &ModelInfo {
+        &self.info
+    }
+
+    /// The action for reaching `goal` from observation `obs` (single-goal reach: the goal set
+    /// is `{goal}`).
+    pub fn act_goal(
+        &mut self,
+        obs: &[f32; OBS_DIM],
+        goal: &[f32; GOAL_DIM],
+    ) -> Result<[f32; ACTION_DIM]> {
+        let reach = self.info.heads.iter().position(|&h| h == Head::Reach);
+        let score = |v: &HeadValues| -> std::result::Result<Vec<f32>, ComposeError> {
+            Ok(v.row(reach.unwrap_or(0)).to_vec())
+        };
+        self.act_with(obs, &[*goal], &score)
+    }
+
+    /// The action for the composed task `formula`: the arg-max over actions of the max over
+    /// the model's goal set of the composed values.
+    pub fn act_task(
+        &mut self,
+        obs: &[f32; OBS_DIM],
+        formula: &impl TaskFormula,
+    ) -> Result<[f32; ACTION_DIM]> {
+        let goals = self.info.goal_set.clone();
+        if goals.is_empty() {
+            return Err(TrainerError::BadConfig(
+                "this model has no goal set (a single-goal reach model acts on goals, not task expressions)".into(),
+            ));
+        }
+        let score = |v: &HeadValues| v.compose(formula);
+        self.act_with(obs, &goals, &score)
+    }
+
+    fn act_with(
+        &mut self,
+        obs: &[f32; OBS_DIM],
+        goals: &[[f32; GOAL_DIM]],
+        score: &dyn Fn(&HeadValues) -> std::result::Result<Vec<f32>, ComposeError>,
+    ) -> Result<[f32; ACTION_DIM]> {
+        let compose_err = |e: ComposeError| TrainerError::BadConfig(e.to_string());
+        let heads = &self.info.heads;
+        let norm = &self.info.normaliser;
+        match &mut self.networks {
+            Networks::Discrete { q, behaviour } => {
+                let actions = self.info.action_table.len();
+                let mut best = vec![f32::NEG_INFINITY; actions];
+                let mut input = Vec::with_capacity(q.inputs());
+                for goal in goals {
+                    input.clear();
+                    norm.push_state_goal(obs, goal, &mut input);
+                    let values = q.forward(&input);
+                    let task =
+                        score(&HeadValues::new(heads, &values, actions)).map_err(compose_err)?;
+                    best.iter_mut().zip(task).for_each(|(b, v)| *b = b.max(v));
+                }
+                if let Some((model, tau)) = behaviour {
+                    let logits = model.forward(&norm.observation(obs));
+                    let top = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                    // G(a|s) / max G = exp(logit - max logit).
+                    for (b, l) in best.iter_mut().zip(&logits) {
+                        if (l - top).exp() < *tau {
+                            *b = f32::NEG_INFINITY;
+                        }
+                    }
+                }
+                let a = argmax(&best);
+                Ok(self.info.action_table[a])
+            }
+            Networks::Continuous {
+                critic,
+                actor,
+                decoder,
+                config,
+                rng,
+            } => {
+                let o = norm.observation(obs);
+                let mut best = (f32::NEG_INFINITY, [0.0; ACTION_DIM]);
+                let mut input = Vec::new();
+                for goal in goals {
+                    let mut state_goal = Vec::new();
+                    norm.push_state_goal(obs, goal, &mut state_goal);
+                    for _ in 0..config.candidates {
+                        let candidate = decode(decoder, &o, config, rng);
+                        input.clear();
+                        input.extend_from_slice(&state_goal);
+                        input.extend_from_slice(&candidate);
+                        let perturbations = actor.forward(&input);
+                        for p in perturbations.chunks_exact(ACTION_DIM) {
+                            let action: [f32; ACTION_DIM] = std::array::from_fn(|d| {
+                                (candidate[d] + config.phi * p[d].tanh()).clamp(-1.0, 1.0)
+                            });
+                            input.truncate(state_goal.len());
+                            input.extend_from_slice(&action);
+                            let values = critic.forward(&input);
+                            let task =
+                                score(&HeadValues::new(heads, &values, 1)).map_err(compose_err)?;
+                            if task[0] > best.0 {
+                                best = (task[0], action);
+                            }
+                        }
+                    }
+                }
+                Ok(best.1)
+            }
+        }
+    }
+}
+
+/// A generator sample: the decoder at a latent drawn from N(0, 1) clipped to the configured box.
+fn decode(
+    decoder: &DenseNetwork,
+    obs: &[f32; OBS_DIM],
+    config: &CbcqConfig,
+    rng: &mut impl Rng,
+) -> [f32; ACTION_DIM] {
+    let mut input = obs.to_vec();
+    input.extend((0..config.latent).map(|_| {
+        let z: f32 = rng.sample(StandardNormal);
+        z.clamp(-config.latent_clip, config.latent_clip)
+    }));
+    let out = decoder.forward(&input);
+    std::array::from_fn(|d| out[d].tanh())
+}
+
+fn argmax(values: &[f32]) -> usize {
+    let mut best = 0;
+    for (i, v) in values.iter().enumerate() {
+        if *v > values[best] {
+            best = i;
+        }
+    }
+    best
+}
