@@ -288,6 +288,9 @@ impl TaskExpr {
         self.evaluate_node(self.nodes.len() - 1, algebra)
     }
 
+    // Node indices come only from the parser (or `region`), which keeps them in
+    // range and post-ordered, so indexing here cannot fail on any input.
+    #[allow(clippy::indexing_slicing)]
     fn evaluate_node<A: TaskAlgebra>(&self, index: usize, algebra: &mut A) -> A::Value {
         // Indices are in range and strictly decreasing towards the leaves by
         // construction (post-order), so this recursion terminates and never
@@ -311,6 +314,8 @@ impl TaskExpr {
         }
     }
 
+    // Same invariant as `evaluate_node`.
+    #[allow(clippy::indexing_slicing)]
     fn write_node(&self, index: usize, f: &mut dyn fmt::Write) -> fmt::Result {
         let node = self.nodes[index];
         let precedence = node_precedence(node);
@@ -334,6 +339,8 @@ impl TaskExpr {
         }
     }
 
+    // Same invariant as `evaluate_node`.
+    #[allow(clippy::indexing_slicing)]
     fn write_child(
         &self,
         child: u8,
@@ -597,7 +604,11 @@ impl Parser<'_> {
             }
             Some(_) => {
                 // Report the whole (possibly multi-byte) character.
-                let rest = core::str::from_utf8(&self.text[self.pos..]).unwrap_or("");
+                let rest = self
+                    .text
+                    .get(self.pos..)
+                    .and_then(|rest| core::str::from_utf8(rest).ok())
+                    .unwrap_or("");
                 let c = rest.chars().next().unwrap_or(char::REPLACEMENT_CHARACTER);
                 Err(self.error(ParseErrorKind::UnexpectedChar(c)))
             }
