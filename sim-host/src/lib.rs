@@ -4,7 +4,9 @@
 //! * [`arm`]: the rapier3d multibody built from the same table, with joint servos;
 //! * [`scenario`]: single-goal reach and multi-goal region layouts;
 //! * [`env`]: the gym-like environment (`reset`, `step`, state save / restore);
-//! * [`controller`]: the `Controller` interface and the behaviour policies.
+//! * [`controller`]: the `Controller` interface and the behaviour policies;
+//! * [`wvf_controller`]: a trained World Value Function as a controller;
+//! * [`train_wvf`]: `microvalue train wvf`.
 #![deny(missing_docs)]
 
 pub mod arm;
@@ -12,3 +14,5 @@ pub mod controller;
 pub mod env;
 pub mod panda;
 pub mod scenario;
+pub mod train_wvf;
+pub mod wvf_controller;

@@ -1,22 +1,10 @@
 //! Boolean composition of base WVFs at evaluation time (no retraining).
 //!
 //! For values of one goal, `OR = elementwise max`, `AND = elementwise min` and
-//! `NOT A = (SUP + INF) - A`. A task formula only has to fold itself over these four
-//! operations ([`TaskFormula`]); the runtime's task expressions, or any other formula type, plug
-//! in by implementing that one method.
-use super::data::Head;
+//! `NOT A = (SUP + INF) - A`: a [`TaskAlgebra`] over which the runtime's [`TaskExpr`] folds.
+use microvalue_runtime::task::{TaskAlgebra, TaskExpr};
 
-/// A Boolean formula over region names that can fold itself into any algebra.
-pub trait TaskFormula {
-    /// Evaluates the formula with `leaf` for a region name and the three operators.
-    fn fold<T>(
-        &self,
-        leaf: &mut dyn FnMut(char) -> T,
-        or: &mut dyn FnMut(T, T) -> T,
-        and: &mut dyn FnMut(T, T) -> T,
-        not: &mut dyn FnMut(T) -> T,
-    ) -> T;
-}
+use super::data::Head;
 
 /// Why a formula cannot be composed from a model's heads.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
@@ -65,71 +53,56 @@ impl<'a> HeadValues<'a> {
         Some(&self.values[h * self.width..(h + 1) * self.width])
     }
 
-    /// The composed values of `formula`.
-    pub fn compose(&self, formula: &impl TaskFormula) -> Result<Vec<f32>, ComposeError> {
-        let bounds: Option<Vec<f32>> = match (self.head(Head::Sup), self.head(Head::Inf)) {
+    /// The composed values of `task`.
+    pub fn compose(&self, task: &TaskExpr) -> Result<Vec<f32>, ComposeError> {
+        let bounds = match (self.head(Head::Sup), self.head(Head::Inf)) {
             (Some(sup), Some(inf)) => Some(sup.iter().zip(inf).map(|(s, i)| s + i).collect()),
             _ => None,
         };
-        let mut leaf = |name: char| -> Result<Vec<f32>, ComposeError> {
-            self.head(Head::Region(name))
-                .map(<[f32]>::to_vec)
-                .ok_or(ComposeError::UnknownRegion(name))
-        };
-        let mut or = |a: Result<Vec<f32>, ComposeError>, b: Result<Vec<f32>, ComposeError>| {
-            Ok(a?.iter().zip(b?).map(|(x, y)| x.max(y)).collect())
-        };
-        let mut and = |a: Result<Vec<f32>, ComposeError>, b: Result<Vec<f32>, ComposeError>| {
-            Ok(a?.iter().zip(b?).map(|(x, y)| x.min(y)).collect())
-        };
-        let mut not = |a: Result<Vec<f32>, ComposeError>| {
-            let bounds = bounds.as_ref().ok_or(ComposeError::NoBounds)?;
-            Ok(bounds.iter().zip(a?).map(|(b, x)| b - x).collect())
-        };
-        formula.fold(&mut leaf, &mut or, &mut and, &mut not)
+        task.evaluate(&mut WvfAlgebra { values: self, bounds })
+    }
+}
+
+/// The WVF reading of a task: values per action, combined by max, min and `SUP + INF - x`.
+struct WvfAlgebra<'v, 'a> {
+    values: &'v HeadValues<'a>,
+    bounds: Option<Vec<f32>>,
+}
+
+type Composed = Result<Vec<f32>, ComposeError>;
+
+impl TaskAlgebra for WvfAlgebra<'_, '_> {
+    type Value = Composed;
+
+    fn leaf(&mut self, region: usize) -> Composed {
+        // Region index i is the region named by the i-th capital letter.
+        let name = char::from(b'A' + region as u8);
+        self.values
+            .head(Head::Region(name))
+            .map(<[f32]>::to_vec)
+            .ok_or(ComposeError::UnknownRegion(name))
+    }
+
+    fn or(&mut self, a: Composed, b: Composed) -> Composed {
+        Ok(a?.iter().zip(b?).map(|(x, y)| x.max(y)).collect())
+    }
+
+    fn and(&mut self, a: Composed, b: Composed) -> Composed {
+        Ok(a?.iter().zip(b?).map(|(x, y)| x.min(y)).collect())
+    }
+
+    fn not(&mut self, a: Composed) -> Composed {
+        let bounds = self.bounds.as_ref().ok_or(ComposeError::NoBounds)?;
+        Ok(bounds.iter().zip(a?).map(|(b, x)| b - x).collect())
     }
 }
 
 #[cfg(test)]
-pub(crate) mod tests {
+mod tests {
     use super::*;
 
-    /// A minimal formula type for tests.
-    pub(crate) enum F {
-        L(char),
-        Or(Box<F>, Box<F>),
-        And(Box<F>, Box<F>),
-        Not(Box<F>),
-    }
-
-    impl TaskFormula for F {
-        fn fold<T>(
-            &self,
-            leaf: &mut dyn FnMut(char) -> T,
-            or: &mut dyn FnMut(T, T) -> T,
-            and: &mut dyn FnMut(T, T) -> T,
-            not: &mut dyn FnMut(T) -> T,
-        ) -> T {
-            match self {
-                F::L(c) => leaf(*c),
-                F::Or(a, b) => {
-                    let (x, y) = (a.fold(leaf, or, and, not), b.fold(leaf, or, and, not));
-                    or(x, y)
-                }
-                F::And(a, b) => {
-                    let (x, y) = (a.fold(leaf, or, and, not), b.fold(leaf, or, and, not));
-                    and(x, y)
-                }
-                F::Not(a) => {
-                    let x = a.fold(leaf, or, and, not);
-                    not(x)
-                }
-            }
-        }
-    }
-
-    pub(crate) fn l(c: char) -> Box<F> {
-        Box::new(F::L(c))
+    fn task(text: &str) -> TaskExpr {
+        text.parse().unwrap()
     }
 
     const HEADS: [Head; 5] = [
@@ -156,31 +129,20 @@ pub(crate) mod tests {
     fn composition_gives_the_values_of_the_composed_task() {
         let values = exact();
         let hv = HeadValues::new(&HEADS, &values, 3);
-        let or = F::Or(l('A'), l('B'));
-        assert_eq!(hv.compose(&or).unwrap(), [0.0, 0.0, -1.0]);
-        // {A,B} & {B,C} = {B}
-        let and = F::And(
-            Box::new(F::Or(l('A'), l('B'))),
-            Box::new(F::Or(l('B'), l('C'))),
-        );
-        assert_eq!(hv.compose(&and).unwrap(), [-1.0, 0.0, -1.0]);
-        assert_eq!(hv.compose(&F::Not(l('A'))).unwrap(), [-1.0, 0.0, 0.0]);
-        // (A|B) & !C = {A, B}
-        let nested = F::And(Box::new(F::Or(l('A'), l('B'))), Box::new(F::Not(l('C'))));
-        assert_eq!(hv.compose(&nested).unwrap(), [0.0, 0.0, -1.0]);
+        assert_eq!(hv.compose(&task("A|B")).unwrap(), [0.0, 0.0, -1.0]);
+        assert_eq!(hv.compose(&task("{A,B}&{B,C}")).unwrap(), [-1.0, 0.0, -1.0]);
+        assert_eq!(hv.compose(&task("!A")).unwrap(), [-1.0, 0.0, 0.0]);
+        assert_eq!(hv.compose(&task("(A|B)&!C")).unwrap(), [0.0, 0.0, -1.0]);
     }
 
     #[test]
     fn unknown_regions_and_missing_bounds_are_errors() {
         let values = exact();
         let hv = HeadValues::new(&HEADS, &values, 3);
-        assert_eq!(
-            hv.compose(&F::L('Z')),
-            Err(ComposeError::UnknownRegion('Z'))
-        );
+        assert_eq!(hv.compose(&task("E")), Err(ComposeError::UnknownRegion('E')));
         let heads = [Head::Region('A')];
         let one = [0.5f32];
         let hv = HeadValues::new(&heads, &one, 1);
-        assert_eq!(hv.compose(&F::Not(l('A'))), Err(ComposeError::NoBounds));
+        assert_eq!(hv.compose(&task("!A")), Err(ComposeError::NoBounds));
     }
 }

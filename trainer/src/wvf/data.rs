@@ -3,7 +3,7 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::dataset::{Dataset, ACTION_DIM, GOAL_DIM, OBS_DIM};
+use crate::dataset::{Dataset, Region, ACTION_DIM, GOAL_DIM, OBS_DIM};
 use crate::{Result, TrainerError};
 
 /// Width of a WVF state-goal input: normalised observation, normalised goal, and their
@@ -173,6 +173,8 @@ pub struct WvfData {
     pub rewards: Rewards,
     /// Size of the discrete action table.
     pub actions: usize,
+    /// Target regions (regions scenario).
+    pub regions: Vec<Region>,
 }
 
 /// How training goals are drawn for each sampled transition.
@@ -242,6 +244,7 @@ impl WvfData {
             },
             rewards: Rewards::for_dataset(dataset, gamma),
             actions,
+            regions: regions.clone(),
         };
         for (e, episode) in dataset.episodes.iter().enumerate() {
             let n = episode.steps.len();
@@ -315,6 +318,14 @@ impl WvfData {
         !matches!(self.heads[..], [Head::Reach])
     }
 
+    /// The region a goal of the buffer lies in.
+    fn region_of(&self, goal: &[f32; GOAL_DIM]) -> Option<char> {
+        self.regions
+            .iter()
+            .find(|r| distance(&r.centre, goal) <= r.radius + 1e-4)
+            .map(|r| r.name)
+    }
+
     /// Draws a training goal for transition `i`.
     fn sample_goal(&self, i: usize, sampling: GoalSampling, rng: &mut impl Rng) -> [f32; GOAL_DIM] {
         if rng.random::<f32>() < sampling.hindsight {
@@ -335,7 +346,9 @@ impl WvfData {
     /// success distance of it), so reaching `goal` is terminal with R_MAX, and the data's stops
     /// at other episodes' goals are not terminal for `goal` (the simulator would have gone on):
     /// they bootstrap from s_{t+1} like any step. Regions: the regions are absorbing whatever
-    /// the goal; ending at `goal` gives the head's terminal reward, ending elsewhere R_bar_MIN.
+    /// the goal, and phi(s) of an absorbing state is the region it lies in (two entry points of
+    /// one sphere can be 0.1 m apart, points of two regions 0.02 m): ending in `goal`'s region
+    /// gives the head's terminal reward, ending in another R_bar_MIN.
     fn extended_reward(
         &self,
         i: usize,
@@ -345,7 +358,11 @@ impl WvfData {
         discount: &mut Vec<f32>,
     ) {
         let r = &self.rewards;
-        let at_goal = distance(&self.achieved[i], goal) < r.goal_tolerance;
+        let at_goal = if self.is_regions() {
+            self.terminal[i] && self.region[i].is_some() && self.region[i] == self.region_of(goal)
+        } else {
+            distance(&self.achieved[i], goal) < r.goal_tolerance
+        };
         let terminal = if self.is_regions() {
             self.terminal[i]
         } else {

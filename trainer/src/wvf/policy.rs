@@ -7,7 +7,9 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
-use super::compose::{ComposeError, HeadValues, TaskFormula};
+use microvalue_runtime::task::TaskExpr;
+
+use super::compose::{ComposeError, HeadValues};
 use super::data::{Head, Normaliser, Rewards};
 use super::{Algo, CbcqConfig};
 use crate::checkpoint::Checkpoint;
@@ -95,6 +97,13 @@ impl WvfPolicy {
         Ok(WvfPolicy { info, networks })
     }
 
+    /// Reseeds continuous BCQ's candidate sampling (discrete models are deterministic).
+    pub fn reseed(&mut self, seed: u64) {
+        if let Networks::Continuous { rng, .. } = &mut self.networks {
+            *rng = ChaCha8Rng::seed_from_u64(seed);
+        }
+    }
+
     /// The model description.
     pub fn info(&self) -> &ModelInfo {
         &self.info
@@ -114,12 +123,12 @@ impl WvfPolicy {
         self.act_with(obs, &[*goal], &score)
     }
 
-    /// The action for the composed task `formula`: the arg-max over actions of the max over
+    /// The action for the composed task `task`: the arg-max over actions of the max over
     /// the model's goal set of the composed values.
     pub fn act_task(
         &mut self,
         obs: &[f32; OBS_DIM],
-        formula: &impl TaskFormula,
+        task: &TaskExpr,
     ) -> Result<[f32; ACTION_DIM]> {
         let goals = self.info.goal_set.clone();
         if goals.is_empty() {
@@ -127,7 +136,7 @@ impl WvfPolicy {
                 "this model has no goal set (a single-goal reach model acts on goals, not task expressions)".into(),
             ));
         }
-        let score = |v: &HeadValues| v.compose(formula);
+        let score = |v: &HeadValues| v.compose(task);
         self.act_with(obs, &goals, &score)
     }
 

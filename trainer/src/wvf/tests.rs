@@ -1,7 +1,8 @@
 //! End-to-end tests of the WVF learners on the kinematic point world.
 use std::path::PathBuf;
 
-use super::compose::tests::{l, F};
+use microvalue_runtime::task::TaskExpr;
+
 use super::synthetic;
 use super::*;
 use crate::checkpoint::Checkpoint;
@@ -56,7 +57,7 @@ fn offline_dqn_and_bcq_learn_to_reach_in_the_point_world() {
 }
 
 #[test]
-#[ignore = "measured 0-4% per task: the max over the goal set picks over-estimated values at the range's corners"]
+
 fn regions_heads_compose_into_new_tasks_without_retraining() {
     let data = synthetic::dataset(600, true, 2);
     let dir = temp_dir("regions");
@@ -68,25 +69,17 @@ fn regions_heads_compose_into_new_tasks_without_retraining() {
     train(&data, &config, spec(dir.clone(), 4000)).unwrap();
     let mut policy = WvfPolicy::load(&dir, 0).unwrap();
     assert_eq!(policy.info().heads.len(), 6);
-    let tasks: Vec<(F, Vec<usize>)> = vec![
-        (F::L('A'), vec![0]),
-        (F::Or(l('A'), l('B')), vec![0, 1]),
-        (
-            F::And(
-                Box::new(F::Or(l('A'), l('B'))),
-                Box::new(F::Or(l('B'), l('C'))),
-            ),
-            vec![1],
-        ),
-        (F::Not(l('A')), vec![1, 2, 3]),
-        (
-            F::And(Box::new(F::Or(l('A'), l('B'))), Box::new(F::Not(l('C')))),
-            vec![0, 1],
-        ),
+    let tasks = [
+        ("A", vec![0]),
+        ("A|B", vec![0, 1]),
+        ("{A,B}&{B,C}", vec![1]),
+        ("!A", vec![1, 2, 3]),
+        ("(A|B)&!C", vec![0, 1]),
     ];
-    for (i, (task, accepted)) in tasks.iter().enumerate() {
+    for (i, (text, accepted)) in tasks.iter().enumerate() {
+        let task: TaskExpr = text.parse().unwrap();
         let success =
-            synthetic::regions_success(100, 7, accepted, |obs| policy.act_task(obs, task).unwrap());
+            synthetic::regions_success(100, 7, accepted, |obs| policy.act_task(obs, &task).unwrap());
         assert!(success >= 0.85, "task {i}: success {success}");
     }
     std::fs::remove_dir_all(&dir).unwrap();
@@ -189,7 +182,7 @@ fn continuous_bcq_acts_inside_the_action_box_for_goals_and_tasks() {
     train(&data, &small(Algo::Cbcq), spec(dir.clone(), 10)).unwrap();
     let mut policy = WvfPolicy::load(&dir, 1).unwrap();
     let obs = synthetic::observation([0.0, 0.0, 0.15], [0.0; 3]);
-    let a = policy.act_task(&obs, &F::Not(l('B'))).unwrap();
+    let a = policy.act_task(&obs, &"!B".parse().unwrap()).unwrap();
     assert!(a.iter().all(|v| (-1.0..=1.0).contains(v)), "{a:?}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -1,0 +1,195 @@
+//! `microvalue train wvf`: learn a World Value Function offline from a dataset, and (with
+//! `--eval-episodes`) measure it in the simulator on evaluation seeds the data never used.
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use clap::Args;
+use microvalue_runtime::task::TaskExpr;
+use microvalue_trainer::checkpoint::Checkpoint;
+use microvalue_trainer::dataset::Dataset;
+use microvalue_trainer::training::RunSpec;
+use microvalue_trainer::wvf::{self, Algo, ModelInfo, WvfConfig};
+
+use crate::controller::{Controller, TaskSpec};
+use crate::env::{EnvConfig, ReachEnv};
+use crate::scenario::Scenario;
+use crate::wvf_controller::WvfController;
+
+/// The compositions issue 4 measures, after the four base tasks.
+pub const DEFAULT_REGION_TASKS: &str = "A;B;C;D;A|B;{A,B}&{B,C};!A;(A|B)&!C";
+
+/// Options of `microvalue train wvf`.
+#[derive(Args, Debug, Clone)]
+pub struct TrainWvfArgs {
+    /// Learner: offline DQN, discrete BCQ, or continuous BCQ.
+    #[arg(long, value_parser = parse_algo)]
+    pub algo: Algo,
+    /// Dataset file (format v1) written by `microvalue collect`.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Checkpoint directory.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Optimisation steps.
+    #[arg(long, default_value_t = 20_000)]
+    pub steps: u64,
+    /// Seed of weights, batches and goals.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Continue the run whose checkpoint is in --out (after a kill, or with more --steps).
+    #[arg(long)]
+    pub resume: bool,
+    /// Transitions per step.
+    #[arg(long, default_value_t = 256)]
+    pub batch: usize,
+    /// Adam learning rate.
+    #[arg(long, default_value_t = 1e-3)]
+    pub lr: f64,
+    /// Hidden widths of every network, comma separated.
+    #[arg(long, default_value = "64,64", value_delimiter = ',')]
+    pub hidden: Vec<usize>,
+    /// Discrete BCQ threshold tau.
+    #[arg(long, default_value_t = 0.3)]
+    pub bcq_tau: f32,
+    /// Write a checkpoint every this many steps.
+    #[arg(long, default_value_t = 1000)]
+    pub checkpoint_every: u64,
+    /// After training, evaluate this many episodes per task in the simulator (0: skip).
+    #[arg(long, default_value_t = 0)]
+    pub eval_episodes: u64,
+    /// Seed of the evaluation episodes; keep it apart from the collection seeds.
+    #[arg(long, default_value_t = 1_000_003)]
+    pub eval_seed: u64,
+    /// Tasks to evaluate a regions model on, separated by `;`.
+    #[arg(long, default_value = DEFAULT_REGION_TASKS)]
+    pub eval_tasks: String,
+    /// Hide the progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+fn parse_algo(s: &str) -> Result<Algo, String> {
+    s.parse().map_err(|e: microvalue_trainer::TrainerError| e.to_string())
+}
+
+impl TrainWvfArgs {
+    /// The learner configuration these options describe.
+    pub fn config(&self) -> WvfConfig {
+        WvfConfig {
+            seed: self.seed,
+            batch: self.batch,
+            lr: self.lr,
+            hidden: self.hidden.clone(),
+            bcq_tau: self.bcq_tau,
+            ..WvfConfig::new(self.algo)
+        }
+    }
+}
+
+/// Runs `microvalue train wvf`.
+pub fn run(args: &TrainWvfArgs) -> anyhow::Result<()> {
+    let dataset = Dataset::read(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
+    let report = train(&dataset, args)?;
+    println!(
+        "wrote {}: {} {} steps on {} transitions in {:.1} s ({:.2} ms per step this run)",
+        args.out.display(),
+        args.algo,
+        report.manifest.step,
+        report.manifest.dataset.transitions,
+        report.manifest.train_seconds,
+        report.ms_per_step()
+    );
+    if args.eval_episodes > 0 {
+        for (task, successes) in evaluate_checkpoint(&args.out, &args.eval_tasks, args.eval_episodes, args.eval_seed)? {
+            println!(
+                "{task:>14}: success {:.1}% ({successes} of {})",
+                100.0 * successes as f64 / args.eval_episodes as f64,
+                args.eval_episodes
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Trains on `dataset` as `args` say.
+pub fn train(dataset: &Dataset, args: &TrainWvfArgs) -> anyhow::Result<microvalue_trainer::training::RunReport> {
+    let spec = RunSpec {
+        kind: String::new(),
+        config: serde_json::Value::Null,
+        dataset: microvalue_trainer::checkpoint::DatasetInfo::of(dataset),
+        steps: args.steps,
+        checkpoint_every: args.checkpoint_every,
+        out: args.out.clone(),
+        resume: args.resume,
+        progress: !args.quiet,
+        stop_after: None,
+    };
+    Ok(wvf::train(dataset, &args.config(), spec)?)
+}
+
+/// The simulator scenario a WVF model was trained in.
+pub fn scenario_of(info: &ModelInfo) -> Scenario {
+    if info.regions.is_empty() {
+        Scenario::Reach
+    } else {
+        Scenario::Regions(info.regions.clone())
+    }
+}
+
+/// Successes of the checkpoint in `dir` over `episodes` evaluation episodes: one entry for
+/// reach, or one per task of `tasks` (`;`-separated expressions) for a regions model.
+pub fn evaluate_checkpoint(dir: &Path, tasks: &str, episodes: u64, seed: u64) -> anyhow::Result<Vec<(String, u64)>> {
+    let manifest = Checkpoint::read_manifest(dir)?;
+    let info: ModelInfo = serde_json::from_value(manifest.model).context("checkpoint model description")?;
+    let scenario = scenario_of(&info);
+    let specs: Vec<(String, TaskSpec)> = match &scenario {
+        Scenario::Reach => vec![("reach".into(), TaskSpec::Reach)],
+        Scenario::Regions(regions) => tasks
+            .split(';')
+            .map(|text| {
+                let task: TaskExpr = text.trim().parse().map_err(|e| anyhow::anyhow!("task {text:?}: {e}"))?;
+                Ok((text.trim().to_string(), TaskSpec::Regions { regions: regions.clone(), task: task.into() }))
+            })
+            .collect::<anyhow::Result<_>>()?,
+    };
+    let mut out = Vec::new();
+    for (name, spec) in specs {
+        let mut controller = WvfController::load(dir)?;
+        let mut env = ReachEnv::new(EnvConfig::default(), scenario.clone());
+        if let TaskSpec::Regions { task, .. } = &spec {
+            env.set_task(Some(TaskExpr::clone(task)));
+        }
+        let probe = env.reset(seed);
+        controller.check(&spec, &probe)?;
+        let started = Instant::now();
+        let successes = (0..episodes)
+            .filter(|&i| run_episode(&mut env, &mut controller, &spec, episode_seed(seed, i)))
+            .count() as u64;
+        if started.elapsed().as_secs() > 600 {
+            bail!("evaluation of {name} took over 10 minutes");
+        }
+        out.push((name, successes));
+    }
+    Ok(out)
+}
+
+fn run_episode(env: &mut ReachEnv, controller: &mut dyn Controller, task: &TaskSpec, seed: u64) -> bool {
+    let mut obs = env.reset(seed);
+    controller.reset(seed);
+    loop {
+        let step = env.step(controller.act(&obs, task));
+        if step.terminated || step.truncated {
+            return step.info.is_success;
+        }
+        obs = step.observation;
+    }
+}
+
+/// Seed of evaluation episode `i` (SplitMix64 of the pair).
+fn episode_seed(seed: u64, i: u64) -> u64 {
+    let mut z = (seed ^ i.wrapping_mul(0x9e37_79b9_7f4a_7c15)).wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
