@@ -6,7 +6,9 @@
 //! * [`env`]: the gym-like environment (`reset`, `step`, state save / restore);
 //! * [`controller`]: the `Controller` interface and the behaviour policies;
 //! * [`collect`]: datasets from behaviour policies, parallel and thread-count independent;
-//! * [`evaluate`]: success rates with confidence intervals.
+//! * [`evaluate`]: success rates with confidence intervals;
+//! * [`wvf_controller`]: a trained World Value Function as a controller;
+//! * [`train_wvf`]: `microvalue train wvf`.
 #![deny(missing_docs)]
 
 pub mod arm;
@@ -16,3 +18,5 @@ pub mod env;
 pub mod evaluate;
 pub mod panda;
 pub mod scenario;
+pub mod train_wvf;
+pub mod wvf_controller;

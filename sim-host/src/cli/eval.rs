@@ -1,11 +1,14 @@
 //! `microvalue eval`: success rate, return and length of a controller.
-use anyhow::bail;
+use std::path::PathBuf;
+
+use anyhow::{bail, Context};
 use clap::Args;
 use microvalue_runtime::task::TaskExpr;
 use microvalue_sim::controller::{ControllerKind, TaskSpec};
-use microvalue_sim::env::EnvConfig;
+use microvalue_sim::env::{EnvConfig, ReachEnv};
 use microvalue_sim::evaluate::{evaluate, EvalReport};
 use microvalue_sim::scenario::Scenario;
+use microvalue_sim::wvf_controller::WvfController;
 
 use super::ScenarioArgs;
 
@@ -15,6 +18,9 @@ pub struct EvalArgs {
     /// Controller to evaluate.
     #[arg(long, value_enum, default_value = "oracle")]
     controller: ControllerKind,
+    /// Evaluate a trained WVF checkpoint directory (`microvalue train wvf --out DIR`) instead.
+    #[arg(long, conflicts_with = "controller")]
+    checkpoint: Option<PathBuf>,
     #[command(flatten)]
     scenario: ScenarioArgs,
     /// Task over region names for multi-goal scenarios, e.g. "A", "A|B", "!(A&B)", "{A,B}&{B,C}".
@@ -66,16 +72,40 @@ fn task_spec(scenario: &Scenario, task: Option<&TaskExpr>) -> anyhow::Result<Tas
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     let scenario = args.scenario.scenario()?;
     let task = task_spec(&scenario, args.task.as_ref())?;
-    let kind = args.controller;
-    let outcomes = evaluate(
-        &EnvConfig::default(),
-        &scenario,
-        &task,
-        || kind.build(),
-        args.episodes,
-        args.seed,
-    );
-    let report = EvalReport::new(kind.name(), &scenario, &task, args.seed, &outcomes);
+    let config = EnvConfig::default();
+    let (name, outcomes) = match &args.checkpoint {
+        Some(dir) => {
+            let mut wvf = WvfController::load(dir)
+                .with_context(|| format!("cannot load WVF checkpoint {}", dir.display()))?;
+            let mut probe_env = ReachEnv::new(config.clone(), scenario.clone());
+            probe_env.set_task(args.task.clone());
+            let probe = probe_env.reset(args.seed);
+            wvf.check(&task, &probe)
+                .with_context(|| format!("checkpoint {} cannot act on this task", dir.display()))?;
+            let outcomes = evaluate(
+                &config,
+                &scenario,
+                &task,
+                || wvf.clone(),
+                args.episodes,
+                args.seed,
+            );
+            (format!("wvf:{}", dir.display()), outcomes)
+        }
+        None => {
+            let kind = args.controller;
+            let outcomes = evaluate(
+                &config,
+                &scenario,
+                &task,
+                || kind.build(),
+                args.episodes,
+                args.seed,
+            );
+            (kind.name().to_string(), outcomes)
+        }
+    };
+    let report = EvalReport::new(&name, &scenario, &task, args.seed, &outcomes);
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
