@@ -70,7 +70,8 @@ pub struct TrainWvfArgs {
 }
 
 fn parse_algo(s: &str) -> Result<Algo, String> {
-    s.parse().map_err(|e: microvalue_trainer::TrainerError| e.to_string())
+    s.parse()
+        .map_err(|e: microvalue_trainer::TrainerError| e.to_string())
 }
 
 impl TrainWvfArgs {
@@ -89,7 +90,8 @@ impl TrainWvfArgs {
 
 /// Runs `microvalue train wvf`.
 pub fn run(args: &TrainWvfArgs) -> anyhow::Result<()> {
-    let dataset = Dataset::read(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
+    let dataset =
+        Dataset::read(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
     let report = train(&dataset, args)?;
     println!(
         "wrote {}: {} {} steps on {} transitions in {:.1} s ({:.2} ms per step this run)",
@@ -101,7 +103,12 @@ pub fn run(args: &TrainWvfArgs) -> anyhow::Result<()> {
         report.ms_per_step()
     );
     if args.eval_episodes > 0 {
-        for (task, successes) in evaluate_checkpoint(&args.out, &args.eval_tasks, args.eval_episodes, args.eval_seed)? {
+        for (task, successes) in evaluate_checkpoint(
+            &args.out,
+            &args.eval_tasks,
+            args.eval_episodes,
+            args.eval_seed,
+        )? {
             println!(
                 "{task:>14}: success {:.1}% ({successes} of {})",
                 100.0 * successes as f64 / args.eval_episodes as f64,
@@ -113,7 +120,10 @@ pub fn run(args: &TrainWvfArgs) -> anyhow::Result<()> {
 }
 
 /// Trains on `dataset` as `args` say.
-pub fn train(dataset: &Dataset, args: &TrainWvfArgs) -> anyhow::Result<microvalue_trainer::training::RunReport> {
+pub fn train(
+    dataset: &Dataset,
+    args: &TrainWvfArgs,
+) -> anyhow::Result<microvalue_trainer::training::RunReport> {
     let spec = RunSpec {
         kind: String::new(),
         config: serde_json::Value::Null,
@@ -139,17 +149,32 @@ pub fn scenario_of(info: &ModelInfo) -> Scenario {
 
 /// Successes of the checkpoint in `dir` over `episodes` evaluation episodes: one entry for
 /// reach, or one per task of `tasks` (`;`-separated expressions) for a regions model.
-pub fn evaluate_checkpoint(dir: &Path, tasks: &str, episodes: u64, seed: u64) -> anyhow::Result<Vec<(String, u64)>> {
+pub fn evaluate_checkpoint(
+    dir: &Path,
+    tasks: &str,
+    episodes: u64,
+    seed: u64,
+) -> anyhow::Result<Vec<(String, u64)>> {
     let manifest = Checkpoint::read_manifest(dir)?;
-    let info: ModelInfo = serde_json::from_value(manifest.model).context("checkpoint model description")?;
+    let info: ModelInfo =
+        serde_json::from_value(manifest.model).context("checkpoint model description")?;
     let scenario = scenario_of(&info);
     let specs: Vec<(String, TaskSpec)> = match &scenario {
         Scenario::Reach => vec![("reach".into(), TaskSpec::Reach)],
         Scenario::Regions(regions) => tasks
             .split(';')
             .map(|text| {
-                let task: TaskExpr = text.trim().parse().map_err(|e| anyhow::anyhow!("task {text:?}: {e}"))?;
-                Ok((text.trim().to_string(), TaskSpec::Regions { regions: regions.clone(), task: task.into() }))
+                let task: TaskExpr = text
+                    .trim()
+                    .parse()
+                    .map_err(|e| anyhow::anyhow!("task {text:?}: {e}"))?;
+                Ok((
+                    text.trim().to_string(),
+                    TaskSpec::Regions {
+                        regions: regions.clone(),
+                        task: task.into(),
+                    },
+                ))
             })
             .collect::<anyhow::Result<_>>()?,
     };
@@ -174,7 +199,12 @@ pub fn evaluate_checkpoint(dir: &Path, tasks: &str, episodes: u64, seed: u64) ->
     Ok(out)
 }
 
-fn run_episode(env: &mut ReachEnv, controller: &mut dyn Controller, task: &TaskSpec, seed: u64) -> bool {
+fn run_episode(
+    env: &mut ReachEnv,
+    controller: &mut dyn Controller,
+    task: &TaskSpec,
+    seed: u64,
+) -> bool {
     let mut obs = env.reset(seed);
     controller.reset(seed);
     loop {

@@ -23,7 +23,11 @@ impl WvfController {
     /// Checks that the model can act on `task` (a regions model for a task expression whose
     /// regions it has WVFs for; any model for reach), so that [`act`](Controller::act) cannot
     /// fail during an evaluation.
-    pub fn check(&mut self, task: &TaskSpec, probe: &Observation) -> microvalue_trainer::Result<()> {
+    pub fn check(
+        &mut self,
+        task: &TaskSpec,
+        probe: &Observation,
+    ) -> microvalue_trainer::Result<()> {
         self.choose(probe, task).map(|_| ())
     }
 

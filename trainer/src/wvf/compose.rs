@@ -59,7 +59,10 @@ impl<'a> HeadValues<'a> {
             (Some(sup), Some(inf)) => Some(sup.iter().zip(inf).map(|(s, i)| s + i).collect()),
             _ => None,
         };
-        task.evaluate(&mut WvfAlgebra { values: self, bounds })
+        task.evaluate(&mut WvfAlgebra {
+            values: self,
+            bounds,
+        })
     }
 }
 
@@ -139,7 +142,10 @@ mod tests {
     fn unknown_regions_and_missing_bounds_are_errors() {
         let values = exact();
         let hv = HeadValues::new(&HEADS, &values, 3);
-        assert_eq!(hv.compose(&task("E")), Err(ComposeError::UnknownRegion('E')));
+        assert_eq!(
+            hv.compose(&task("E")),
+            Err(ComposeError::UnknownRegion('E'))
+        );
         let heads = [Head::Region('A')];
         let one = [0.5f32];
         let hv = HeadValues::new(&heads, &one, 1);

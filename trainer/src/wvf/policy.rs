@@ -125,11 +125,7 @@ impl WvfPolicy {
 
     /// The action for the composed task `task`: the arg-max over actions of the max over
     /// the model's goal set of the composed values.
-    pub fn act_task(
-        &mut self,
-        obs: &[f32; OBS_DIM],
-        task: &TaskExpr,
-    ) -> Result<[f32; ACTION_DIM]> {
+    pub fn act_task(&mut self, obs: &[f32; OBS_DIM], task: &TaskExpr) -> Result<[f32; ACTION_DIM]> {
         let goals = self.info.goal_set.clone();
         if goals.is_empty() {
             return Err(TrainerError::BadConfig(

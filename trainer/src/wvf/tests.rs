@@ -78,8 +78,9 @@ fn regions_heads_compose_into_new_tasks_without_retraining() {
     ];
     for (i, (text, accepted)) in tasks.iter().enumerate() {
         let task: TaskExpr = text.parse().unwrap();
-        let success =
-            synthetic::regions_success(100, 7, accepted, |obs| policy.act_task(obs, &task).unwrap());
+        let success = synthetic::regions_success(100, 7, accepted, |obs| {
+            policy.act_task(obs, &task).unwrap()
+        });
         assert!(success >= 0.85, "task {i}: success {success}");
     }
     std::fs::remove_dir_all(&dir).unwrap();
