@@ -14,8 +14,12 @@ pub const PHYSICS_DT: f32 = 0.002;
 /// Physics steps per action (25 Hz control).
 pub const SUBSTEPS: usize = 20;
 
-/// rapier velocity-solver iterations per physics step.
-pub const SOLVER_ITERATIONS: usize = 2;
+/// rapier solver iterations per physics step. Each one recomputes the multibody
+/// mass matrix, which is most of the cost. Measured on the 5 cm step from the
+/// middle of the workspace (`tests/env_physics.rs`): with 1, 2 or 4 iterations the
+/// error after four actions is at most 2.0, 0.3 and 0.3 mm, at about 1.0, 1.7 and
+/// 3.3 times the cost of one iteration.
+pub const SOLVER_ITERATIONS: usize = 1;
 
 /// Link masses, kg (Franka's published inertial parameters; link 7 includes the hand).
 const LINK_MASS: [f32; JOINTS] = [4.97, 0.65, 3.23, 3.59, 1.23, 1.67, 0.74 + 0.73];
@@ -80,8 +84,6 @@ impl PandaArm {
             ..PhysicsWorld::default()
         };
         world.integration_parameters.dt = PHYSICS_DT;
-        // Two solver iterations instead of rapier's default four: the same step
-        // response within 0.5 mm (README, "Speed") at about half the cost.
         world.integration_parameters.num_solver_iterations = SOLVER_ITERATIONS;
 
         let table = world.bodies.insert(RigidBodyBuilder::fixed());
