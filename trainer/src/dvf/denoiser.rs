@@ -1,0 +1,438 @@
+//! The occupancy denoiser `eps_theta(x_t, t, c)` and the reward model `r_psi(x, g)`: burn
+//! modules that train, and plain f32 twins that sample and act.
+//!
+//! # Architecture
+//!
+//! ```text
+//! h   = W_x x_t + W_t temb(t) + W_c c + b          (first layer, split three ways)
+//! h   = h + W_2 mish(W_1 mish(LayerNorm(h)) + b_1) + b_2      (per residual block)
+//! eps = W_o mish(LayerNorm(h)) + b_o
+//! ```
+//!
+//! The first layer is split so that its condition part `W_c c + b` is computed once per
+//! `(s, a)` and its timestep part `W_t temb(t)` once per sampler step: a DVF action choice
+//! evaluates `|actions| x N x K` passes, and what is left per pass is `W_x x_t` (3 inputs), the
+//! residual blocks and the output layer ([`DenoiserShape::macs_per_pass`]).
+use burn::module::Module;
+use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig};
+use burn::tensor::activation::mish;
+use burn::tensor::{Device, Tensor};
+use serde::{Deserialize, Serialize};
+
+use crate::dataset::GOAL_DIM;
+use crate::dvf::data::COND_DIM;
+use crate::dvf::dense::{self, Affine, Norm};
+
+/// LayerNorm epsilon (burn's default), the same in training and in the f32 twin.
+const NORM_EPSILON: f32 = 1e-5;
+
+/// Sizes of the denoiser.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DenoiserShape {
+    /// Hidden width.
+    pub hidden: usize,
+    /// Residual blocks.
+    pub blocks: usize,
+    /// Width of the sinusoidal timestep embedding (even).
+    pub time_embedding: usize,
+}
+
+impl Default for DenoiserShape {
+    fn default() -> Self {
+        DenoiserShape {
+            hidden: 48,
+            blocks: 1,
+            time_embedding: 16,
+        }
+    }
+}
+
+impl DenoiserShape {
+    /// Multiply-accumulates of one denoiser pass once the condition and timestep projections
+    /// are cached: `W_x x_t`, the residual blocks and the output layer.
+    pub fn macs_per_pass(&self) -> usize {
+        GOAL_DIM * self.hidden
+            + self.blocks * 2 * self.hidden * self.hidden
+            + self.hidden * GOAL_DIM
+    }
+
+    /// Mish evaluations of one pass (two per block, one before the output).
+    pub fn activations_per_pass(&self) -> usize {
+        (2 * self.blocks + 1) * self.hidden
+    }
+
+    /// Multiply-accumulates of the cached condition projection (once per `(s, a)`).
+    pub fn macs_per_condition(&self) -> usize {
+        COND_DIM * self.hidden
+    }
+
+    /// Number of parameters.
+    pub fn parameters(&self) -> usize {
+        let h = self.hidden;
+        (GOAL_DIM + 1) * h
+            + self.time_embedding * h
+            + COND_DIM * h
+            + self.blocks * (2 * h + 2 * (h * h + h))
+            + 2 * h
+            + (h + 1) * GOAL_DIM
+    }
+}
+
+/// The sinusoidal embedding of timestep `t`: `[sin(t w_0), .., sin(t w_{d/2-1}), cos(t w_0), ..]`
+/// with `w_i = 10000^(-i / (d/2))`.
+pub fn timestep_embedding(t: usize, dim: usize) -> Vec<f32> {
+    let half = dim / 2;
+    let freq = |i: usize| (-(10_000f64.ln()) * i as f64 / half as f64).exp();
+    let sin = (0..half).map(|i| (t as f64 * freq(i)).sin() as f32);
+    let cos = (0..half).map(|i| (t as f64 * freq(i)).cos() as f32);
+    sin.chain(cos).collect()
+}
+
+/// One pre-norm residual block.
+#[derive(Module, Debug)]
+pub struct ResidualBlock {
+    norm: LayerNorm,
+    first: Linear,
+    second: Linear,
+}
+
+impl ResidualBlock {
+    fn new(hidden: usize, device: &Device) -> Self {
+        ResidualBlock {
+            norm: LayerNormConfig::new(hidden).init(device),
+            first: LinearConfig::new(hidden, hidden).init(device),
+            second: LinearConfig::new(hidden, hidden).init(device),
+        }
+    }
+
+    fn forward(&self, h: Tensor<2>) -> Tensor<2> {
+        let inner = mish(self.first.forward(mish(self.norm.forward(h.clone()))));
+        h + self.second.forward(inner)
+    }
+}
+
+/// The trainable occupancy denoiser.
+#[derive(Module, Debug)]
+pub struct OccupancyDenoiser {
+    x_in: Linear,
+    t_in: Linear,
+    c_in: Linear,
+    blocks: Vec<ResidualBlock>,
+    out_norm: LayerNorm,
+    out: Linear,
+}
+
+impl OccupancyDenoiser {
+    /// A freshly initialised denoiser (burn's default initialisation, from the device's seed).
+    pub fn new(shape: &DenoiserShape, device: &Device) -> Self {
+        let h = shape.hidden;
+        OccupancyDenoiser {
+            x_in: LinearConfig::new(GOAL_DIM, h).init(device),
+            t_in: LinearConfig::new(shape.time_embedding, h)
+                .with_bias(false)
+                .init(device),
+            c_in: LinearConfig::new(COND_DIM, h).with_bias(false).init(device),
+            blocks: (0..shape.blocks)
+                .map(|_| ResidualBlock::new(h, device))
+                .collect(),
+            out_norm: LayerNormConfig::new(h).init(device),
+            out: LinearConfig::new(h, GOAL_DIM).init(device),
+        }
+    }
+
+    /// Predicted noise `[batch, 3]` for noisy positions `x_t [batch, 3]`, timestep embeddings
+    /// `temb [batch, E]` and conditions `c [batch, COND_DIM]`.
+    pub fn forward(&self, x_t: Tensor<2>, temb: Tensor<2>, c: Tensor<2>) -> Tensor<2> {
+        let mut h = self.x_in.forward(x_t) + self.t_in.forward(temb) + self.c_in.forward(c);
+        for block in &self.blocks {
+            h = block.forward(h);
+        }
+        self.out.forward(mish(self.out_norm.forward(h)))
+    }
+
+    /// The f32 twin with the same weights.
+    pub fn to_dense(&self, shape: &DenoiserShape) -> DenseDenoiser {
+        DenseDenoiser {
+            shape: *shape,
+            x_in: affine(&self.x_in),
+            t_in: affine(&self.t_in),
+            c_in: affine(&self.c_in),
+            blocks: self
+                .blocks
+                .iter()
+                .map(|b| DenseBlock {
+                    norm: norm(&b.norm),
+                    first: affine(&b.first),
+                    second: affine(&b.second),
+                })
+                .collect(),
+            out_norm: norm(&self.out_norm),
+            out: affine(&self.out),
+        }
+    }
+}
+
+/// The reward model `r_psi(x, g)`: an MLP with Mish on `(x, g)` in network units.
+#[derive(Module, Debug)]
+pub struct RewardModel {
+    layers: Vec<Linear>,
+}
+
+/// Input width of the reward model: a position and a goal.
+pub const REWARD_INPUT: usize = 2 * GOAL_DIM;
+
+impl RewardModel {
+    /// A freshly initialised reward model with the given hidden widths.
+    pub fn new(hidden: &[usize], device: &Device) -> Self {
+        let mut widths = vec![REWARD_INPUT];
+        widths.extend(hidden);
+        widths.push(1);
+        RewardModel {
+            layers: widths
+                .windows(2)
+                .map(|w| LinearConfig::new(w[0], w[1]).init(device))
+                .collect(),
+        }
+    }
+
+    /// Predicted reward `[batch, 1]` of `[batch, 6]` inputs `(x, g)`.
+    pub fn forward(&self, input: Tensor<2>) -> Tensor<2> {
+        let last = self.layers.len() - 1;
+        let mut h = input;
+        for (i, layer) in self.layers.iter().enumerate() {
+            h = layer.forward(h);
+            if i < last {
+                h = mish(h);
+            }
+        }
+        h
+    }
+
+    /// The f32 twin.
+    pub fn to_dense(&self) -> DenseRewardModel {
+        DenseRewardModel {
+            layers: self.layers.iter().map(affine).collect(),
+        }
+    }
+}
+
+/// [`RewardModel`] in plain f32.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DenseRewardModel {
+    /// Layers, input first; Mish between them.
+    pub layers: Vec<Affine>,
+}
+
+impl DenseRewardModel {
+    /// `r_psi(x, g)`, both in network units.
+    pub fn reward(&self, x: [f32; GOAL_DIM], goal: [f32; GOAL_DIM]) -> f32 {
+        let mut h: Vec<f32> = x.iter().chain(&goal).copied().collect();
+        let last = self.layers.len() - 1;
+        for (i, layer) in self.layers.iter().enumerate() {
+            h = layer.apply(&h);
+            if i < last {
+                h.iter_mut().for_each(|v| *v = dense::mish(*v));
+            }
+        }
+        h[0]
+    }
+}
+
+/// One residual block in plain f32.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DenseBlock {
+    /// Pre-norm.
+    pub norm: Norm,
+    /// First linear layer.
+    pub first: Affine,
+    /// Second linear layer.
+    pub second: Affine,
+}
+
+/// [`OccupancyDenoiser`] in plain f32, with the cached first-layer parts exposed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DenseDenoiser {
+    /// Sizes.
+    pub shape: DenoiserShape,
+    /// `W_x` and the first layer's bias `b`.
+    pub x_in: Affine,
+    /// `W_t` (no bias).
+    pub t_in: Affine,
+    /// `W_c` (no bias).
+    pub c_in: Affine,
+    /// Residual blocks.
+    pub blocks: Vec<DenseBlock>,
+    /// Norm before the output layer.
+    pub out_norm: Norm,
+    /// Output layer.
+    pub out: Affine,
+}
+
+impl DenseDenoiser {
+    /// The condition part of the first layer, `W_c c + b` (computed once per `(s, a)`).
+    pub fn condition_projection(&self, c: &[f32; COND_DIM]) -> Vec<f32> {
+        let mut h = self.x_in.bias.clone();
+        self.c_in.accumulate(c, &mut h);
+        h
+    }
+
+    /// The timestep part of the first layer, `W_t temb(t)` (computed once per sampler step).
+    pub fn timestep_projection(&self, t: usize) -> Vec<f32> {
+        let mut h = vec![0.0; self.shape.hidden];
+        self.t_in
+            .accumulate(&timestep_embedding(t, self.shape.time_embedding), &mut h);
+        h
+    }
+
+    /// Predicted noise at `x_t` from the two cached projections.
+    pub fn predict_noise(
+        &self,
+        x_t: [f32; GOAL_DIM],
+        t_proj: &[f32],
+        c_proj: &[f32],
+    ) -> [f32; GOAL_DIM] {
+        let mut h: Vec<f32> = t_proj.iter().zip(c_proj).map(|(a, b)| a + b).collect();
+        self.x_in.accumulate(&x_t, &mut h);
+        let mut scratch = vec![0.0; self.shape.hidden];
+        for block in &self.blocks {
+            scratch.copy_from_slice(&h);
+            block.norm.apply(&mut scratch);
+            scratch.iter_mut().for_each(|v| *v = dense::mish(*v));
+            let mut inner = block.first.apply(&scratch);
+            inner.iter_mut().for_each(|v| *v = dense::mish(*v));
+            for (v, d) in h.iter_mut().zip(block.second.apply(&inner)) {
+                *v += d;
+            }
+        }
+        self.out_norm.apply(&mut h);
+        h.iter_mut().for_each(|v| *v = dense::mish(*v));
+        let e = self.out.apply(&h);
+        [e[0], e[1], e[2]]
+    }
+}
+
+fn tensor_values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data()
+        .try_into_vec_as::<f32>()
+        .expect("f32 tensor data")
+}
+
+fn affine(layer: &Linear) -> Affine {
+    let weight = layer.weight.val();
+    // burn stores [inputs, outputs]; Affine is row-major [outputs][inputs].
+    let [inputs, outputs] = weight.dims();
+    Affine {
+        inputs,
+        outputs,
+        weight: tensor_values(weight.transpose()),
+        bias: layer
+            .bias
+            .as_ref()
+            .map_or_else(|| vec![0.0; outputs], |b| tensor_values(b.val())),
+    }
+}
+
+fn norm(layer: &LayerNorm) -> Norm {
+    let gamma = tensor_values(layer.gamma.val());
+    let beta = layer
+        .beta
+        .as_ref()
+        .map_or_else(|| vec![0.0; gamma.len()], |b| tensor_values(b.val()));
+    Norm {
+        gamma,
+        beta,
+        epsilon: NORM_EPSILON,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::TensorData;
+
+    fn rows(values: Vec<f32>, cols: usize, device: &Device) -> Tensor<2> {
+        let n = values.len() / cols;
+        Tensor::from_data(TensorData::new(values, [n, cols]), device)
+    }
+
+    #[test]
+    fn dense_twin_with_cached_projections_matches_burn() {
+        let device = Device::flex();
+        device.seed(11);
+        let shape = DenoiserShape {
+            hidden: 12,
+            blocks: 2,
+            time_embedding: 8,
+        };
+        let net = OccupancyDenoiser::new(&shape, &device);
+        let dense = net.to_dense(&shape);
+        let batch = 3;
+        let x: Vec<f32> = (0..batch * 3).map(|i| (i as f32 * 0.41).sin()).collect();
+        let c: Vec<f32> = (0..batch * COND_DIM)
+            .map(|i| (i as f32 * 0.13).cos())
+            .collect();
+        let ts = [0usize, 49, 99];
+        let temb: Vec<f32> = ts.iter().flat_map(|&t| timestep_embedding(t, 8)).collect();
+        let burn_out = tensor_values(net.forward(
+            rows(x.clone(), 3, &device),
+            rows(temb, 8, &device),
+            rows(c.clone(), COND_DIM, &device),
+        ));
+        for b in 0..batch {
+            let cond: [f32; COND_DIM] = c[b * COND_DIM..(b + 1) * COND_DIM].try_into().unwrap();
+            let e = dense.predict_noise(
+                [x[3 * b], x[3 * b + 1], x[3 * b + 2]],
+                &dense.timestep_projection(ts[b]),
+                &dense.condition_projection(&cond),
+            );
+            for i in 0..3 {
+                // Same f32 arithmetic in another summation order.
+                assert!(
+                    (e[i] - burn_out[3 * b + i]).abs() < 1e-4,
+                    "{} vs {}",
+                    e[i],
+                    burn_out[3 * b + i]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn reward_twin_matches_burn() {
+        let device = Device::flex();
+        device.seed(12);
+        let net = RewardModel::new(&[16, 16], &device);
+        let input: Vec<f32> = (0..12).map(|i| (i as f32 * 0.3).sin()).collect();
+        let burn_out = tensor_values(net.forward(rows(input.clone(), 6, &device)));
+        let dense = net.to_dense();
+        for b in 0..2 {
+            let r = dense.reward(
+                input[6 * b..6 * b + 3].try_into().unwrap(),
+                input[6 * b + 3..6 * b + 6].try_into().unwrap(),
+            );
+            assert!((r - burn_out[b]).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn shape_counts_what_a_pass_costs() {
+        let shape = DenoiserShape {
+            hidden: 32,
+            blocks: 1,
+            time_embedding: 16,
+        };
+        assert_eq!(shape.macs_per_pass(), 3 * 32 + 2 * 32 * 32 + 32 * 3);
+        let device = Device::flex();
+        let net = OccupancyDenoiser::new(&shape, &device);
+        assert_eq!(net.num_params(), shape.parameters());
+    }
+
+    #[test]
+    fn timestep_embedding_is_sin_then_cos() {
+        let e = timestep_embedding(0, 8);
+        assert_eq!(e, [0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0]);
+        let e = timestep_embedding(10, 4);
+        assert!((e[0] - 10f32.sin()).abs() < 1e-6 && (e[2] - 10f32.cos()).abs() < 1e-6);
+        assert!((e[1] - (10.0f32 * 0.01).sin()).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,327 @@
+//! One DVF optimisation step: the occupancy denoiser's noise-prediction loss and the reward
+//! model's regression loss, each with its own Adam optimiser.
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::store::ModuleRecord;
+use burn::tensor::{Bytes, Device, Tensor, TensorData};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
+
+use crate::dataset::GOAL_DIM;
+use crate::dvf::data::{OccupancyData, COND_DIM};
+use crate::dvf::denoiser::{
+    timestep_embedding, DenoiserShape, OccupancyDenoiser, RewardModel, REWARD_INPUT,
+};
+use crate::dvf::model::DvfModel;
+use crate::dvf::schedule::CosineSchedule;
+use crate::dvf::DvfError;
+
+/// Everything that defines a DVF training run (a resumed run must have the same).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DvfConfig {
+    /// Seed of the initialisation and of every batch.
+    pub seed: u64,
+    /// Optimisation steps.
+    pub steps: u64,
+    /// Transitions per batch (for both networks).
+    pub batch: usize,
+    /// Adam learning rate.
+    pub lr: f64,
+    /// Discount of the occupancy (METHOD.md: 0.95).
+    pub gamma: f32,
+    /// Diffusion training steps `T` (METHOD.md: 100).
+    pub diffusion_steps: usize,
+    /// Denoiser sizes.
+    pub shape: DenoiserShape,
+    /// Hidden widths of the reward model.
+    pub reward_hidden: Vec<usize>,
+}
+
+impl Default for DvfConfig {
+    fn default() -> Self {
+        DvfConfig {
+            seed: 0,
+            steps: 20_000,
+            batch: 256,
+            lr: 1e-3,
+            gamma: 0.95,
+            diffusion_steps: crate::dvf::schedule::DEFAULT_TRAIN_STEPS,
+            shape: DenoiserShape::default(),
+            reward_hidden: vec![64, 64],
+        }
+    }
+}
+
+/// Losses of one step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepLoss {
+    /// Mean squared error of the predicted noise.
+    pub denoise: f32,
+    /// Mean squared error of the predicted reward.
+    pub reward: f32,
+}
+
+/// The random generator of step `step` of a run seeded with `seed`: a fresh stream per step,
+/// so a resumed run continues exactly as an uninterrupted one.
+pub fn step_rng(seed: u64, step: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(step);
+    rng
+}
+
+/// A DVF being trained.
+pub struct DvfLearner {
+    data: OccupancyData,
+    config: DvfConfig,
+    schedule: CosineSchedule,
+    device: Device,
+    denoiser: OccupancyDenoiser,
+    denoiser_opt: ModuleOptimizer,
+    reward: RewardModel,
+    reward_opt: ModuleOptimizer,
+}
+
+fn tensor2(values: Vec<f32>, cols: usize, device: &Device) -> Tensor<2> {
+    let rows = values.len() / cols;
+    Tensor::from_data(TensorData::new(values, [rows, cols]), device)
+}
+
+impl DvfLearner {
+    /// A learner with freshly initialised networks on `device` (which must have autodiff).
+    pub fn new(data: OccupancyData, config: DvfConfig, device: Device) -> Result<Self, DvfError> {
+        if config.batch == 0 || config.shape.hidden == 0 || config.shape.time_embedding % 2 != 0 {
+            return Err(DvfError::BadConfig(format!(
+                "batch {} and hidden width {} must be positive and the timestep embedding {} even",
+                config.batch, config.shape.hidden, config.shape.time_embedding
+            )));
+        }
+        if !(0.0..1.0).contains(&config.gamma) || config.diffusion_steps == 0 {
+            return Err(DvfError::BadConfig(format!(
+                "gamma {} must be in [0, 1) and the diffusion steps {} positive",
+                config.gamma, config.diffusion_steps
+            )));
+        }
+        device.seed(config.seed);
+        Ok(DvfLearner {
+            schedule: CosineSchedule::new(config.diffusion_steps),
+            denoiser: OccupancyDenoiser::new(&config.shape, &device),
+            reward: RewardModel::new(&config.reward_hidden, &device),
+            denoiser_opt: AdamConfig::new().init(),
+            reward_opt: AdamConfig::new().init(),
+            data,
+            config,
+            device,
+        })
+    }
+
+    /// The run's configuration.
+    pub fn config(&self) -> &DvfConfig {
+        &self.config
+    }
+
+    /// Runs optimisation step `step` (0-based).
+    pub fn train_step(&mut self, step: u64) -> StepLoss {
+        let mut rng = step_rng(self.config.seed, step);
+        let b = self.config.batch;
+        let e_dim = self.config.shape.time_embedding;
+        let (mut x_t, mut temb, mut cond, mut eps) = (
+            Vec::with_capacity(b * GOAL_DIM),
+            Vec::with_capacity(b * e_dim),
+            Vec::with_capacity(b * COND_DIM),
+            Vec::with_capacity(b * GOAL_DIM),
+        );
+        for _ in 0..b {
+            let i = rng.random_range(0..self.data.len());
+            let x0 = self.data.sample_future(i, self.config.gamma, &mut rng);
+            let t = rng.random_range(0..self.schedule.steps());
+            let abar = self.schedule.abar(t) as f32;
+            for x in x0 {
+                let e: f32 = rng.sample(StandardNormal);
+                x_t.push(abar.sqrt() * x + (1.0 - abar).sqrt() * e);
+                eps.push(e);
+            }
+            temb.extend(timestep_embedding(t, e_dim));
+            cond.extend_from_slice(self.data.condition(i));
+        }
+        let (mut reward_in, mut reward_target) =
+            (Vec::with_capacity(b * REWARD_INPUT), Vec::with_capacity(b));
+        for _ in 0..b {
+            let sample = self.data.rewards[rng.random_range(0..self.data.rewards.len())];
+            reward_in.extend(sample.x.iter().chain(&sample.goal));
+            reward_target.push(sample.reward);
+        }
+        let device = &self.device;
+        let predicted = self.denoiser.forward(
+            tensor2(x_t, GOAL_DIM, device),
+            tensor2(temb, e_dim, device),
+            tensor2(cond, COND_DIM, device),
+        );
+        let denoise_loss = (predicted - tensor2(eps, GOAL_DIM, device))
+            .powi_scalar(2)
+            .mean();
+        let reward_loss = (self
+            .reward
+            .forward(tensor2(reward_in, REWARD_INPUT, device))
+            - tensor2(reward_target, 1, device))
+        .powi_scalar(2)
+        .mean();
+        let losses = StepLoss {
+            denoise: denoise_loss.clone().into_scalar::<f32>(),
+            reward: reward_loss.clone().into_scalar::<f32>(),
+        };
+        let mut grads = (denoise_loss + reward_loss).backward();
+        let g = GradientsParams::from_module(&mut grads, &self.denoiser);
+        self.denoiser = self
+            .denoiser_opt
+            .step(self.config.lr, self.denoiser.clone(), g);
+        let g = GradientsParams::from_module(&mut grads, &self.reward);
+        self.reward = self.reward_opt.step(self.config.lr, self.reward.clone(), g);
+        losses
+    }
+
+    /// The trained model in f32, ready to sample and act.
+    pub fn model(&self) -> DvfModel {
+        DvfModel {
+            normaliser: self.data.normaliser.clone(),
+            gamma: self.config.gamma,
+            diffusion_steps: self.config.diffusion_steps,
+            denoiser: self.denoiser.valid().to_dense(&self.config.shape),
+            reward: self.reward.valid().to_dense(),
+        }
+    }
+
+    /// Everything `--resume` needs: both networks and both optimiser states, as named bytes.
+    pub fn state(&self) -> Result<Vec<(String, Vec<u8>)>, DvfError> {
+        Ok(vec![
+            ("denoiser".into(), module_bytes(&self.denoiser)?),
+            ("denoiser_opt".into(), optimiser_bytes(&self.denoiser_opt)?),
+            ("reward".into(), module_bytes(&self.reward)?),
+            ("reward_opt".into(), optimiser_bytes(&self.reward_opt)?),
+        ])
+    }
+
+    /// Restores what [`state`](Self::state) saved.
+    pub fn restore(&mut self, state: &[(String, Vec<u8>)]) -> Result<(), DvfError> {
+        let blob = |name: &str| {
+            state
+                .iter()
+                .find(|(n, _)| n == name)
+                .map(|(_, b)| b.as_slice())
+                .ok_or_else(|| DvfError::Record(format!("training state has no {name:?}")))
+        };
+        self.denoiser = load_module(self.denoiser.clone(), blob("denoiser")?)?;
+        self.reward = load_module(self.reward.clone(), blob("reward")?)?;
+        self.denoiser_opt = load_optimiser(blob("denoiser_opt")?)?;
+        self.reward_opt = load_optimiser(blob("reward_opt")?)?;
+        Ok(())
+    }
+}
+
+fn record_error(e: impl std::fmt::Display) -> DvfError {
+    DvfError::Record(e.to_string())
+}
+
+fn module_bytes<M: Module + Clone>(module: &M) -> Result<Vec<u8>, DvfError> {
+    Ok(module
+        .clone()
+        .into_record()
+        .into_bytes()
+        .map_err(record_error)?
+        .to_vec())
+}
+
+fn load_module<M: Module>(module: M, bytes: &[u8]) -> Result<M, DvfError> {
+    let record =
+        ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec())).map_err(record_error)?;
+    module.try_load_record(record).map_err(record_error)
+}
+
+fn optimiser_bytes(optimiser: &ModuleOptimizer) -> Result<Vec<u8>, DvfError> {
+    Ok(optimiser.into_bytes().map_err(record_error)?.to_vec())
+}
+
+fn load_optimiser(bytes: &[u8]) -> Result<ModuleOptimizer, DvfError> {
+    AdamConfig::new()
+        .init()
+        .from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))
+        .map_err(record_error)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dvf::metrics::energy_distance;
+    use crate::dvf::testdata::point_reach_dataset;
+
+    fn small_config(steps: u64) -> DvfConfig {
+        DvfConfig {
+            steps,
+            batch: 128,
+            shape: DenoiserShape {
+                hidden: 32,
+                blocks: 1,
+                time_embedding: 16,
+            },
+            reward_hidden: vec![16],
+            ..DvfConfig::default()
+        }
+    }
+
+    #[test]
+    fn a_short_run_learns_the_occupancy_of_the_data() {
+        let dataset = point_reach_dataset(150, 0.3, 5);
+        let data = OccupancyData::new(&dataset).unwrap();
+        let config = small_config(800);
+        let mut learner = DvfLearner::new(
+            data.clone(),
+            config,
+            crate::dvf::testdata::training_device(),
+        )
+        .unwrap();
+        let first = learner.train_step(0);
+        let mut last = first;
+        for step in 1..800 {
+            last = learner.train_step(step);
+        }
+        assert!(
+            last.denoise < 0.6 * first.denoise,
+            "denoise loss {} -> {}",
+            first.denoise,
+            last.denoise
+        );
+        assert!(
+            last.reward < first.reward,
+            "reward loss {} -> {}",
+            first.reward,
+            last.reward
+        );
+
+        // Model samples of a transition's occupancy are closer (energy distance) to its Monte
+        // Carlo futures than the futures of an unrelated transition are.
+        let model = learner.model();
+        let sampler = model.ddim(4).unwrap();
+        let mut rng = step_rng(99, 0);
+        let (mut own, mut other) = (0.0, 0.0);
+        let n = data.len();
+        let probes = [0, n / 4, n / 2, 3 * n / 4];
+        for (j, &i) in probes.iter().enumerate() {
+            let c: [f32; COND_DIM] = data.condition(i).try_into().unwrap();
+            let samples = sampler.sample(&model.denoiser, &c, 64, j as u64);
+            let truth: Vec<[f32; 3]> = (0..256)
+                .map(|_| data.sample_future(i, 0.95, &mut rng))
+                .collect();
+            let unrelated = probes[(j + 2) % probes.len()];
+            let far: Vec<[f32; 3]> = (0..256)
+                .map(|_| data.sample_future(unrelated, 0.95, &mut rng))
+                .collect();
+            own += energy_distance(&samples, &truth);
+            other += energy_distance(&far, &truth);
+        }
+        assert!(
+            own < 0.5 * other,
+            "model {own} vs unrelated transition {other}"
+        );
+    }
+}

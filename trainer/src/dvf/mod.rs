@@ -1,0 +1,89 @@
+//! The Diffusion Value Function (METHOD.md sections 2 and 3): a conditional diffusion model of
+//! the behaviour's discounted occupancy over future tool (TCP) positions, a reward model, and
+//! the value read-out `Q(s, a) = mean r(x) / (1 - gamma)` that one model serves for every task.
+//!
+//! * [`schedule`]: the cosine schedule (`T = 100`, betas clipped at 0.999) and the K-step
+//!   DDIM timetable on trailing timesteps with explicit `(abar_t, abar_prev)` pairs;
+//! * [`data`]: normalisation, conditions `c = (s, a, last L = 4 states)` and the Monte Carlo
+//!   geometric-offset targets, with the handling of episode ends;
+//! * [`denoiser`]: the denoiser and reward model in burn, and their f32 twins;
+//! * [`sampler`]: the deterministic K-step DDIM sampler and 100-step ancestral sampling;
+//! * [`reward`]: analytic rewards (goal distance, region indicators) and the learned one;
+//! * [`model`]: a trained model: sampling futures, Q, and the arg-max action choice;
+//! * [`metrics`]: energy distance, Spearman correlation, relative RMSE;
+//! * [`learner`] and [`run`]: training steps, checkpoints and `--resume`.
+use std::path::{Path, PathBuf};
+
+pub mod data;
+pub mod denoiser;
+pub mod dense;
+pub mod learner;
+pub mod metrics;
+pub mod model;
+pub mod reward;
+pub mod run;
+pub mod sampler;
+pub mod schedule;
+#[cfg(test)]
+pub(crate) mod testdata;
+
+/// Everything that can go wrong in DVF training and use.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum DvfError {
+    /// A file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+    /// A checkpoint is incomplete or of another kind or version.
+    #[error("checkpoint {path}: {reason}")]
+    BadCheckpoint {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+    /// `--resume` of a run with another configuration or dataset.
+    #[error(
+        "cannot resume {path}: {reason} (start a fresh run in another directory, or drop --resume)"
+    )]
+    ResumeMismatch {
+        /// The checkpoint directory.
+        path: PathBuf,
+        /// What differs.
+        reason: String,
+    },
+    /// The dataset cannot train a DVF.
+    #[error("dataset unusable for DVF: {0}")]
+    BadDataset(String),
+    /// An invalid configuration.
+    #[error("invalid DVF configuration: {0}")]
+    BadConfig(String),
+    /// A sampler with an unsupported number of steps.
+    #[error("the fixed sampler takes 1 to {max} steps, not {steps}")]
+    BadSamplingSteps {
+        /// Steps asked for.
+        steps: usize,
+        /// Most steps supported.
+        max: usize,
+    },
+    /// Bad input to a trained model.
+    #[error("bad input: {0}")]
+    BadInput(String),
+    /// burn could not save or load a record.
+    #[error("tensor record: {0}")]
+    Record(String),
+}
+
+impl DvfError {
+    pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
+        DvfError::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}

@@ -1,0 +1,134 @@
+//! A trained DVF in f32: sampling the occupancy, reading out Q, and choosing actions.
+use serde::{Deserialize, Serialize};
+
+use crate::dataset::{ACTION_DIM, GOAL_DIM, OBS_DIM};
+use crate::dvf::data::Normaliser;
+use crate::dvf::denoiser::{DenseDenoiser, DenseRewardModel};
+use crate::dvf::reward::Reward;
+use crate::dvf::sampler::Sampler;
+use crate::dvf::schedule::CosineSchedule;
+use crate::dvf::DvfError;
+
+/// The trained occupancy model and reward model, with what is needed to use them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DvfModel {
+    /// Maps states and positions to network units.
+    pub normaliser: Normaliser,
+    /// Discount of the occupancy.
+    pub gamma: f32,
+    /// Diffusion training steps `T`.
+    pub diffusion_steps: usize,
+    /// The occupancy denoiser.
+    pub denoiser: DenseDenoiser,
+    /// The reward model `r_psi(x, g)`.
+    pub reward: DenseRewardModel,
+}
+
+impl DvfModel {
+    /// The cosine schedule the model was trained with.
+    pub fn schedule(&self) -> CosineSchedule {
+        CosineSchedule::new(self.diffusion_steps)
+    }
+
+    /// The fixed `k`-step DDIM sampler of this model.
+    pub fn ddim(&self, k: usize) -> Result<Sampler, DvfError> {
+        Ok(Sampler::Ddim(self.schedule().ddim(k)?))
+    }
+
+    /// The full ancestral sampler of this model.
+    pub fn ancestral(&self) -> Sampler {
+        Sampler::Ancestral(self.schedule())
+    }
+
+    /// `n` world-frame samples of the discounted occupancy of taking `action` after the
+    /// observations `history` (oldest first, current last).
+    pub fn sample_futures(
+        &self,
+        sampler: &Sampler,
+        history: &[[f32; OBS_DIM]],
+        action: &[f32; ACTION_DIM],
+        n: usize,
+        seed: u64,
+    ) -> Result<Vec<[f32; GOAL_DIM]>, DvfError> {
+        if history.is_empty() {
+            return Err(DvfError::BadInput(
+                "the observation history is empty".into(),
+            ));
+        }
+        let c = self.normaliser.condition(history, action);
+        Ok(sampler
+            .sample(&self.denoiser, &c, n, seed)
+            .into_iter()
+            .map(|u| self.normaliser.position_from_unit(u))
+            .collect())
+    }
+
+    /// `Q(s, a) = 1 / (1 - gamma) * mean r(x)` over `futures`.
+    pub fn q_from_futures(&self, futures: &[[f32; GOAL_DIM]], reward: &Reward) -> f32 {
+        let mean =
+            futures.iter().map(|&x| reward.at(x, self)).sum::<f32>() / futures.len().max(1) as f32;
+        mean / (1.0 - self.gamma)
+    }
+}
+
+/// How the DVF controller acts.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ActingConfig {
+    /// The sampler (METHOD.md default: DDIM with K = 4).
+    pub sampler: Sampler,
+    /// Samples per action (N, default 8).
+    pub samples: usize,
+    /// Weight of the exploration bonus `||x - phi(s)||` (0: off).
+    pub exploration: f32,
+    /// Seed of the sampler's noise; the step number is mixed in.
+    pub seed: u64,
+}
+
+/// The arg-max over `actions` of `Q(s, a)` (plus the exploration bonus) for `reward`, with the
+/// Q of every action. Ties go to the first action.
+pub fn choose_action(
+    model: &DvfModel,
+    acting: &ActingConfig,
+    history: &[[f32; OBS_DIM]],
+    actions: &[[f32; ACTION_DIM]],
+    reward: &Reward,
+    step: u64,
+) -> Result<(usize, Vec<f32>), DvfError> {
+    let current = history
+        .last()
+        .ok_or_else(|| DvfError::BadInput("the observation history is empty".into()))?;
+    let here = [current[0], current[1], current[2]];
+    let mut scores = Vec::with_capacity(actions.len());
+    for action in actions {
+        // The same noise for every action (common random numbers) makes the comparison fairer.
+        let seed = acting.seed ^ step.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        let futures =
+            model.sample_futures(&acting.sampler, history, action, acting.samples, seed)?;
+        let mut q = model.q_from_futures(&futures, reward);
+        if acting.exploration != 0.0 {
+            let bonus = futures
+                .iter()
+                .map(|x| {
+                    x.iter()
+                        .zip(&here)
+                        .map(|(a, b)| (a - b) * (a - b))
+                        .sum::<f32>()
+                        .sqrt()
+                })
+                .sum::<f32>()
+                / futures.len().max(1) as f32;
+            q += acting.exploration * bonus;
+        }
+        scores.push(q);
+    }
+    let best = scores
+        .iter()
+        .enumerate()
+        .fold(None::<(usize, f32)>, |best, (i, &q)| match best {
+            Some((_, b)) if b >= q => best,
+            _ => Some((i, q)),
+        })
+        .map(|(i, _)| i)
+        .ok_or_else(|| DvfError::BadInput("the action table is empty".into()))?;
+    Ok((best, scores))
+}

@@ -1,0 +1,377 @@
+//! Running a DVF training to the end: progress bar, periodic atomic checkpoints, `--resume`.
+//!
+//! A checkpoint directory holds `model-<step>.json` (the f32 [`DvfModel`] a controller needs),
+//! `state-<step>.bin` (postcard of the burn records of both networks and both optimisers) and
+//! `manifest.json` (written last: configuration, dataset digest, step, the two file names and
+//! their CRC-32s). Every file is written to a temporary name, synced and renamed, and the files
+//! of older steps are deleted only after the new manifest is in place, so a run killed at any
+//! moment leaves a complete checkpoint. Batches are drawn from a generator seeded by `(seed, step)`, so a run
+//! resumed at step `t` continues exactly as the uninterrupted run.
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde::{Deserialize, Serialize};
+
+use crate::dataset::Dataset;
+use crate::dvf::learner::{DvfConfig, DvfLearner};
+use crate::dvf::model::DvfModel;
+use crate::dvf::DvfError;
+
+/// Version of the DVF checkpoint layout.
+pub const DVF_CHECKPOINT_VERSION: u32 = 1;
+const MANIFEST: &str = "manifest.json";
+
+/// The manifest of a DVF checkpoint.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DvfManifest {
+    /// [`DVF_CHECKPOINT_VERSION`].
+    pub format_version: u32,
+    /// Always `dvf`.
+    pub kind: String,
+    /// The run's configuration.
+    pub config: DvfConfig,
+    /// CRC-32 (hex) of the training dataset's postcard bytes.
+    pub dataset_digest: String,
+    /// Transitions in the training dataset.
+    pub transitions: usize,
+    /// Steps done.
+    pub step: u64,
+    /// Seconds of training so far, over every resumed part.
+    pub train_seconds: f64,
+    /// File of the f32 model, relative to the directory.
+    pub model_file: String,
+    /// CRC-32 of the model file.
+    pub model_crc32: u32,
+    /// File of the training state, relative to the directory.
+    pub state_file: String,
+    /// CRC-32 of the state file.
+    pub state_crc32: u32,
+}
+
+/// Where and how to run.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// Checkpoint directory.
+    pub out: PathBuf,
+    /// Continue the checkpoint in `out`.
+    pub resume: bool,
+    /// Draw a progress bar on stderr.
+    pub progress: bool,
+    /// Checkpoint every this many steps (and at the end).
+    pub checkpoint_every: u64,
+    /// Stop after this step without the final checkpoint, as if killed (for tests of resume).
+    pub stop_after: Option<u64>,
+}
+
+/// The CRC-32 digest of a dataset, as the manifest records it.
+pub fn dataset_digest(dataset: &Dataset) -> String {
+    let bytes = postcard::to_allocvec(dataset).expect("a dataset always encodes");
+    format!("{:08x}", crc32fast::hash(&bytes))
+}
+
+/// Trains `learner` (built on `dataset`) to `learner.config().steps`, as `options` say, and
+/// returns the manifest of the last checkpoint.
+pub fn train(
+    learner: &mut DvfLearner,
+    dataset: &Dataset,
+    options: &RunOptions,
+) -> Result<DvfManifest, DvfError> {
+    if options.checkpoint_every == 0 {
+        return Err(DvfError::BadConfig(
+            "the checkpoint interval must be at least 1 step".into(),
+        ));
+    }
+    let digest = dataset_digest(dataset);
+    let transitions = dataset.episodes.iter().map(|e| e.steps.len()).sum();
+    let (first, seconds_before) = start(learner, &digest, options)?;
+    let total = learner.config().steps;
+    let bar = progress_bar(total, first, options.progress);
+    let started = Instant::now();
+    let mut manifest = None;
+    for step in first..total {
+        let loss = learner.train_step(step);
+        let done = step + 1;
+        if done % 16 == 0 || done == total {
+            let rate = (done - first) as f64 / started.elapsed().as_secs_f64().max(1e-9);
+            bar.set_position(done);
+            bar.set_message(format!(
+                "denoise {:.4}  reward {:.4}  {rate:.0} steps/s",
+                loss.denoise, loss.reward
+            ));
+        }
+        if options.stop_after == Some(done) {
+            bar.abandon();
+            return read_manifest(&options.out);
+        }
+        if done % options.checkpoint_every == 0 || done == total {
+            let m = DvfManifest {
+                format_version: DVF_CHECKPOINT_VERSION,
+                kind: "dvf".into(),
+                config: learner.config().clone(),
+                dataset_digest: digest.clone(),
+                transitions,
+                step: done,
+                train_seconds: seconds_before + started.elapsed().as_secs_f64(),
+                model_file: format!("model-{done}.json"),
+                model_crc32: 0,
+                state_file: format!("state-{done}.bin"),
+                state_crc32: 0,
+            };
+            manifest = Some(save(&options.out, learner, m)?);
+        }
+    }
+    bar.finish();
+    match manifest {
+        Some(m) => Ok(m),
+        None => read_manifest(&options.out),
+    }
+}
+
+fn progress_bar(total: u64, first: u64, visible: bool) -> ProgressBar {
+    let target = if visible {
+        ProgressDrawTarget::stderr_with_hz(4)
+    } else {
+        ProgressDrawTarget::hidden()
+    };
+    let bar = ProgressBar::with_draw_target(Some(total), target);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "dvf [{elapsed_precise}] {wide_bar} {pos}/{len} steps  {msg}  eta {eta}",
+        )
+        .expect("static template"),
+    );
+    bar.set_position(first);
+    bar.enable_steady_tick(Duration::from_millis(500));
+    bar
+}
+
+fn start(
+    learner: &mut DvfLearner,
+    digest: &str,
+    options: &RunOptions,
+) -> Result<(u64, f64), DvfError> {
+    if !options.out.join(MANIFEST).exists() {
+        return Ok((0, 0.0));
+    }
+    if !options.resume {
+        return Err(DvfError::BadConfig(format!(
+            "{} already holds a checkpoint: pass --resume to continue it, or choose another directory",
+            options.out.display()
+        )));
+    }
+    let manifest = read_manifest(&options.out)?;
+    let mismatch = |reason: String| DvfError::ResumeMismatch {
+        path: options.out.clone(),
+        reason,
+    };
+    if &manifest.config != learner.config() {
+        return Err(mismatch(format!(
+            "its configuration {:?} differs from {:?}",
+            manifest.config,
+            learner.config()
+        )));
+    }
+    if manifest.dataset_digest != digest {
+        return Err(mismatch(format!(
+            "it was trained on dataset {}, not {digest}",
+            manifest.dataset_digest
+        )));
+    }
+    let state_path = options.out.join(&manifest.state_file);
+    let bytes = read_checked(&state_path, manifest.state_crc32)?;
+    let state: Vec<(String, Vec<u8>)> =
+        postcard::from_bytes(&bytes).map_err(|e| bad(&state_path, e.to_string()))?;
+    learner.restore(&state)?;
+    Ok((manifest.step, manifest.train_seconds))
+}
+
+fn bad(path: &Path, reason: String) -> DvfError {
+    DvfError::BadCheckpoint {
+        path: path.to_path_buf(),
+        reason,
+    }
+}
+
+fn read_checked(path: &Path, crc: u32) -> Result<Vec<u8>, DvfError> {
+    let bytes = fs::read(path).map_err(|e| DvfError::io(path, e))?;
+    if crc32fast::hash(&bytes) != crc {
+        return Err(bad(path, "its CRC-32 does not match the manifest".into()));
+    }
+    Ok(bytes)
+}
+
+fn save(
+    dir: &Path,
+    learner: &DvfLearner,
+    mut manifest: DvfManifest,
+) -> Result<DvfManifest, DvfError> {
+    fs::create_dir_all(dir).map_err(|e| DvfError::io(dir, e))?;
+    let model = serde_json::to_vec(&learner.model()).expect("a model always encodes");
+    let state = postcard::to_allocvec(&learner.state()?).expect("named bytes always encode");
+    manifest.model_crc32 = crc32fast::hash(&model);
+    manifest.state_crc32 = crc32fast::hash(&state);
+    let old = read_manifest(dir).ok();
+    write_atomic(&dir.join(&manifest.model_file), &model)?;
+    write_atomic(&dir.join(&manifest.state_file), &state)?;
+    let text = serde_json::to_vec_pretty(&manifest).expect("a manifest always encodes");
+    write_atomic(&dir.join(MANIFEST), &text)?;
+    // Only now is the old checkpoint unreferenced.
+    if let Some(old) = old {
+        for file in [old.model_file, old.state_file] {
+            if file != manifest.model_file && file != manifest.state_file {
+                let _ = fs::remove_file(dir.join(file));
+            }
+        }
+    }
+    Ok(manifest)
+}
+
+/// Writes `bytes` to `path` through a synced temporary file and a rename.
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), DvfError> {
+    let tmp = path.with_extension("tmp");
+    let mut file = fs::File::create(&tmp).map_err(|e| DvfError::io(&tmp, e))?;
+    file.write_all(bytes).map_err(|e| DvfError::io(&tmp, e))?;
+    file.sync_all().map_err(|e| DvfError::io(&tmp, e))?;
+    fs::rename(&tmp, path).map_err(|e| DvfError::io(path, e))
+}
+
+/// Reads the manifest of the DVF checkpoint in `dir`.
+pub fn read_manifest(dir: &Path) -> Result<DvfManifest, DvfError> {
+    let path = dir.join(MANIFEST);
+    let text = fs::read(&path).map_err(|e| DvfError::io(&path, e))?;
+    let manifest: DvfManifest =
+        serde_json::from_slice(&text).map_err(|e| bad(&path, e.to_string()))?;
+    if manifest.format_version != DVF_CHECKPOINT_VERSION || manifest.kind != "dvf" {
+        return Err(bad(
+            &path,
+            format!(
+                "a {} checkpoint of version {} (this build reads dvf version {DVF_CHECKPOINT_VERSION})",
+                manifest.kind, manifest.format_version
+            ),
+        ));
+    }
+    Ok(manifest)
+}
+
+/// Loads the f32 model of the DVF checkpoint in `dir`.
+pub fn load_model(dir: &Path) -> Result<DvfModel, DvfError> {
+    let manifest = read_manifest(dir)?;
+    let path = dir.join(&manifest.model_file);
+    let bytes = read_checked(&path, manifest.model_crc32)?;
+    serde_json::from_slice(&bytes).map_err(|e| bad(&path, e.to_string()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dvf::data::OccupancyData;
+    use crate::dvf::denoiser::DenoiserShape;
+    use crate::dvf::testdata::{point_reach_dataset, training_device};
+
+    fn config() -> DvfConfig {
+        DvfConfig {
+            steps: 40,
+            batch: 32,
+            shape: DenoiserShape {
+                hidden: 16,
+                blocks: 1,
+                time_embedding: 8,
+            },
+            reward_hidden: vec![8],
+            ..DvfConfig::default()
+        }
+    }
+
+    fn options(out: &Path, resume: bool, stop_after: Option<u64>) -> RunOptions {
+        RunOptions {
+            out: out.to_path_buf(),
+            resume,
+            progress: false,
+            checkpoint_every: 10,
+            stop_after,
+        }
+    }
+
+    fn scratch(name: &str) -> PathBuf {
+        let dir =
+            std::env::temp_dir().join(format!("microvalue-dvf-{name}-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        dir
+    }
+
+    #[test]
+    fn a_killed_run_resumes_to_the_same_weights() {
+        let dataset = point_reach_dataset(30, 0.5, 1);
+        let learner = || {
+            DvfLearner::new(
+                OccupancyData::new(&dataset).unwrap(),
+                config(),
+                training_device(),
+            )
+            .unwrap()
+        };
+        let whole = scratch("whole");
+        let m = train(&mut learner(), &dataset, &options(&whole, false, None)).unwrap();
+        assert_eq!(m.step, 40);
+
+        let parts = scratch("parts");
+        // "Killed" after step 25: the last checkpoint on disk is the one of step 20.
+        let killed = train(&mut learner(), &dataset, &options(&parts, false, Some(25))).unwrap();
+        assert_eq!(killed.step, 20);
+        // Without --resume the directory is refused; with it, the run completes.
+        assert!(matches!(
+            train(&mut learner(), &dataset, &options(&parts, false, None)),
+            Err(DvfError::BadConfig(_))
+        ));
+        let resumed = train(&mut learner(), &dataset, &options(&parts, true, None)).unwrap();
+        assert_eq!(resumed.step, 40);
+        assert_eq!(load_model(&whole).unwrap(), load_model(&parts).unwrap());
+        // Only the newest step's files remain.
+        let files: Vec<_> = fs::read_dir(&parts)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(files.len(), 3, "{files:?}");
+
+        // Another configuration cannot resume this run.
+        let mut other = config();
+        other.lr = 5e-4;
+        let mut learner = DvfLearner::new(
+            OccupancyData::new(&dataset).unwrap(),
+            other,
+            training_device(),
+        )
+        .unwrap();
+        assert!(matches!(
+            train(&mut learner, &dataset, &options(&parts, true, None)),
+            Err(DvfError::ResumeMismatch { .. })
+        ));
+        fs::remove_dir_all(&whole).unwrap();
+        fs::remove_dir_all(&parts).unwrap();
+    }
+
+    #[test]
+    fn a_corrupted_model_file_is_refused() {
+        let dataset = point_reach_dataset(10, 0.5, 2);
+        let out = scratch("corrupt");
+        let mut learner = DvfLearner::new(
+            OccupancyData::new(&dataset).unwrap(),
+            config(),
+            training_device(),
+        )
+        .unwrap();
+        let m = train(&mut learner, &dataset, &options(&out, false, None)).unwrap();
+        let path = out.join(&m.model_file);
+        let mut bytes = fs::read(&path).unwrap();
+        bytes[10] ^= 1;
+        fs::write(&path, bytes).unwrap();
+        assert!(matches!(
+            load_model(&out),
+            Err(DvfError::BadCheckpoint { .. })
+        ));
+        fs::remove_dir_all(&out).unwrap();
+    }
+}

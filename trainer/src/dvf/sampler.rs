@@ -1,0 +1,163 @@
+//! Sampling future positions from the f32 denoiser: the fixed K-step DDIM sampler (eta = 0,
+//! trailing timesteps) and full ancestral (DDPM) sampling, both seeded so that a sample is a
+//! pure function of (model, condition, seed).
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::dataset::GOAL_DIM;
+use crate::dvf::data::COND_DIM;
+use crate::dvf::denoiser::DenseDenoiser;
+use crate::dvf::schedule::{CosineSchedule, DdimSchedule};
+
+/// How to turn noise into a sample.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Sampler {
+    /// The deterministic K-step DDIM sampler.
+    Ddim(DdimSchedule),
+    /// Ancestral sampling through every training step (`T` denoiser passes).
+    Ancestral(CosineSchedule),
+}
+
+impl Sampler {
+    /// Denoiser passes per sample.
+    pub fn passes(&self) -> usize {
+        match self {
+            Sampler::Ddim(d) => d.steps().len(),
+            Sampler::Ancestral(s) => s.steps(),
+        }
+    }
+
+    /// A short name for tables: `K=4` or `ancestral-100`.
+    pub fn label(&self) -> String {
+        match self {
+            Sampler::Ddim(d) => format!("K={}", d.steps().len()),
+            Sampler::Ancestral(s) => format!("ancestral-{}", s.steps()),
+        }
+    }
+
+    /// `n` samples (network units) of the occupancy of condition `c`, from `seed`.
+    pub fn sample(
+        &self,
+        model: &DenseDenoiser,
+        c: &[f32; COND_DIM],
+        n: usize,
+        seed: u64,
+    ) -> Vec<[f32; GOAL_DIM]> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let c_proj = model.condition_projection(c);
+        match self {
+            Sampler::Ddim(ddim) => {
+                let t_proj: Vec<Vec<f32>> = ddim
+                    .steps()
+                    .iter()
+                    .map(|s| model.timestep_projection(s.timestep))
+                    .collect();
+                (0..n)
+                    .map(|_| {
+                        let mut x = gaussian(&mut rng);
+                        for (step, tp) in ddim.steps().iter().zip(&t_proj) {
+                            let e = model.predict_noise(x, tp, &c_proj);
+                            x = ddim_step(x, e, step.abar, step.abar_prev);
+                        }
+                        x
+                    })
+                    .collect()
+            }
+            Sampler::Ancestral(schedule) => {
+                let t_proj: Vec<Vec<f32>> = (0..schedule.steps())
+                    .map(|t| model.timestep_projection(t))
+                    .collect();
+                (0..n)
+                    .map(|_| {
+                        let mut x = gaussian(&mut rng);
+                        for t in (0..schedule.steps()).rev() {
+                            let e = model.predict_noise(x, &t_proj[t], &c_proj);
+                            x = ancestral_step(schedule, t, x, e, &mut rng);
+                        }
+                        x
+                    })
+                    .collect()
+            }
+        }
+    }
+}
+
+fn gaussian(rng: &mut ChaCha8Rng) -> [f32; GOAL_DIM] {
+    std::array::from_fn(|_| StandardNormal.sample(rng))
+}
+
+/// The clean-data estimate `clip((x_t - sqrt(1 - abar) e) / sqrt(abar), -1, 1)`; the clip
+/// matters at the first step, where `abar(99) ~ 2e-7` amplifies any error in `e`.
+pub fn predict_clean(x: [f32; GOAL_DIM], e: [f32; GOAL_DIM], abar: f32) -> [f32; GOAL_DIM] {
+    let (a, s) = (abar.sqrt(), (1.0 - abar).sqrt());
+    std::array::from_fn(|i| ((x[i] - s * e[i]) / a).clamp(-1.0, 1.0))
+}
+
+/// One DDIM (eta = 0) step from level `abar` to `abar_prev`:
+/// `x_prev = sqrt(abar_prev) x0_hat + sqrt(1 - abar_prev) e` (just `x0_hat` when `abar_prev = 1`).
+pub fn ddim_step(
+    x: [f32; GOAL_DIM],
+    e: [f32; GOAL_DIM],
+    abar: f32,
+    abar_prev: f32,
+) -> [f32; GOAL_DIM] {
+    let x0 = predict_clean(x, e, abar);
+    let (a, s) = (abar_prev.sqrt(), (1.0 - abar_prev).max(0.0).sqrt());
+    std::array::from_fn(|i| a * x0[i] + s * e[i])
+}
+
+/// One ancestral step `t -> t - 1`: a draw from the posterior `q(x_{t-1} | x_t, x0_hat)`
+/// (mean `(sqrt(abar_{t-1}) beta_t x0_hat + sqrt(alpha_t) (1 - abar_{t-1}) x_t) / (1 - abar_t)`,
+/// variance `beta_t (1 - abar_{t-1}) / (1 - abar_t)`); at `t = 0` it is `x0_hat`.
+fn ancestral_step(
+    schedule: &CosineSchedule,
+    t: usize,
+    x: [f32; GOAL_DIM],
+    e: [f32; GOAL_DIM],
+    rng: &mut ChaCha8Rng,
+) -> [f32; GOAL_DIM] {
+    let abar = schedule.abar(t);
+    let x0 = predict_clean(x, e, abar as f32);
+    if t == 0 {
+        return x0;
+    }
+    let abar_prev = schedule.abar_prev(t);
+    let beta = schedule.beta(t);
+    let c0 = (abar_prev.sqrt() * beta / (1.0 - abar)) as f32;
+    let ct = ((1.0 - beta).sqrt() * (1.0 - abar_prev) / (1.0 - abar)) as f32;
+    let sigma = (beta * (1.0 - abar_prev) / (1.0 - abar)).sqrt() as f32;
+    let noise = gaussian(rng);
+    std::array::from_fn(|i| c0 * x0[i] + ct * x[i] + sigma * noise[i])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ddim_step_with_the_true_noise_recovers_the_clean_point() {
+        let x0 = [0.3, -0.7, 0.1];
+        let eps = [1.2, -0.4, 0.8];
+        for (abar, abar_prev) in [(0.01f32, 0.5f32), (0.5, 1.0), (0.9, 0.99)] {
+            let x_t: [f32; 3] =
+                std::array::from_fn(|i| abar.sqrt() * x0[i] + (1.0 - abar).sqrt() * eps[i]);
+            let x_prev = ddim_step(x_t, eps, abar, abar_prev);
+            for i in 0..3 {
+                let want = abar_prev.sqrt() * x0[i] + (1.0 - abar_prev).sqrt() * eps[i];
+                assert!(
+                    (x_prev[i] - want).abs() < 1e-5,
+                    "abar {abar}: {} vs {want}",
+                    x_prev[i]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_first_step_clips_the_badly_conditioned_estimate() {
+        // abar ~ 2e-7: an error of 0.01 in e is amplified ~ 2000x; the clip keeps x0_hat in the box.
+        let x0 = predict_clean([0.5, -0.5, 0.0], [0.49, -0.49, 0.0], 2.4e-7);
+        assert_eq!(x0, [1.0, -1.0, 0.0]);
+    }
+}
