@@ -284,9 +284,9 @@ mod tests {
             "mean {}",
             sum / n as f64
         );
-        for k in 1..=5 {
+        for (k, &count) in hist.iter().enumerate().skip(1) {
             let p = (1.0 - gamma) * gamma.powi(k as i32 - 1);
-            let got = hist[k] as f64 / n as f64;
+            let got = count as f64 / n as f64;
             assert!((got - p).abs() < 0.003, "P(k = {k}) = {got}, want {p}");
         }
     }
@@ -304,9 +304,9 @@ mod tests {
             hist[k] += 1;
         }
         let norm = 1.0 - gamma.powi(m as i32);
-        for k in 1..=m {
+        for (k, &count) in hist.iter().enumerate().skip(1) {
             let p = (1.0 - gamma) * gamma.powi(k as i32 - 1) / norm;
-            let got = hist[k] as f64 / n as f64;
+            let got = count as f64 / n as f64;
             assert!((got - p).abs() < 0.005, "P(k = {k}) = {got}, want {p}");
         }
     }

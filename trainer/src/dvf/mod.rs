@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 pub mod data;
 pub mod denoiser;
 pub mod dense;
+pub mod evaluate;
 pub mod learner;
 pub mod metrics;
 pub mod model;
@@ -86,4 +87,14 @@ impl DvfError {
             source,
         }
     }
+}
+
+/// The device DVF training runs on: burn's `flex` CPU backend, or CUDA with the `cuda` feature,
+/// with autodiff.
+pub fn training_device() -> burn::tensor::Device {
+    #[cfg(feature = "cuda")]
+    let device = burn::tensor::Device::cuda(0);
+    #[cfg(not(feature = "cuda"))]
+    let device = burn::tensor::Device::flex();
+    device.autodiff()
 }

@@ -1,5 +1,7 @@
 //! Rewards on reached positions `r(x)`: analytic ones (goal distance, sparse goal, the region
 //! indicator of a task) and the learned reward model `r_psi(x, g)`.
+use microvalue_runtime::task::TaskExpr;
+
 use crate::dataset::{Region, GOAL_DIM};
 use crate::dvf::model::DvfModel;
 
@@ -43,6 +45,20 @@ fn distance(a: [f32; GOAL_DIM], b: [f32; GOAL_DIM]) -> f32 {
 }
 
 impl Reward {
+    /// The region indicator of `task` over the scenario's `regions` (set semantics: the task's
+    /// region set, `!` relative to the scenario's regions).
+    pub fn for_task(task: &TaskExpr, regions: &[Region]) -> Self {
+        let set = task.regions(regions.len());
+        Reward::InRegions {
+            regions: regions
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| set.contains(*i))
+                .map(|(_, r)| r.clone())
+                .collect(),
+        }
+    }
+
     /// `r(x)` for a world-frame position; `model` supplies the learned reward model.
     pub fn at(&self, x: [f32; GOAL_DIM], model: &DvfModel) -> f32 {
         match self {
@@ -67,6 +83,57 @@ impl Reward {
                     .reward
                     .reward(n.position_to_unit(x), n.position_to_unit(*goal))
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn regions() -> Vec<Region> {
+        ['A', 'B', 'C', 'D']
+            .iter()
+            .enumerate()
+            .map(|(i, &name)| Region {
+                name,
+                centre: [0.2 * i as f32, 0.0, 0.1],
+                radius: 0.05,
+            })
+            .collect()
+    }
+
+    fn indicator(task: &str, x: [f32; 3]) -> bool {
+        match Reward::for_task(&task.parse().unwrap(), &regions()) {
+            Reward::InRegions { regions } => {
+                regions.iter().any(|r| distance(x, r.centre) < r.radius)
+            }
+            _ => unreachable!("for_task gives a region indicator"),
+        }
+    }
+
+    #[test]
+    fn task_indicators_follow_the_set_semantics() {
+        let in_region = |i: usize| [0.2 * i as f32 + 0.01, 0.0, 0.1];
+        let free = [0.1, 0.3, 0.1];
+        // (task, which of A..D and free space it rewards)
+        let cases: [(&str, [bool; 5]); 5] = [
+            ("A", [true, false, false, false, false]),
+            ("A|B", [true, true, false, false, false]),
+            ("{A,B}&{B,C}", [false, true, false, false, false]),
+            ("!A", [false, true, true, true, false]),
+            ("(A|B)&!C", [true, true, false, false, false]),
+        ];
+        for (task, want) in cases {
+            for i in 0..4 {
+                assert_eq!(
+                    indicator(task, in_region(i)),
+                    want[i],
+                    "{task} in region {i}"
+                );
+            }
+            // Free space is never a success: regions are where episodes end.
+            assert_eq!(indicator(task, free), want[4], "{task} in free space");
         }
     }
 }

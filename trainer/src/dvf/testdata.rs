@@ -61,7 +61,7 @@ pub fn line_dataset(episodes: &[(usize, bool)]) -> Dataset {
 /// `noise`; success within 5 cm ends an episode, 50 steps truncate it.
 pub fn point_reach_dataset(episodes: usize, noise: f32, seed: u64) -> Dataset {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut uniform = |rng: &mut ChaCha8Rng| {
+    let uniform = |rng: &mut ChaCha8Rng| {
         [
             rng.random_range(-0.15..0.15f32),
             rng.random_range(-0.15..0.15f32),
@@ -111,7 +111,4 @@ pub fn point_reach_dataset(episodes: usize, noise: f32, seed: u64) -> Dataset {
     }
 }
 
-/// The autodiff CPU device the tests train on.
-pub fn training_device() -> burn::tensor::Device {
-    burn::tensor::Device::flex().autodiff()
-}
+pub use crate::dvf::training_device;

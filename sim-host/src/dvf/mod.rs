@@ -1,0 +1,2 @@
+//! The Diffusion Value Function on the command line and in the loop: `microvalue train dvf`.
+pub mod train_cmd;

@@ -1,0 +1,248 @@
+//! What few sampling steps cost: occupancy quality and value accuracy of a trained DVF against
+//! simulator rollouts of the behaviour from the same states.
+//!
+//! A [`Probe`] is one `(s, a)`: the observation history, the action, and the futures of at least
+//! 64 rollouts that restored that exact simulator state, took `a`, and then followed the
+//! behaviour. The rollouts are read with the training targets' conventions ([`crate::dvf::data`]):
+//! a rollout that ended in an absorbing state stays there; one cut by the time limit has its
+//! offsets conditioned on staying inside it. So the rollout value of a reward `r` is
+//!
+//! ```text
+//! Q_rollout(s, a) = 1 / (1 - gamma) * mean over rollouts of  sum_k p(k) r(phi(s_{t+k}))
+//! ```
+//!
+//! with `p` the (conditioned) geometric law of the offset: for rollouts that end in an
+//! absorbing state this is exactly their discounted return `sum_k gamma^(k-1) r`.
+use rand::Rng;
+
+use crate::dataset::{ACTION_DIM, GOAL_DIM, OBS_DIM};
+use crate::dvf::data::geometric_offset;
+use crate::dvf::metrics::{energy_distance, relative_rmse, spearman};
+use crate::dvf::model::DvfModel;
+use crate::dvf::reward::Reward;
+use crate::dvf::sampler::Sampler;
+use crate::dvf::DvfError;
+
+/// The positions one rollout reached after `(s, a)`: `phi(s_{t+1}), phi(s_{t+2}), ...`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Rollout {
+    /// Reached positions, world frame, at least one.
+    pub positions: Vec<[f32; GOAL_DIM]>,
+    /// Whether it ended in an absorbing state (otherwise the time limit cut it).
+    pub terminated: bool,
+}
+
+impl Rollout {
+    fn weights(&self, gamma: f64) -> Vec<f64> {
+        let n = self.positions.len();
+        let mut w: Vec<f64> = (0..n)
+            .map(|k| (1.0 - gamma) * gamma.powi(k as i32))
+            .collect();
+        if self.terminated {
+            // Every offset past the end reads the terminal state.
+            w[n - 1] += gamma.powi(n as i32);
+        } else {
+            let mass = 1.0 - gamma.powi(n as i32);
+            w.iter_mut().for_each(|v| *v /= mass);
+        }
+        w
+    }
+
+    /// `sum_k p(k) r(phi(s_{t+k}))`: the discounted mean reward of this rollout.
+    pub fn mean_reward(&self, gamma: f32, reward: &Reward, model: &DvfModel) -> f64 {
+        self.weights(f64::from(gamma))
+            .iter()
+            .zip(&self.positions)
+            .map(|(w, &x)| w * f64::from(reward.at(x, model)))
+            .sum()
+    }
+
+    /// One draw of the offset law: a sample of the empirical occupancy.
+    pub fn sample(&self, gamma: f32, rng: &mut impl Rng) -> [f32; GOAL_DIM] {
+        let n = self.positions.len();
+        let limit = (!self.terminated).then_some(n);
+        let k = geometric_offset(rng.random(), f64::from(gamma), limit).min(n);
+        self.positions[k - 1]
+    }
+}
+
+/// One `(s, a)` with its rollouts.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Probe {
+    /// Observations up to and including `s` (oldest first).
+    pub history: Vec<[f32; OBS_DIM]>,
+    /// The action taken first.
+    pub action: [f32; ACTION_DIM],
+    /// The rewards to value this probe with, e.g. dense and sparse for its goal.
+    pub rewards: Vec<Reward>,
+    /// The rollouts from the restored state.
+    pub rollouts: Vec<Rollout>,
+}
+
+/// Occupancy quality of one sampler.
+#[derive(Clone, Debug, PartialEq)]
+pub struct QualityRow {
+    /// Sampler label (`K=4`, `ancestral-100`).
+    pub sampler: String,
+    /// Mean energy distance (metres) between model samples and rollout samples over the probes.
+    pub energy_distance: f64,
+}
+
+/// Value accuracy of one sampler, sample count and reward.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AccuracyRow {
+    /// Sampler label.
+    pub sampler: String,
+    /// Samples per Q estimate.
+    pub samples: usize,
+    /// Index of the reward in each probe's `rewards`.
+    pub reward: usize,
+    /// Spearman correlation of model Q with rollout Q over the probes.
+    pub spearman: f64,
+    /// Relative RMSE of model Q against rollout Q.
+    pub relative_rmse: f64,
+}
+
+/// Everything [`measure`] found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Measurement {
+    /// One row per sampler.
+    pub quality: Vec<QualityRow>,
+    /// One row per sampler, sample count and reward.
+    pub accuracy: Vec<AccuracyRow>,
+}
+
+/// Measures every sampler on every probe: energy distance with `occupancy_samples` model
+/// samples against as many rollout samples, and Q with each of `sample_counts` samples.
+pub fn measure(
+    model: &DvfModel,
+    probes: &[Probe],
+    samplers: &[Sampler],
+    sample_counts: &[usize],
+    occupancy_samples: usize,
+    rng: &mut impl Rng,
+) -> Result<Measurement, DvfError> {
+    let rewards = probes.first().map_or(0, |p| p.rewards.len());
+    if probes
+        .iter()
+        .any(|p| p.rollouts.is_empty() || p.rewards.len() != rewards)
+    {
+        return Err(DvfError::BadInput(
+            "every probe needs rollouts and the same rewards".into(),
+        ));
+    }
+    let truth: Vec<Vec<f64>> = (0..rewards)
+        .map(|r| {
+            probes
+                .iter()
+                .map(|p| {
+                    let sum: f64 = p
+                        .rollouts
+                        .iter()
+                        .map(|ro| ro.mean_reward(model.gamma, &p.rewards[r], model))
+                        .sum();
+                    sum / p.rollouts.len() as f64 / (1.0 - f64::from(model.gamma))
+                })
+                .collect()
+        })
+        .collect();
+    let empirical: Vec<Vec<[f32; GOAL_DIM]>> = probes
+        .iter()
+        .map(|p| {
+            (0..occupancy_samples)
+                .map(|i| p.rollouts[i % p.rollouts.len()].sample(model.gamma, rng))
+                .collect()
+        })
+        .collect();
+    let mut measurement = Measurement {
+        quality: Vec::new(),
+        accuracy: Vec::new(),
+    };
+    for sampler in samplers {
+        let mut ed = 0.0;
+        // Q estimates for every sample count, reward and probe.
+        let mut q = vec![vec![Vec::with_capacity(probes.len()); rewards]; sample_counts.len()];
+        for (i, probe) in probes.iter().enumerate() {
+            let seed = i as u64;
+            let samples = model.sample_futures(
+                sampler,
+                &probe.history,
+                &probe.action,
+                occupancy_samples,
+                seed,
+            )?;
+            ed += energy_distance(&samples, &empirical[i]);
+            for (c, &n) in sample_counts.iter().enumerate() {
+                let futures =
+                    model.sample_futures(sampler, &probe.history, &probe.action, n, seed)?;
+                for (r, reward) in probe.rewards.iter().enumerate() {
+                    q[c][r].push(f64::from(model.q_from_futures(&futures, reward)));
+                }
+            }
+        }
+        measurement.quality.push(QualityRow {
+            sampler: sampler.label(),
+            energy_distance: ed / probes.len().max(1) as f64,
+        });
+        for (c, &n) in sample_counts.iter().enumerate() {
+            for r in 0..rewards {
+                measurement.accuracy.push(AccuracyRow {
+                    sampler: sampler.label(),
+                    samples: n,
+                    reward: r,
+                    spearman: spearman(&q[c][r], &truth[r]),
+                    relative_rmse: relative_rmse(&q[c][r], &truth[r]),
+                });
+            }
+        }
+    }
+    Ok(measurement)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dvf::data::OccupancyData;
+    use crate::dvf::learner::{DvfConfig, DvfLearner};
+    use crate::dvf::testdata::{point_reach_dataset, training_device};
+
+    #[test]
+    fn rollout_weights_are_the_training_targets_law() {
+        let gamma = 0.9f64;
+        let terminated = Rollout {
+            positions: vec![[0.0; 3]; 3],
+            terminated: true,
+        };
+        let w = terminated.weights(gamma);
+        assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        assert!((w[2] - gamma * gamma).abs() < 1e-12, "P(k >= 3) = gamma^2");
+        let cut = Rollout {
+            terminated: false,
+            ..terminated
+        };
+        let w = cut.weights(gamma);
+        assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        assert!(w[0] > w[1] && w[1] > w[2]);
+    }
+
+    #[test]
+    fn an_absorbed_rollout_value_is_its_discounted_return() {
+        // Sparse reach reward: -1 for two steps, then 0 forever in the goal.
+        let goal = [0.0, 0.0, 0.1];
+        let rollout = Rollout {
+            positions: vec![[0.2, 0.0, 0.1], [0.1, 0.0, 0.1], goal],
+            terminated: true,
+        };
+        let dataset = point_reach_dataset(5, 0.5, 0);
+        let model = DvfLearner::new(
+            OccupancyData::new(&dataset).unwrap(),
+            DvfConfig::default(),
+            training_device(),
+        )
+        .unwrap()
+        .model();
+        let reward = Reward::GoalReached { goal, radius: 0.05 };
+        let q = rollout.mean_reward(0.95, &reward, &model) / (1.0 - f64::from(0.95f32));
+        assert!((q - (-1.0 - f64::from(0.95f32))).abs() < 1e-9, "{q}");
+    }
+}
