@@ -125,10 +125,10 @@ mod tests {
             ("(A|B)&!C", [true, true, false, false, false]),
         ];
         for (task, want) in cases {
-            for i in 0..4 {
+            for (i, &rewarded) in want.iter().take(4).enumerate() {
                 assert_eq!(
                     indicator(task, in_region(i)),
-                    want[i],
+                    rewarded,
                     "{task} in region {i}"
                 );
             }
