@@ -29,11 +29,29 @@ pub enum Reward {
         /// The regions of the task's set.
         regions: Vec<Region>,
     },
+    /// Dense region reward: minus the distance to the nearest centre of the task's regions
+    /// (the simulator's dense reward for a task); shapes the choice where the indicator of
+    /// every sampled future is 0.
+    NearestRegion {
+        /// The regions of the task's set.
+        regions: Vec<Region>,
+    },
     /// The learned reward model `r_psi(x, g)` for goal `g`.
     Learned {
         /// The goal the reward model is asked about.
         goal: [f32; GOAL_DIM],
     },
+}
+
+/// The regions of `task`'s set, in scenario order.
+fn task_regions(task: &TaskExpr, regions: &[Region]) -> Vec<Region> {
+    let set = task.regions(regions.len());
+    regions
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| set.contains(*i))
+        .map(|(_, r)| r.clone())
+        .collect()
 }
 
 fn distance(a: [f32; GOAL_DIM], b: [f32; GOAL_DIM]) -> f32 {
@@ -48,14 +66,15 @@ impl Reward {
     /// The region indicator of `task` over the scenario's `regions` (set semantics: the task's
     /// region set, `!` relative to the scenario's regions).
     pub fn for_task(task: &TaskExpr, regions: &[Region]) -> Self {
-        let set = task.regions(regions.len());
         Reward::InRegions {
-            regions: regions
-                .iter()
-                .enumerate()
-                .filter(|(i, _)| set.contains(*i))
-                .map(|(_, r)| r.clone())
-                .collect(),
+            regions: task_regions(task, regions),
+        }
+    }
+
+    /// The dense [`Reward::NearestRegion`] reward of `task`.
+    pub fn nearest_region_of_task(task: &TaskExpr, regions: &[Region]) -> Self {
+        Reward::NearestRegion {
+            regions: task_regions(task, regions),
         }
     }
 
@@ -77,6 +96,10 @@ impl Reward {
                     0.0
                 }
             }
+            Reward::NearestRegion { regions } => -regions
+                .iter()
+                .map(|r| distance(x, r.centre))
+                .fold(f32::INFINITY, f32::min),
             Reward::Learned { goal } => {
                 let n = &model.normaliser;
                 model
