@@ -39,8 +39,9 @@ use core::str::FromStr;
 
 /// Most regions a scenario can name (`A` to `Z`).
 pub const MAX_REGIONS: usize = 26;
-/// Most operators and region names in one expression.
-pub const MAX_NODES: usize = 32;
+/// Most operators and region names in one expression (enough for the union of
+/// all 26 regions: 26 names and 25 operators).
+pub const MAX_NODES: usize = 64;
 /// Deepest nesting of parentheses and `!` the parser accepts.
 pub const MAX_DEPTH: usize = 16;
 /// Longest canonical text of any expression (each node prints at most 3 characters
@@ -287,6 +288,9 @@ impl TaskExpr {
         self.evaluate_node(self.nodes.len() - 1, algebra)
     }
 
+    // Node indices come only from the parser (or `region`), which keeps them in
+    // range and post-ordered, so indexing here cannot fail on any input.
+    #[allow(clippy::indexing_slicing)]
     fn evaluate_node<A: TaskAlgebra>(&self, index: usize, algebra: &mut A) -> A::Value {
         // Indices are in range and strictly decreasing towards the leaves by
         // construction (post-order), so this recursion terminates and never
@@ -310,6 +314,8 @@ impl TaskExpr {
         }
     }
 
+    // Same invariant as `evaluate_node`.
+    #[allow(clippy::indexing_slicing)]
     fn write_node(&self, index: usize, f: &mut dyn fmt::Write) -> fmt::Result {
         let node = self.nodes[index];
         let precedence = node_precedence(node);
@@ -333,6 +339,8 @@ impl TaskExpr {
         }
     }
 
+    // Same invariant as `evaluate_node`.
+    #[allow(clippy::indexing_slicing)]
     fn write_child(
         &self,
         child: u8,
@@ -596,7 +604,11 @@ impl Parser<'_> {
             }
             Some(_) => {
                 // Report the whole (possibly multi-byte) character.
-                let rest = core::str::from_utf8(&self.text[self.pos..]).unwrap_or("");
+                let rest = self
+                    .text
+                    .get(self.pos..)
+                    .and_then(|rest| core::str::from_utf8(rest).ok())
+                    .unwrap_or("");
                 let c = rest.chars().next().unwrap_or(char::REPLACEMENT_CHARACTER);
                 Err(self.error(ParseErrorKind::UnexpectedChar(c)))
             }
@@ -672,8 +684,9 @@ mod tests {
             TaskExpr::parse(&long).unwrap_err().kind,
             ParseErrorKind::TooLong
         );
-        let fits = ["A"; MAX_NODES / 2].join("|");
-        assert!(TaskExpr::parse(&fits).is_ok());
+        let every_region: Vec<String> = (b'A'..=b'Z').map(|c| char::from(c).to_string()).collect();
+        let all = TaskExpr::parse(&every_region.join("|")).unwrap();
+        assert_eq!(all.regions(MAX_REGIONS), RegionSet::all(MAX_REGIONS));
     }
 
     #[test]

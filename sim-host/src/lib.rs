@@ -1,4 +1,20 @@
 //! microvalue sim-host: the Panda reach simulation, data collection and evaluation.
+//!
+//! * [`panda`]: the Panda's modified-DH kinematics, limits and inverse kinematics;
+//! * [`arm`]: the rapier3d multibody built from the same table, with joint servos;
+//! * [`scenario`]: single-goal reach and multi-goal region layouts;
+//! * [`env`]: the gym-like environment (`reset`, `step`, state save / restore);
+//! * [`controller`]: the `Controller` interface and the behaviour policies;
+//! * [`collect`]: datasets from behaviour policies, parallel and thread-count independent;
+//! * [`evaluate`]: success rates with confidence intervals;
+//! * [`dvf`]: the Diffusion Value Function's commands, controller and measurements.
 #![deny(missing_docs)]
 
+pub mod arm;
+pub mod collect;
+pub mod controller;
 pub mod dvf;
+pub mod env;
+pub mod evaluate;
+pub mod panda;
+pub mod scenario;

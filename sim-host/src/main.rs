@@ -2,6 +2,8 @@
 use clap::{Parser, Subcommand};
 use microvalue_sim::dvf;
 
+mod cli;
+
 /// microvalue: learn value functions from robot logs, run them on microcontrollers.
 #[derive(Parser)]
 #[command(version, about)]
@@ -10,21 +12,43 @@ struct Cli {
     command: Command,
 }
 
+/// One subcommand per module of `cli/`.
 #[derive(Subcommand)]
 enum Command {
+    /// Collect a dataset by running a behaviour policy in the Panda simulation.
+    Collect(cli::collect::CollectArgs),
+    /// Evaluate a controller in the Panda simulation: success rate, return, length.
+    Eval(cli::eval::EvalArgs),
     /// Train a model on a dataset.
     #[command(subcommand)]
     Train(Train),
+    /// Measure and evaluate a trained Diffusion Value Function.
+    #[command(subcommand)]
+    Dvf(Dvf),
 }
 
+/// The learners `train` knows.
 #[derive(Subcommand)]
 enum Train {
     /// Diffusion Value Function (occupancy denoiser and reward model).
     Dvf(dvf::train_cmd::TrainDvfArgs),
 }
 
+/// What `dvf` does with a trained model.
+#[derive(Subcommand)]
+enum Dvf {
+    /// Occupancy quality and value accuracy against simulator rollouts, per sampler.
+    Measure(dvf::measure::MeasureArgs),
+    /// Success rates of the DVF controller on unseen episodes, every task from one model.
+    Eval(dvf::eval_cmd::EvalArgs),
+}
+
 fn main() -> anyhow::Result<()> {
     match Cli::parse().command {
+        Command::Collect(args) => cli::collect::run(&args),
+        Command::Eval(args) => cli::eval::run(&args),
         Command::Train(Train::Dvf(args)) => dvf::train_cmd::run(&args),
+        Command::Dvf(Dvf::Measure(args)) => dvf::measure::run(&args),
+        Command::Dvf(Dvf::Eval(args)) => dvf::eval_cmd::run(&args).map(|_| ()),
     }
 }

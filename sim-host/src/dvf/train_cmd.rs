@@ -76,7 +76,7 @@ pub fn run(args: &TrainDvfArgs) -> anyhow::Result<()> {
         Dataset::read(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
     let data = OccupancyData::new(&dataset)?;
     let config = args.config();
-    let device = microvalue_trainer::dvf::training_device();
+    let device = microvalue_trainer::backend::training_device();
     let mut learner = DvfLearner::new(data, config, device)?;
     let options = RunOptions {
         out: args.out.clone(),

@@ -4,8 +4,7 @@ use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::store::ModuleRecord;
 use burn::tensor::{Bytes, Device, Tensor, TensorData};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use rand::Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
@@ -17,6 +16,7 @@ use crate::dvf::denoiser::{
 use crate::dvf::model::DvfModel;
 use crate::dvf::schedule::CosineSchedule;
 use crate::dvf::DvfError;
+use crate::training::step_rng;
 
 /// Everything that defines a DVF training run (a resumed run must have the same).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -61,14 +61,6 @@ pub struct StepLoss {
     pub denoise: f32,
     /// Mean squared error of the predicted reward.
     pub reward: f32,
-}
-
-/// The random generator of step `step` of a run seeded with `seed`: a fresh stream per step,
-/// so a resumed run continues exactly as an uninterrupted one.
-pub fn step_rng(seed: u64, step: u64) -> ChaCha8Rng {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(step);
-    rng
 }
 
 /// A DVF being trained.

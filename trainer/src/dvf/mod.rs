@@ -88,13 +88,3 @@ impl DvfError {
         }
     }
 }
-
-/// The device DVF training runs on: burn's `flex` CPU backend, or CUDA with the `cuda` feature,
-/// with autodiff.
-pub fn training_device() -> burn::tensor::Device {
-    #[cfg(feature = "cuda")]
-    let device = burn::tensor::Device::cuda(0);
-    #[cfg(not(feature = "cuda"))]
-    let device = burn::tensor::Device::flex();
-    device.autodiff()
-}

@@ -10,15 +10,15 @@
 use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use crate::dataset::Dataset;
 use crate::dvf::learner::{DvfConfig, DvfLearner};
 use crate::dvf::model::DvfModel;
 use crate::dvf::DvfError;
+use crate::progress::TrainProgress;
 
 /// Version of the DVF checkpoint layout.
 pub const DVF_CHECKPOINT_VERSION: u32 = 1;
@@ -88,22 +88,18 @@ pub fn train(
     let transitions = dataset.episodes.iter().map(|e| e.steps.len()).sum();
     let (first, seconds_before) = start(learner, &digest, options)?;
     let total = learner.config().steps;
-    let bar = progress_bar(total, first, options.progress);
+    let bar = TrainProgress::new("dvf", total, first, options.progress);
     let started = Instant::now();
     let mut manifest = None;
     for step in first..total {
         let loss = learner.train_step(step);
         let done = step + 1;
         if done % 16 == 0 || done == total {
-            let rate = (done - first) as f64 / started.elapsed().as_secs_f64().max(1e-9);
-            bar.set_position(done);
-            bar.set_message(format!(
-                "denoise {:.4}  reward {:.4}  {rate:.0} steps/s",
-                loss.denoise, loss.reward
-            ));
+            // The bar shows the denoiser's loss, the one that matters for sampling.
+            bar.update(done, loss.denoise);
         }
         if options.stop_after == Some(done) {
-            bar.abandon();
+            bar.finish();
             return read_manifest(&options.out);
         }
         if done % options.checkpoint_every == 0 || done == total {
@@ -128,24 +124,6 @@ pub fn train(
         Some(m) => Ok(m),
         None => read_manifest(&options.out),
     }
-}
-
-fn progress_bar(total: u64, first: u64, visible: bool) -> ProgressBar {
-    let target = if visible {
-        ProgressDrawTarget::stderr_with_hz(4)
-    } else {
-        ProgressDrawTarget::hidden()
-    };
-    let bar = ProgressBar::with_draw_target(Some(total), target);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "dvf [{elapsed_precise}] {wide_bar} {pos}/{len} steps  {msg}  eta {eta}",
-        )
-        .expect("static template"),
-    );
-    bar.set_position(first);
-    bar.enable_steady_tick(Duration::from_millis(500));
-    bar
 }
 
 fn start(

@@ -111,4 +111,4 @@ pub fn point_reach_dataset(episodes: usize, noise: f32, seed: u64) -> Dataset {
     }
 }
 
-pub use crate::dvf::training_device;
+pub use crate::backend::training_device;
