@@ -8,12 +8,14 @@
 //! * [`collect`]: datasets from behaviour policies, parallel and thread-count independent;
 //! * [`evaluate`]: success rates with confidence intervals;
 //! * [`wvf_controller`]: a trained World Value Function as a controller;
-//! * [`train_wvf`]: `microvalue train wvf`.
+//! * [`train_wvf`]: `microvalue train wvf`;
+//! * [`dvf`]: the Diffusion Value Function's commands, controller and measurements.
 #![deny(missing_docs)]
 
 pub mod arm;
 pub mod collect;
 pub mod controller;
+pub mod dvf;
 pub mod env;
 pub mod evaluate;
 pub mod panda;

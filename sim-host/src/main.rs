@@ -1,5 +1,6 @@
 //! The `microvalue` command line.
 use clap::{Parser, Subcommand};
+use microvalue_sim::dvf;
 
 mod cli;
 
@@ -21,6 +22,9 @@ enum Command {
     /// Train a model offline from a dataset.
     #[command(subcommand)]
     Train(Train),
+    /// Measure and evaluate a trained Diffusion Value Function.
+    #[command(subcommand)]
+    Dvf(Dvf),
 }
 
 /// The offline learners.
@@ -28,6 +32,17 @@ enum Command {
 enum Train {
     /// A World Value Function (offline DQN, discrete BCQ or continuous BCQ).
     Wvf(microvalue_sim::train_wvf::TrainWvfArgs),
+    /// A Diffusion Value Function (occupancy denoiser and reward model).
+    Dvf(dvf::train_cmd::TrainDvfArgs),
+}
+
+/// What `dvf` does with a trained model.
+#[derive(Subcommand)]
+enum Dvf {
+    /// Occupancy quality and value accuracy against simulator rollouts, per sampler.
+    Measure(dvf::measure::MeasureArgs),
+    /// Success rates of the DVF controller on unseen episodes, every task from one model.
+    Eval(dvf::eval_cmd::EvalArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -35,5 +50,8 @@ fn main() -> anyhow::Result<()> {
         Command::Collect(args) => cli::collect::run(&args),
         Command::Eval(args) => cli::eval::run(&args),
         Command::Train(Train::Wvf(args)) => microvalue_sim::train_wvf::run(&args),
+        Command::Train(Train::Dvf(args)) => dvf::train_cmd::run(&args),
+        Command::Dvf(Dvf::Measure(args)) => dvf::measure::run(&args),
+        Command::Dvf(Dvf::Eval(args)) => dvf::eval_cmd::run(&args).map(|_| ()),
     }
 }

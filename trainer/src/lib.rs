@@ -9,6 +9,7 @@
 //!   training state) written atomically, specified in `checkpoint/FORMAT.md`.
 //! * [`training`]: the training loop: progress bar, periodic checkpoints, `--resume`, and
 //!   determinism (the same seed and thread count give the same weights).
+//! * [`dvf`]: the Diffusion Value Function: occupancy denoiser, reward model, samplers.
 //! * [`wvf`]: World Value Functions learned offline (offline DQN, discrete BCQ, continuous BCQ)
 //!   and their Boolean composition.
 #![deny(missing_docs)]
@@ -16,6 +17,7 @@
 pub mod backend;
 pub mod checkpoint;
 pub mod dataset;
+pub mod dvf;
 pub mod error;
 pub mod mlp;
 pub mod progress;
