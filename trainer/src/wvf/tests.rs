@@ -35,7 +35,7 @@ fn small(algo: Algo) -> WvfConfig {
     }
 }
 
-fn reach_success_in_the_point_world(algo: Algo) -> f64 {
+fn reach_success_in_the_point_world(algo: Algo) -> f32 {
     let data = synthetic::dataset(300, false, 1);
     let dir = temp_dir(&format!("reach-{algo}"));
     let config = WvfConfig {
