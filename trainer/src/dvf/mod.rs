@@ -12,7 +12,7 @@
 //! * [`model`]: a trained model: sampling futures, Q, and the arg-max action choice;
 //! * [`metrics`]: energy distance, Spearman correlation, relative RMSE;
 //! * [`learner`] and [`run`]: training steps, checkpoints and `--resume`.
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 pub mod data;
 pub mod denoiser;
@@ -32,32 +32,9 @@ pub(crate) mod testdata;
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum DvfError {
-    /// A file could not be read or written.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// What the operating system said.
-        source: std::io::Error,
-    },
-    /// A checkpoint is incomplete or of another kind or version.
-    #[error("checkpoint {path}: {reason}")]
-    BadCheckpoint {
-        /// The file.
-        path: PathBuf,
-        /// What is wrong.
-        reason: String,
-    },
-    /// `--resume` of a run with another configuration or dataset.
-    #[error(
-        "cannot resume {path}: {reason} (start a fresh run in another directory, or drop --resume)"
-    )]
-    ResumeMismatch {
-        /// The checkpoint directory.
-        path: PathBuf,
-        /// What differs.
-        reason: String,
-    },
+    /// A file, checkpoint or resume problem shared with every trainer.
+    #[error(transparent)]
+    Trainer(#[from] crate::TrainerError),
     /// The dataset cannot train a DVF.
     #[error("dataset unusable for DVF: {0}")]
     BadDataset(String),
@@ -82,9 +59,6 @@ pub enum DvfError {
 
 impl DvfError {
     pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
-        DvfError::Io {
-            path: path.to_path_buf(),
-            source,
-        }
+        DvfError::Trainer(crate::TrainerError::io(path, source))
     }
 }

@@ -19,6 +19,7 @@ use crate::dvf::learner::{DvfConfig, DvfLearner};
 use crate::dvf::model::DvfModel;
 use crate::dvf::DvfError;
 use crate::progress::TrainProgress;
+use crate::TrainerError;
 
 /// Version of the DVF checkpoint layout.
 pub const DVF_CHECKPOINT_VERSION: u32 = 1;
@@ -141,9 +142,11 @@ fn start(
         )));
     }
     let manifest = read_manifest(&options.out)?;
-    let mismatch = |reason: String| DvfError::ResumeMismatch {
-        path: options.out.clone(),
-        reason,
+    let mismatch = |reason: String| {
+        DvfError::Trainer(TrainerError::ResumeMismatch {
+            path: options.out.clone(),
+            reason,
+        })
     };
     if &manifest.config != learner.config() {
         return Err(mismatch(format!(
@@ -167,10 +170,10 @@ fn start(
 }
 
 fn bad(path: &Path, reason: String) -> DvfError {
-    DvfError::BadCheckpoint {
+    DvfError::Trainer(TrainerError::BadCheckpoint {
         path: path.to_path_buf(),
         reason,
-    }
+    })
 }
 
 fn read_checked(path: &Path, crc: u32) -> Result<Vec<u8>, DvfError> {
@@ -325,7 +328,7 @@ mod tests {
         .unwrap();
         assert!(matches!(
             train(&mut learner, &dataset, &options(&parts, true, None)),
-            Err(DvfError::ResumeMismatch { .. })
+            Err(DvfError::Trainer(TrainerError::ResumeMismatch { .. }))
         ));
         fs::remove_dir_all(&whole).unwrap();
         fs::remove_dir_all(&parts).unwrap();
@@ -348,7 +351,7 @@ mod tests {
         fs::write(&path, bytes).unwrap();
         assert!(matches!(
             load_model(&out),
-            Err(DvfError::BadCheckpoint { .. })
+            Err(DvfError::Trainer(TrainerError::BadCheckpoint { .. }))
         ));
         fs::remove_dir_all(&out).unwrap();
     }
