@@ -7,7 +7,7 @@ use microvalue_trainer::dataset::{self, Dataset, DatasetMeta, Episode};
 use rayon::prelude::*;
 
 use crate::controller::{self, Controller, TaskSpec};
-use crate::env::{EnvConfig, ReachEnv};
+use crate::env::{self, Action, EnvConfig, Observation, ReachEnv};
 use crate::scenario::{self, Scenario};
 
 /// The seeds of episode `index` of a run seeded `seed`: one for the environment,
@@ -40,6 +40,30 @@ pub fn collection_task(scenario: &Scenario) -> TaskSpec {
     }
 }
 
+/// Plays one episode of `controller` under `task` with the seeds of episode `index`,
+/// calling `record(observation, action, step)` after every action; returns the last step.
+pub fn play_episode(
+    env: &mut ReachEnv,
+    controller: &mut dyn Controller,
+    task: &TaskSpec,
+    seed: u64,
+    index: u64,
+    mut record: impl FnMut(&Observation, Action, &env::Step),
+) -> env::Step {
+    let (env_seed, controller_seed) = episode_seeds(seed, index);
+    let mut obs = env.reset(env_seed);
+    controller.reset(controller_seed);
+    loop {
+        let action = controller.act(&obs, task);
+        let step = env.step(action);
+        record(&obs, action, &step);
+        if step.terminated || step.truncated {
+            return step;
+        }
+        obs = step.observation;
+    }
+}
+
 /// Runs one episode of `controller` from the seeds of episode `index`, recording it.
 pub fn run_episode(
     env: &mut ReachEnv,
@@ -48,43 +72,39 @@ pub fn run_episode(
     seed: u64,
     index: u64,
 ) -> Episode {
-    let (env_seed, controller_seed) = episode_seeds(seed, index);
-    let mut obs = env.reset(env_seed);
-    controller.reset(controller_seed);
+    let success_distance = env.config().success_distance;
     let mut steps = Vec::with_capacity(env.config().max_episode_steps as usize);
-    loop {
-        let action =
-            controller
-                .act(&obs, task)
-                .map(|a| if a.is_nan() { 0.0 } else { a.clamp(-1.0, 1.0) });
-        let step = env.step(action);
+    let last = play_episode(env, controller, task, seed, index, |obs, action, step| {
+        let action = env::executed_action(action);
         steps.push(dataset::Step {
             observation: obs.observation,
             joint_positions: obs.joint_positions,
             joint_velocities: obs.joint_velocities,
             action,
             action_index: controller::nearest_table_index(&action),
-            reward: goal_reward(env, &step.observation.achieved_goal, &obs.desired_goal),
+            reward: goal_reward(
+                success_distance,
+                &step.observation.achieved_goal,
+                &obs.desired_goal,
+            ),
             achieved_goal: step.observation.achieved_goal,
         });
-        obs = step.observation;
-        if step.terminated || step.truncated {
-            return Episode {
-                desired_goal: obs.desired_goal,
-                steps,
-                final_observation: obs.observation,
-                final_joint_positions: obs.joint_positions,
-                terminated: step.terminated,
-                truncated: step.truncated,
-                region_entered: step.info.region_entered,
-            };
-        }
+    });
+    let obs = last.observation;
+    Episode {
+        desired_goal: obs.desired_goal,
+        steps,
+        final_observation: obs.observation,
+        final_joint_positions: obs.joint_positions,
+        terminated: last.terminated,
+        truncated: last.truncated,
+        region_entered: last.info.region_entered,
     }
 }
 
 /// The dataset's reward: sparse, for the episode's desired goal (FORMAT.md).
-fn goal_reward(env: &ReachEnv, achieved: &[f32; 3], desired: &[f32; 3]) -> f32 {
-    if scenario::distance(achieved, desired) < env.config().success_distance {
+fn goal_reward(success_distance: f32, achieved: &[f32; 3], desired: &[f32; 3]) -> f32 {
+    if scenario::distance(achieved, desired) < success_distance {
         0.0
     } else {
         -1.0

@@ -244,7 +244,7 @@ impl ReachEnv {
 
     /// Applies `action` (clipped to [-1, 1]^3; NaN counts as 0) for one control period.
     pub fn step(&mut self, action: Action) -> Step {
-        let action = action.map(|a| if a.is_nan() { 0.0 } else { a.clamp(-1.0, 1.0) });
+        let action = executed_action(action);
         let tcp = self.arm.tcp_position();
         let mut target: [f32; 3] =
             std::array::from_fn(|k| tcp[k] + self.config.action_scale * action[k]);
@@ -425,4 +425,9 @@ mod tests {
         let step = env.step([0.3, -0.2, 0.1]);
         assert_eq!(step.reward, -step.info.distance);
     }
+}
+
+/// The action [`ReachEnv::step`] executes for `action`: clipped to [-1, 1], NaN as 0.
+pub fn executed_action(action: Action) -> Action {
+    action.map(|a| if a.is_nan() { 0.0 } else { a.clamp(-1.0, 1.0) })
 }

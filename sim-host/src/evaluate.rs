@@ -4,7 +4,7 @@ use serde::Serialize;
 
 use microvalue_runtime::task::TaskExpr;
 
-use crate::collect::episode_seeds;
+use crate::collect::play_episode;
 use crate::controller::{Controller, TaskSpec};
 use crate::env::{EnvConfig, ReachEnv};
 use crate::scenario::Scenario;
@@ -67,24 +67,17 @@ pub fn run_episode(
     seed: u64,
     index: u64,
 ) -> EpisodeOutcome {
-    let (env_seed, controller_seed) = episode_seeds(seed, index);
-    let mut obs = env.reset(env_seed);
-    controller.reset(controller_seed);
     let mut outcome = EpisodeOutcome {
         success: false,
         episode_return: 0.0,
         length: 0,
     };
-    loop {
-        let step = env.step(controller.act(&obs, task));
+    let last = play_episode(env, controller, task, seed, index, |_, _, step| {
         outcome.episode_return += step.reward;
         outcome.length += 1;
-        obs = step.observation;
-        if step.terminated || step.truncated {
-            outcome.success = step.info.is_success;
-            return outcome;
-        }
-    }
+    });
+    outcome.success = last.info.is_success;
+    outcome
 }
 
 /// Evaluates the controllers `make_controller` builds (one per worker thread) for
