@@ -1,4 +1,4 @@
-//! Writing model blobs of format v1 (`runtime/src/FORMAT.md`).
+//! Writing model blobs of format v2 (`runtime/src/FORMAT.md`).
 //!
 //! [`NetworkBuilder`] collects a network's buffers, ports and ops;
 //! [`BlobBuilder`] adds the model-level tables and writes the blob: a
@@ -7,8 +7,9 @@
 //! written is loaded back with [`Model::from_bytes`] before it is returned.
 
 use microvalue_runtime::format::{
-    Activation, BufferDesc, DenseLayer, Element, InputDesc, Metadata, NetworkDesc, Op, Payload,
-    Region, SchedulePair, FORMAT_VERSION, HEADER_LEN, MAGIC,
+    Activation, BufferDesc, ControllerDesc, DenseLayer, DvfDesc, Element, Head, InputDesc,
+    Metadata, NetworkDesc, Op, Payload, Region, SchedulePair, WvfDesc, FORMAT_VERSION, HEADER_LEN,
+    MAGIC,
 };
 use microvalue_runtime::Model;
 
@@ -286,6 +287,89 @@ pub struct BlobMetadata {
     pub dataset_digest: [u8; 32],
 }
 
+/// A WVF controller's roles, owned (see `format::WvfDesc`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct WvfSpec {
+    /// Name of the Q network.
+    pub q: String,
+    /// Heads of the Q network's output, in order.
+    pub heads: Vec<Head>,
+    /// Discrete BCQ's behaviour network and threshold tau, if any.
+    pub behaviour: Option<(String, f32)>,
+}
+
+/// A DVF controller's roles and acting parameters, owned (see `format::DvfDesc`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DvfSpec {
+    /// Name of the condition network.
+    pub condition: String,
+    /// Name of the timestep network.
+    pub timestep: String,
+    /// Name of the denoiser network.
+    pub denoiser: String,
+    /// Name of the learned reward network, if any.
+    pub reward: Option<String>,
+    /// Samples per action (N).
+    pub samples: u8,
+    /// Past states in the condition (L).
+    pub context: u8,
+    /// World position of the unit cube's corner (-1, -1, -1).
+    pub position_low: [f32; 3],
+    /// World position of the corner (1, 1, 1).
+    pub position_high: [f32; 3],
+    /// Weight of the exploration bonus (0: off).
+    pub explore: f32,
+}
+
+/// The acting role of a blob, owned (see `format::ControllerDesc`).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum ControllerSpec {
+    /// A bare set of networks.
+    #[default]
+    None,
+    /// A WVF controller.
+    Wvf(WvfSpec),
+    /// A DVF controller.
+    Dvf(DvfSpec),
+}
+
+impl ControllerSpec {
+    /// The runtime's format type, borrowing from `self`.
+    pub fn desc(&self) -> Result<ControllerDesc<'_>, BlobError> {
+        Ok(match self {
+            ControllerSpec::None => ControllerDesc::None,
+            ControllerSpec::Wvf(wvf) => {
+                let (behaviour, tau) = wvf
+                    .behaviour
+                    .as_ref()
+                    .map_or(("", 0.0), |(name, tau)| (name.as_str(), *tau));
+                ControllerDesc::Wvf(WvfDesc {
+                    q: &wvf.q,
+                    heads: heapless::Vec::from_slice(&wvf.heads).map_err(|_| {
+                        BlobError::Capacity {
+                            what: "heads",
+                            capacity: microvalue_runtime::format::MAX_HEADS,
+                        }
+                    })?,
+                    behaviour,
+                    tau,
+                })
+            }
+            ControllerSpec::Dvf(dvf) => ControllerDesc::Dvf(DvfDesc {
+                condition: &dvf.condition,
+                timestep: &dvf.timestep,
+                denoiser: &dvf.denoiser,
+                reward: dvf.reward.as_deref().unwrap_or(""),
+                samples: dvf.samples,
+                context: dvf.context,
+                position_low: dvf.position_low,
+                position_high: dvf.position_high,
+                explore: dvf.explore,
+            }),
+        })
+    }
+}
+
 /// Builds a whole blob.
 #[derive(Debug, Clone)]
 pub struct BlobBuilder {
@@ -295,6 +379,7 @@ pub struct BlobBuilder {
     actions: Vec<u8>,
     goals: Vec<u8>,
     regions: Vec<Region>,
+    controller: ControllerSpec,
 }
 
 impl BlobBuilder {
@@ -307,6 +392,7 @@ impl BlobBuilder {
             actions: f32_bytes(&default_action_table()),
             goals: Vec::new(),
             regions: Vec::new(),
+            controller: ControllerSpec::None,
         }
     }
 
@@ -340,6 +426,12 @@ impl BlobBuilder {
         self
     }
 
+    /// Sets the controller (default: none).
+    pub fn controller(mut self, controller: ControllerSpec) -> Self {
+        self.controller = controller;
+        self
+    }
+
     /// The payload as the runtime's format types, borrowing from `self`.
     fn payload(&self) -> Result<Payload<'_>, BlobError> {
         let capacity = |what, capacity| BlobError::Capacity { what, capacity };
@@ -370,6 +462,7 @@ impl BlobBuilder {
             goals: &self.goals,
             regions: heapless::Vec::from_slice(&self.regions)
                 .map_err(|_| capacity("regions", microvalue_runtime::format::MAX_REGIONS))?,
+            controller: self.controller.desc()?,
         })
     }
 
@@ -387,7 +480,7 @@ pub fn encode_payload(payload: &Payload<'_>) -> Result<Vec<u8>, BlobError> {
     frame_payload(&postcard::to_allocvec(payload)?)
 }
 
-/// Wraps payload bytes in a v1 header: magic, version, flags 0, length, CRC-32.
+/// Wraps payload bytes in a v2 header: magic, version, flags 0, length, CRC-32.
 pub fn frame_payload(payload: &[u8]) -> Result<Vec<u8>, BlobError> {
     let len = u32::try_from(payload.len()).map_err(|_| BlobError::Capacity {
         what: "payload bytes",

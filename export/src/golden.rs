@@ -263,6 +263,7 @@ fn cosine_pairs() -> Vec<SchedulePair> {
         .iter()
         .enumerate()
         .map(|(i, &t)| SchedulePair {
+            timestep: t as u16,
             abar_t: abar[t] as f32,
             abar_prev: timesteps.get(i + 1).map_or(1.0, |&p| abar[p] as f32),
         })

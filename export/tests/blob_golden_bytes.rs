@@ -1,12 +1,15 @@
-//! Pins model-blob format v1 byte for byte (runtime/src/FORMAT.md).
+//! Pins model-blob format v2 byte for byte (runtime/src/FORMAT.md).
 
-use microvalue_export::blob::{BlobBuilder, BlobMetadata, NetworkBuilder};
-use microvalue_runtime::format::{Element, Region, SchedulePair};
+use microvalue_export::blob::{
+    BlobBuilder, BlobMetadata, ControllerSpec, DvfSpec, NetworkBuilder, WvfSpec,
+};
+use microvalue_runtime::format::{ControllerDesc, Element, Head, Region, SchedulePair};
 use microvalue_runtime::Model;
 
 /// The smallest blob that has every section: one network `q` computing
 /// `y = 1.0 x0 - 2.0 x1 + 0.5` with input normalisation, a one-step
-/// schedule, two one-dimensional actions, one goal and one region.
+/// schedule, two one-dimensional actions, one goal, one region and no
+/// controller.
 fn tiny_blob() -> Vec<u8> {
     let mut net = NetworkBuilder::new("q");
     let x = net.buffer(2, Element::F32).unwrap();
@@ -24,6 +27,7 @@ fn tiny_blob() -> Vec<u8> {
     BlobBuilder::new(metadata)
         .network(net)
         .schedule(&[SchedulePair {
+            timestep: 7,
             abar_t: 0.25,
             abar_prev: 1.0,
         }])
@@ -44,12 +48,12 @@ fn hex(bytes: &[u8]) -> String {
 
 /// The bytes, annotated field by field as FORMAT.md describes them.
 const TINY_BLOB: &[&str] = &[
-    // header: magic, version 1, flags 0, payload length 132, CRC-32
+    // header: magic, version 2, flags 0, payload length 134, CRC-32
     "4d56424c",
-    "0100",
+    "0200",
     "0000",
-    "84000000",
-    "39f2c28a",
+    "86000000",
+    "5b02531c",
     // metadata: gamma 0.5, dims 2 1 1 (varints), producer "t", digest 32 x 07
     "0000003f",
     "02",
@@ -78,8 +82,9 @@ const TINY_BLOB: &[&str] = &[
     "080000803f000000c0",
     "040000003f",
     "01",
-    // schedule: 1 pair (0.25, 1.0)
+    // schedule: 1 step, timestep 7 (varint), abar (0.25, 1.0)
     "01",
+    "07",
     "0000803e",
     "0000803f",
     // actions [-1, 1], goals [2]
@@ -90,6 +95,8 @@ const TINY_BLOB: &[&str] = &[
     "41",
     "000000000000000000000000",
     "0000003f",
+    // controller: 0 = None
+    "00",
 ];
 
 #[test]
@@ -120,6 +127,54 @@ fn tiny_blob_reads_back() {
     let mut y = [0.0f32];
     executor.read_output(0, &mut y).unwrap();
     assert_eq!(y, [-0.5]);
+}
+
+/// The controller section's encoding, field by field.
+#[test]
+fn controller_bytes_are_pinned() {
+    let wvf = ControllerSpec::Wvf(WvfSpec {
+        q: "q".to_owned(),
+        heads: vec![Head::Region(b'A'), Head::Sup, Head::Inf, Head::Reach],
+        behaviour: Some(("b".to_owned(), 0.5)),
+    });
+    let wvf_bytes = [
+        "01",       // variant 1 = Wvf
+        "0171",     // q "q"
+        "04",       // 4 heads
+        "0141",     // Region 'A'
+        "02",       // Sup
+        "03",       // Inf
+        "00",       // Reach
+        "0162",     // behaviour "b"
+        "0000003f", // tau 0.5
+    ];
+    let dvf = ControllerSpec::Dvf(DvfSpec {
+        condition: "c".to_owned(),
+        timestep: "t".to_owned(),
+        denoiser: "d".to_owned(),
+        reward: None,
+        samples: 8,
+        context: 4,
+        position_low: [-1.0, 0.0, 0.5],
+        position_high: [1.0, 2.0, 0.5],
+        explore: 0.0,
+    });
+    let dvf_bytes = [
+        "02", // variant 2 = Dvf
+        "0163",
+        "0174",
+        "0164",
+        "00",                       // names "c", "t", "d", reward ""
+        "08",                       // samples 8
+        "04",                       // context 4
+        "000080bf000000000000003f", // position_low (-1, 0, 0.5)
+        "0000803f000000400000003f", // position_high (1, 2, 0.5)
+        "00000000",                 // explore 0
+    ];
+    for (spec, want) in [(wvf, &wvf_bytes[..]), (dvf, &dvf_bytes[..])] {
+        let desc: ControllerDesc<'_> = spec.desc().unwrap();
+        assert_eq!(hex(&postcard::to_allocvec(&desc).unwrap()), want.concat());
+    }
 }
 
 #[test]

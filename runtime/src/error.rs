@@ -25,6 +25,8 @@ pub enum Section {
     Regions,
     /// The network at this index (its buffers, inputs and outputs).
     Network(u8),
+    /// The controller description (which networks act, and how).
+    Controller,
     /// The operation `op` of the network `network`.
     Op {
         /// Index of the network in the blob.
@@ -70,6 +72,15 @@ pub enum Invalid {
     DuplicateName,
     /// A required list is empty, or a buffer has length zero.
     Empty,
+    /// The controller names a network the blob does not have.
+    NoSuchNetwork,
+    /// A network has fewer inputs or outputs than its role needs.
+    MissingPort {
+        /// Ports the role needs.
+        needed: usize,
+        /// Ports the network has.
+        found: usize,
+    },
 }
 
 /// Everything that can go wrong in the runtime.
@@ -167,6 +178,19 @@ pub enum Error {
         /// Position of the value in the output.
         position: usize,
     },
+    /// The model's controller section is not the kind asked for (or none).
+    ControllerMismatch,
+    /// The task names a region the model has no WVF head for.
+    UnknownRegion {
+        /// The region's name.
+        name: char,
+    },
+    /// The task uses NOT, and the WVF lacks the SUP or INF head it needs.
+    NoBounds,
+    /// The model cannot act on this objective: a goal for a WVF without a
+    /// `Reach` head, a task for a WVF without a goal set, or a learned reward
+    /// without a reward network or without a goal.
+    UnsupportedObjective,
 }
 
 impl fmt::Display for Section {
@@ -179,6 +203,7 @@ impl fmt::Display for Section {
             Section::Actions => f.write_str("action table"),
             Section::Goals => f.write_str("goal set"),
             Section::Regions => f.write_str("region table"),
+            Section::Controller => f.write_str("controller"),
             Section::Network(n) => write!(f, "network {n}"),
             Section::Op { network, op } => write!(f, "network {network}, op {op}"),
         }
@@ -205,6 +230,13 @@ impl fmt::Display for Invalid {
             ),
             Invalid::DuplicateName => f.write_str("two entries share a name"),
             Invalid::Empty => f.write_str("an entry is empty"),
+            Invalid::NoSuchNetwork => f.write_str("it names a network the blob does not have"),
+            Invalid::MissingPort { needed, found } => {
+                write!(
+                    f,
+                    "a network has {found} ports where its role needs {needed}"
+                )
+            }
         }
     }
 }
@@ -266,6 +298,19 @@ impl fmt::Display for Error {
             Error::NonFiniteOutput { position } => write!(
                 f,
                 "output value {position} is NaN or infinite: the inputs are far outside the trained range"
+            ),
+            Error::ControllerMismatch => f.write_str(
+                "the model's controller section is not of this kind; check Model::controller",
+            ),
+            Error::UnknownRegion { name } => write!(
+                f,
+                "the task names region {name}, which this model has no WVF head for"
+            ),
+            Error::NoBounds => f.write_str(
+                "the task uses NOT, which needs the SUP and INF heads this WVF lacks",
+            ),
+            Error::UnsupportedObjective => f.write_str(
+                "this model cannot act on that objective (a goal needs a Reach head, a task a goal set, a learned reward a reward network and a goal)",
             ),
         }
     }

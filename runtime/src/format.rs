@@ -1,4 +1,4 @@
-//! Model-blob format v1: the wire types, shared by the reader (this crate) and
+//! Model-blob format v2: the wire types, shared by the reader (this crate) and
 //! the writer (`microvalue-export`). The byte layout is specified in
 //! `FORMAT.md` beside this file; a change of these types is a version bump.
 //!
@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 /// The first four bytes of every model blob.
 pub const MAGIC: [u8; 4] = *b"MVBL";
 /// The format version this runtime reads and `microvalue-export` writes.
-pub const FORMAT_VERSION: u16 = 1;
+pub const FORMAT_VERSION: u16 = 2;
 /// Bytes before the payload: magic, version, flags, payload length, CRC-32.
 pub const HEADER_LEN: usize = 16;
 
@@ -26,6 +26,16 @@ pub const MAX_PORTS: usize = 4;
 pub const MAX_SAMPLER_STEPS: usize = 8;
 /// Most regions in the region table.
 pub const MAX_REGIONS: usize = 16;
+/// Most heads of a WVF controller's `q` network.
+pub const MAX_HEADS: usize = 8;
+/// Most samples per action (N) of a DVF controller.
+pub const MAX_SAMPLES: usize = 32;
+/// Most past states in a DVF controller's condition (L).
+pub const MAX_CONTEXT: usize = 8;
+/// Longest observation a controller takes.
+pub const MAX_OBSERVATION_DIM: usize = 16;
+/// Most entries of the action table a controller chooses from.
+pub const MAX_ACTIONS: usize = 64;
 
 /// The decoded payload of a blob: everything after the header.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -45,6 +55,9 @@ pub struct Payload<'a> {
     pub goals: &'a [u8],
     /// The target regions that task expressions name.
     pub regions: Vec<Region, MAX_REGIONS>,
+    /// Which networks play which role in acting, and the acting parameters.
+    #[serde(borrow)]
+    pub controller: ControllerDesc<'a>,
 }
 
 /// What a model is and where it came from.
@@ -64,10 +77,13 @@ pub struct Metadata<'a> {
     pub dataset_digest: [u8; 32],
 }
 
-/// One step of the DDIM sampler: the cumulative signal levels at the step's
-/// timestep and at the timestep it steps to.
+/// One step of the DDIM sampler: the training timestep the denoiser is
+/// evaluated at, and the cumulative signal levels at that timestep and at the
+/// one it steps to.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SchedulePair {
+    /// Training timestep `t_i` (0-based; the timestep embedding's input).
+    pub timestep: u16,
     /// abar at the current timestep, in (0, 1].
     pub abar_t: f32,
     /// abar at the previous (less noisy) timestep, in [abar_t, 1].
@@ -212,6 +228,14 @@ pub enum Op<'a> {
         /// f32 buffer of the same length.
         output: u8,
     },
+    /// `output = input`: a copy, so that a residual block can normalise its
+    /// input and still add to it.
+    Copy {
+        /// Buffer read.
+        input: u8,
+        /// Buffer written, distinct, of the same length and element type.
+        output: u8,
+    },
 }
 
 /// An elementwise function.
@@ -265,4 +289,76 @@ pub enum DenseLayer<'a> {
         /// Upper clamp.
         activation_max: i8,
     },
+}
+
+/// The acting role of a blob: a bare set of networks, a WVF or a DVF controller.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum ControllerDesc<'a> {
+    /// No controller: the networks are run directly (kernel checks, benchmarks).
+    None,
+    /// A World Value Function controller.
+    #[serde(borrow)]
+    Wvf(WvfDesc<'a>),
+    /// A Diffusion Value Function controller.
+    #[serde(borrow)]
+    Dvf(DvfDesc<'a>),
+}
+
+/// A WVF controller: `Q(s, a) = max over goals of the task's composition of
+/// the heads of `q``, optionally restricted to the actions discrete BCQ's
+/// behaviour model allows.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WvfDesc<'a> {
+    /// Network with input 0 the raw `[observation, goal, goal - position]`
+    /// and output 0 the Q values `heads x actions`, head-major.
+    pub q: &'a str,
+    /// The heads of `q`'s output, in order.
+    pub heads: Vec<Head, MAX_HEADS>,
+    /// Discrete BCQ's behaviour network (input 0 the raw observation, output 0
+    /// one logit per action), or empty for none.
+    pub behaviour: &'a str,
+    /// Behaviour threshold in [0, 1]: an action is allowed when
+    /// `exp(logit - max logit) >= tau`.
+    pub tau: f32,
+}
+
+/// What one head of a WVF's output values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Head {
+    /// Reaching the given goal (single-goal reach).
+    Reach,
+    /// The base task of the region with this name (an ASCII capital letter).
+    Region(u8),
+    /// The task in which every goal is desired (upper bound for NOT).
+    Sup,
+    /// The task in which no goal is desired (lower bound for NOT).
+    Inf,
+}
+
+/// A DVF controller: per action, `N` futures from the K-step DDIM sampler
+/// over the denoiser, valued by a reward; the schedule is the payload's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DvfDesc<'a> {
+    /// Network with input 0 the raw condition `[s, a, s_{t-1}, .., s_{t-L}]`
+    /// and output 0 the condition part of the first layer (width `h`).
+    pub condition: &'a str,
+    /// Network with input 0 `[t]` and output 0 the timestep part of the
+    /// first layer (width `h`).
+    pub timestep: &'a str,
+    /// Network with inputs `x_t` (3), the condition part (`h`) and the
+    /// timestep part (`h`), and output 0 the predicted noise (3).
+    pub denoiser: &'a str,
+    /// Learned reward network (input 0 a world position and a world goal,
+    /// output 0 one value), or empty for none.
+    pub reward: &'a str,
+    /// Samples per action, N, in 1..=[`MAX_SAMPLES`].
+    pub samples: u8,
+    /// Past states in the condition, L, at most [`MAX_CONTEXT`].
+    pub context: u8,
+    /// World position (metres) of the unit cube's corner (-1, -1, -1).
+    pub position_low: [f32; 3],
+    /// World position of the corner (1, 1, 1); above `position_low` everywhere.
+    pub position_high: [f32; 3],
+    /// Weight of the exploration bonus `mean ||x - position||` (0: off).
+    pub explore: f32,
 }

@@ -4,7 +4,9 @@
 use glam::Vec3;
 
 use crate::error::{Error, Result, Section};
-use crate::format::{Metadata, Payload, Region, SchedulePair, FORMAT_VERSION, HEADER_LEN, MAGIC};
+use crate::format::{
+    ControllerDesc, Metadata, Payload, Region, SchedulePair, FORMAT_VERSION, HEADER_LEN, MAGIC,
+};
 use crate::kernels::f32s;
 use crate::network::Network;
 use crate::validate::validate_payload;
@@ -133,6 +135,11 @@ impl<'a> Model<'a> {
     /// The target regions.
     pub fn regions(&self) -> &[Region] {
         &self.payload.regions
+    }
+
+    /// Which networks act and how (`ControllerDesc::None` for a bare set of networks).
+    pub fn controller(&self) -> &ControllerDesc<'a> {
+        &self.payload.controller
     }
 
     /// The region called `name`.

@@ -374,6 +374,14 @@ impl<'m, 'a, 's> Executor<'m, 'a, 's> {
                 kernels::dequantize(x, y, scale, zero_point);
                 Ok(())
             }
+            Op::Copy { input, output } => {
+                let (x, y) = self.read_write(input, output)?;
+                if x.len() != y.len() {
+                    return Err(corrupt);
+                }
+                y.copy_from_slice(x);
+                Ok(())
+            }
         }
     }
 

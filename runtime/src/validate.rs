@@ -4,8 +4,9 @@
 
 use crate::error::{Error, Invalid, Result, Section};
 use crate::format::{
-    BufferDesc, DenseLayer, Element, InputDesc, Metadata, NetworkDesc, Op, Payload, Region,
-    SchedulePair,
+    BufferDesc, ControllerDesc, DenseLayer, DvfDesc, Element, Head, InputDesc, Metadata,
+    NetworkDesc, Op, Payload, Region, SchedulePair, WvfDesc, MAX_ACTIONS, MAX_CONTEXT,
+    MAX_OBSERVATION_DIM, MAX_SAMPLES,
 };
 use crate::kernels::{f32s, i32s};
 use crate::layout::Layout;
@@ -38,6 +39,7 @@ pub(crate) fn validate_payload(payload: &Payload<'_>) -> Result<usize> {
         }
         scratch = scratch.max(network_desc(index, network)?);
     }
+    in_section(Section::Controller, controller(payload))?;
     Ok(scratch)
 }
 
@@ -90,7 +92,12 @@ fn schedule(pairs: &[SchedulePair]) -> Check {
             && p.abar_t <= p.abar_prev
             && p.abar_prev <= 1.0
     };
-    ensure(pairs.iter().all(ordered), Invalid::BadValue)
+    ensure(pairs.iter().all(ordered), Invalid::BadValue)?;
+    let mut steps = pairs.iter().zip(pairs.iter().skip(1));
+    ensure(
+        steps.all(|(a, b)| a.timestep > b.timestep),
+        Invalid::BadValue,
+    )
 }
 
 /// A table of `dim`-long f32 points; a table with `dim` 0 must be empty.
@@ -285,6 +292,15 @@ fn op_desc(buffers: &[BufferDesc], op: &Op<'_>) -> Check {
         Op::Dequantize { input, output } => {
             same_len(f32_buffer(buffers, *output)?, i8_buffer(buffers, *input)?)
         }
+        Op::Copy { input, output } => {
+            distinct(*input, *output)?;
+            let (from, to) = (buffer(buffers, *input)?, buffer(buffers, *output)?);
+            same_len(usize::from(from.len), usize::from(to.len))?;
+            ensure(
+                from.element == to.element,
+                Invalid::WrongElementType { buffer: *output },
+            )
+        }
     }
 }
 
@@ -340,4 +356,118 @@ fn dense(buffers: &[BufferDesc], input: u8, output: u8, layer: &DenseLayer<'_>) 
             ensure(i32s(bias).all(fits), Invalid::AccumulatorOverflow)
         }
     }
+}
+
+/// The controller's roles: named networks exist and their ports fit the
+/// model's dimensions; the acting parameters are in range.
+fn controller(payload: &Payload<'_>) -> Check {
+    match &payload.controller {
+        ControllerDesc::None => Ok(()),
+        ControllerDesc::Wvf(wvf) => wvf_desc(payload, wvf),
+        ControllerDesc::Dvf(dvf) => dvf_desc(payload, dvf),
+    }
+}
+
+/// Dimensions every controller relies on: 3-D positions that are the first
+/// components of the observation, and a bounded, non-empty action table.
+fn controller_dims(payload: &Payload<'_>) -> core::result::Result<(usize, usize), Invalid> {
+    let meta = &payload.metadata;
+    let (observation, goal) = (
+        usize::from(meta.observation_dim),
+        usize::from(meta.goal_dim),
+    );
+    same_len(3, goal)?;
+    same_len(3, usize::from(meta.action_dim))?;
+    ensure(
+        (goal..=MAX_OBSERVATION_DIM).contains(&observation),
+        Invalid::OutOfRange,
+    )?;
+    let row = usize::from(meta.action_dim) * 4;
+    let actions = payload.actions.len().checked_div(row).unwrap_or(0);
+    ensure(actions > 0, Invalid::Empty)?;
+    ensure(actions <= MAX_ACTIONS, Invalid::OutOfRange)?;
+    Ok((observation, actions))
+}
+
+/// The network called `name`.
+fn named<'p, 'a>(
+    payload: &'p Payload<'a>,
+    name: &str,
+) -> core::result::Result<&'p NetworkDesc<'a>, Invalid> {
+    payload
+        .networks
+        .iter()
+        .find(|network| network.name == name)
+        .ok_or(Invalid::NoSuchNetwork)
+}
+
+/// Checks that `network` has at least `inputs.len()` inputs and
+/// `outputs.len()` outputs of those lengths (the leading ports).
+fn ports(network: &NetworkDesc<'_>, inputs: &[usize], outputs: &[usize]) -> Check {
+    let count = |needed: usize, found: usize| {
+        ensure(found >= needed, Invalid::MissingPort { needed, found })
+    };
+    count(inputs.len(), network.inputs.len())?;
+    count(outputs.len(), network.outputs.len())?;
+    let len = |id: u8| buffer(&network.buffers, id).map(|b| usize::from(b.len));
+    for (input, &expected) in network.inputs.iter().zip(inputs) {
+        same_len(expected, len(input.buffer)?)?;
+    }
+    for (&output, &expected) in network.outputs.iter().zip(outputs) {
+        same_len(expected, len(output)?)?;
+    }
+    Ok(())
+}
+
+fn wvf_desc(payload: &Payload<'_>, wvf: &WvfDesc<'_>) -> Check {
+    let (observation, actions) = controller_dims(payload)?;
+    ensure(!wvf.heads.is_empty(), Invalid::Empty)?;
+    for (i, head) in wvf.heads.iter().enumerate() {
+        if let Head::Region(name) = head {
+            ensure(name.is_ascii_uppercase(), Invalid::BadValue)?;
+        }
+        ensure(
+            !wvf.heads.iter().take(i).any(|h| h == head),
+            Invalid::DuplicateName,
+        )?;
+    }
+    let values = wvf.heads.len() * actions;
+    ports(named(payload, wvf.q)?, &[observation + 6], &[values])?;
+    if !wvf.behaviour.is_empty() {
+        ensure(wvf.behaviour != wvf.q, Invalid::DuplicateName)?;
+        ports(named(payload, wvf.behaviour)?, &[observation], &[actions])?;
+    }
+    ensure((0.0..=1.0).contains(&wvf.tau), Invalid::BadValue)
+}
+
+fn dvf_desc(payload: &Payload<'_>, dvf: &DvfDesc<'_>) -> Check {
+    let (observation, _) = controller_dims(payload)?;
+    let steps = payload.schedule.len();
+    ensure(steps > 0, Invalid::Empty)?;
+    let samples = usize::from(dvf.samples);
+    ensure((1..=MAX_SAMPLES).contains(&samples), Invalid::OutOfRange)?;
+    let context = usize::from(dvf.context);
+    ensure(context <= MAX_CONTEXT, Invalid::OutOfRange)?;
+    let names = [dvf.condition, dvf.timestep, dvf.denoiser, dvf.reward];
+    for (i, name) in names.iter().enumerate() {
+        let repeated = names.iter().take(i).any(|earlier| earlier == name);
+        ensure(!repeated || name.is_empty(), Invalid::DuplicateName)?;
+    }
+    let denoiser = named(payload, dvf.denoiser)?;
+    let hidden = denoiser
+        .inputs
+        .get(1)
+        .and_then(|input| buffer(&denoiser.buffers, input.buffer).ok())
+        .map_or(0, |b| usize::from(b.len));
+    ports(denoiser, &[3, hidden, hidden], &[3])?;
+    let condition_len = observation * (context + 1) + usize::from(payload.metadata.action_dim);
+    ports(named(payload, dvf.condition)?, &[condition_len], &[hidden])?;
+    ports(named(payload, dvf.timestep)?, &[1], &[hidden])?;
+    if !dvf.reward.is_empty() {
+        ports(named(payload, dvf.reward)?, &[6], &[1])?;
+    }
+    let bounds = dvf.position_low.iter().zip(&dvf.position_high);
+    let ordered = |(low, high): (&f32, &f32)| low.is_finite() && high.is_finite() && low < high;
+    ensure(bounds.clone().all(ordered), Invalid::BadValue)?;
+    ensure(dvf.explore.is_finite(), Invalid::BadValue)
 }

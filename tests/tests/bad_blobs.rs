@@ -1,10 +1,11 @@
 //! Bad blobs and bad inputs give typed errors, never a panic.
 
 use microvalue_export::blob::{
-    encode_payload, frame_payload, BlobBuilder, BlobError, BlobMetadata, NetworkBuilder, W8A8Layer,
+    encode_payload, frame_payload, BlobBuilder, BlobError, BlobMetadata, ControllerSpec, DvfSpec,
+    NetworkBuilder, W8A8Layer, WvfSpec,
 };
 use microvalue_export::golden::mixed_model;
-use microvalue_runtime::format::{Op, Region, FORMAT_VERSION, MAX_NETWORKS};
+use microvalue_runtime::format::{Head, Op, Region, SchedulePair, FORMAT_VERSION, MAX_NETWORKS};
 use microvalue_runtime::{Error, Invalid, Model, Section};
 
 fn metadata() -> BlobMetadata {
@@ -66,15 +67,17 @@ fn header_errors_are_reported() {
         Model::from_bytes(&bad_magic),
         Err(Error::BadMagic { found }) if &found == b"XVBL"
     ));
-    let mut version = blob.clone();
-    version[4] = 2;
-    assert_eq!(
-        Model::from_bytes(&version).unwrap_err(),
-        Error::UnsupportedVersion {
-            found: 2,
-            supported: FORMAT_VERSION
-        }
-    );
+    for old_or_new in [1, 3] {
+        let mut version = blob.clone();
+        version[4] = old_or_new;
+        assert_eq!(
+            Model::from_bytes(&version).unwrap_err(),
+            Error::UnsupportedVersion {
+                found: u16::from(old_or_new),
+                supported: FORMAT_VERSION
+            }
+        );
+    }
     let mut flags = blob.clone();
     flags[6] = 1;
     assert_eq!(
@@ -113,17 +116,21 @@ fn inconsistent_model_tables_are_reported() {
         load_error(builder),
         section_error(Section::Metadata, Invalid::BadValue)
     );
-    let pair = microvalue_runtime::format::SchedulePair {
+    let pair = SchedulePair {
+        timestep: 9,
         abar_t: 0.9,
         abar_prev: 0.5,
     };
-    let builder = BlobBuilder::new(metadata())
-        .network(small_network("q"))
-        .schedule(&[pair]);
-    assert_eq!(
-        load_error(builder),
-        section_error(Section::Schedule, Invalid::BadValue)
-    );
+    let increasing = [step(10, 0.5, 0.5), step(20, 0.5, 1.0)];
+    for schedule in [&[pair][..], &increasing] {
+        let builder = BlobBuilder::new(metadata())
+            .network(small_network("q"))
+            .schedule(schedule);
+        assert_eq!(
+            load_error(builder),
+            section_error(Section::Schedule, Invalid::BadValue)
+        );
+    }
     let builder = BlobBuilder::new(metadata())
         .network(small_network("q"))
         .actions(&[1.0, 0.0]);
@@ -212,6 +219,299 @@ fn inconsistent_ops_are_reported() {
         }),
         op_error(Invalid::BadValue)
     );
+    assert_eq!(
+        with(&|net, x, y| {
+            net.op(&Op::Copy {
+                input: x,
+                output: y,
+            })
+            .unwrap();
+        }),
+        op_error(Invalid::LengthMismatch {
+            expected: 3,
+            found: 2
+        })
+    );
+}
+
+fn step(timestep: u16, abar_t: f32, abar_prev: f32) -> SchedulePair {
+    SchedulePair {
+        timestep,
+        abar_t,
+        abar_prev,
+    }
+}
+
+/// A network `name` of one f32 dense layer from `inputs` to `output` values,
+/// with one input buffer per entry of `inputs`.
+fn dense_network(name: &str, inputs: &[u16], output: u16) -> NetworkBuilder {
+    let mut net = NetworkBuilder::new(name);
+    let buffers: Vec<u8> = inputs
+        .iter()
+        .map(|&len| net.f32_buffer(len).unwrap())
+        .collect();
+    let y = net.f32_buffer(output).unwrap();
+    for &x in &buffers {
+        net.input(x, None);
+    }
+    net.output(y);
+    let n_in = usize::from(inputs[0]);
+    let n_out = usize::from(output);
+    net.dense_f32(buffers[0], y, &vec![0.1; n_in * n_out], &vec![0.0; n_out])
+        .unwrap();
+    net
+}
+
+fn wvf_spec() -> WvfSpec {
+    WvfSpec {
+        q: "q".to_owned(),
+        heads: vec![Head::Region(b'A'), Head::Sup, Head::Inf],
+        behaviour: Some(("behaviour".to_owned(), 0.3)),
+    }
+}
+
+/// A WVF blob: observation 3, 27 actions, three heads, a behaviour network.
+fn wvf_builder(spec: WvfSpec, q_outputs: u16) -> BlobBuilder {
+    BlobBuilder::new(metadata())
+        .network(dense_network("q", &[9], q_outputs))
+        .network(dense_network("behaviour", &[3], 27))
+        .goals(&[0.0, 0.0, 0.0])
+        .controller(ControllerSpec::Wvf(spec))
+}
+
+fn dvf_spec() -> DvfSpec {
+    DvfSpec {
+        condition: "condition".to_owned(),
+        timestep: "timestep".to_owned(),
+        denoiser: "denoiser".to_owned(),
+        reward: Some("reward".to_owned()),
+        samples: 4,
+        context: 1,
+        position_low: [-0.5, -0.5, 0.0],
+        position_high: [0.5, 0.5, 0.5],
+        explore: 0.0,
+    }
+}
+
+/// A DVF blob: observation 3, context 1 (condition of 3 x 2 + 3), width 2.
+fn dvf_builder(spec: DvfSpec, condition_inputs: u16) -> BlobBuilder {
+    BlobBuilder::new(metadata())
+        .network(dense_network("condition", &[condition_inputs], 2))
+        .network(dense_network("timestep", &[1], 2))
+        .network(dense_network("denoiser", &[3, 2, 2], 3))
+        .network(dense_network("reward", &[6], 1))
+        .schedule(&[step(99, 0.01, 0.5), step(49, 0.5, 1.0)])
+        .controller(ControllerSpec::Dvf(spec))
+}
+
+#[test]
+fn valid_controllers_load() {
+    let wvf = wvf_builder(wvf_spec(), 81).build().unwrap();
+    assert!(Model::from_bytes(&wvf).is_ok());
+    let dvf = dvf_builder(dvf_spec(), 9).build().unwrap();
+    assert!(Model::from_bytes(&dvf).is_ok());
+}
+
+#[test]
+fn inconsistent_wvf_controllers_are_reported() {
+    let controller = |reason| Error::Invalid {
+        section: Section::Controller,
+        reason,
+    };
+    let cases: Vec<(BlobBuilder, Invalid)> = vec![
+        (
+            wvf_builder(
+                WvfSpec {
+                    q: "nope".to_owned(),
+                    ..wvf_spec()
+                },
+                81,
+            ),
+            Invalid::NoSuchNetwork,
+        ),
+        (
+            wvf_builder(wvf_spec(), 80),
+            Invalid::LengthMismatch {
+                expected: 81,
+                found: 80,
+            },
+        ),
+        (
+            wvf_builder(
+                WvfSpec {
+                    heads: vec![],
+                    ..wvf_spec()
+                },
+                81,
+            ),
+            Invalid::Empty,
+        ),
+        (
+            wvf_builder(
+                WvfSpec {
+                    heads: vec![Head::Sup, Head::Reach, Head::Sup],
+                    ..wvf_spec()
+                },
+                81,
+            ),
+            Invalid::DuplicateName,
+        ),
+        (
+            wvf_builder(
+                WvfSpec {
+                    heads: vec![Head::Region(b'a'), Head::Sup, Head::Inf],
+                    ..wvf_spec()
+                },
+                81,
+            ),
+            Invalid::BadValue,
+        ),
+        (
+            wvf_builder(
+                WvfSpec {
+                    behaviour: Some(("behaviour".to_owned(), 1.5)),
+                    ..wvf_spec()
+                },
+                81,
+            ),
+            Invalid::BadValue,
+        ),
+        (
+            wvf_builder(
+                WvfSpec {
+                    behaviour: Some(("q".to_owned(), 0.3)),
+                    ..wvf_spec()
+                },
+                81,
+            ),
+            Invalid::DuplicateName,
+        ),
+        (wvf_builder(wvf_spec(), 81).actions(&[]), Invalid::Empty),
+        (
+            BlobBuilder::new(BlobMetadata {
+                goal_dim: 2,
+                ..metadata()
+            })
+            .network(dense_network("q", &[9], 81))
+            .controller(ControllerSpec::Wvf(WvfSpec {
+                behaviour: None,
+                ..wvf_spec()
+            })),
+            Invalid::LengthMismatch {
+                expected: 3,
+                found: 2,
+            },
+        ),
+    ];
+    for (i, (builder, reason)) in cases.into_iter().enumerate() {
+        assert_eq!(load_error(builder), controller(reason), "case {i}");
+    }
+}
+
+#[test]
+fn inconsistent_dvf_controllers_are_reported() {
+    let controller = |reason| Error::Invalid {
+        section: Section::Controller,
+        reason,
+    };
+    let cases: Vec<(BlobBuilder, Invalid)> = vec![
+        (
+            dvf_builder(dvf_spec(), 8),
+            Invalid::LengthMismatch {
+                expected: 9,
+                found: 8,
+            },
+        ),
+        (dvf_builder(dvf_spec(), 9).schedule(&[]), Invalid::Empty),
+        (
+            dvf_builder(
+                DvfSpec {
+                    samples: 0,
+                    ..dvf_spec()
+                },
+                9,
+            ),
+            Invalid::OutOfRange,
+        ),
+        (
+            dvf_builder(
+                DvfSpec {
+                    samples: 33,
+                    ..dvf_spec()
+                },
+                9,
+            ),
+            Invalid::OutOfRange,
+        ),
+        (
+            dvf_builder(
+                DvfSpec {
+                    context: 9,
+                    ..dvf_spec()
+                },
+                30,
+            ),
+            Invalid::OutOfRange,
+        ),
+        (
+            dvf_builder(
+                DvfSpec {
+                    timestep: "condition".to_owned(),
+                    ..dvf_spec()
+                },
+                9,
+            ),
+            Invalid::DuplicateName,
+        ),
+        (
+            dvf_builder(
+                DvfSpec {
+                    reward: Some("missing".to_owned()),
+                    ..dvf_spec()
+                },
+                9,
+            ),
+            Invalid::NoSuchNetwork,
+        ),
+        (
+            dvf_builder(
+                DvfSpec {
+                    position_high: [0.5, -0.5, 0.5],
+                    ..dvf_spec()
+                },
+                9,
+            ),
+            Invalid::BadValue,
+        ),
+        (
+            dvf_builder(
+                DvfSpec {
+                    explore: f32::NAN,
+                    ..dvf_spec()
+                },
+                9,
+            ),
+            Invalid::BadValue,
+        ),
+        (
+            BlobBuilder::new(metadata())
+                .network(dense_network("condition", &[9], 2))
+                .network(dense_network("timestep", &[1], 2))
+                .network(dense_network("denoiser", &[3, 2], 3))
+                .schedule(&[step(99, 0.5, 1.0)])
+                .controller(ControllerSpec::Dvf(DvfSpec {
+                    reward: None,
+                    ..dvf_spec()
+                })),
+            Invalid::MissingPort {
+                needed: 3,
+                found: 2,
+            },
+        ),
+    ];
+    for (i, (builder, reason)) in cases.into_iter().enumerate() {
+        assert_eq!(load_error(builder), controller(reason), "case {i}");
+    }
 }
 
 fn integer_layer(weight: i8, bias: i32) -> W8A8Layer {
