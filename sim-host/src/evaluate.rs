@@ -1,6 +1,6 @@
 //! Evaluation: run a controller for many episodes and summarise its success.
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use microvalue_runtime::task::TaskExpr;
 
@@ -21,7 +21,7 @@ pub struct EpisodeOutcome {
 }
 
 /// Summary of an evaluation, as printed by `microvalue eval`.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EvalReport {
     /// Controller name.
     pub controller: String,

@@ -19,6 +19,7 @@ pub mod dvf;
 pub mod env;
 pub mod evaluate;
 pub mod panda;
+pub mod plot;
 pub mod scenario;
 pub mod train_wvf;
 pub mod wvf_controller;

@@ -19,6 +19,8 @@ enum Command {
     Collect(cli::collect::CollectArgs),
     /// Evaluate a controller in the Panda simulation: success rate, return, length.
     Eval(cli::eval::EvalArgs),
+    /// The main job: collect, train, evaluate every controller, write a report.
+    Demo(cli::demo::DemoArgs),
     /// Train a model offline from a dataset.
     #[command(subcommand)]
     Train(Train),
@@ -49,6 +51,7 @@ fn main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Collect(args) => cli::collect::run(&args),
         Command::Eval(args) => cli::eval::run(&args),
+        Command::Demo(args) => cli::demo::run(&args),
         Command::Train(Train::Wvf(args)) => microvalue_sim::train_wvf::run(&args),
         Command::Train(Train::Dvf(args)) => dvf::train_cmd::run(&args),
         Command::Dvf(Dvf::Measure(args)) => dvf::measure::run(&args),

@@ -3,6 +3,7 @@ use clap::Args;
 use microvalue_sim::scenario::Scenario;
 
 pub mod collect;
+pub mod demo;
 pub mod eval;
 
 /// The scenario options shared by subcommands that run the simulation.
