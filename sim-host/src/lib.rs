@@ -9,6 +9,7 @@
 //! * [`evaluate`]: success rates with confidence intervals;
 //! * [`wvf_controller`]: a trained World Value Function as a controller;
 //! * [`train_wvf`]: `microvalue train wvf`;
+//! * [`sweep`]: `microvalue sweep`, success against dataset size per offline learner;
 //! * [`dvf`]: the Diffusion Value Function's commands, controller and measurements.
 #![deny(missing_docs)]
 
@@ -20,5 +21,6 @@ pub mod env;
 pub mod evaluate;
 pub mod panda;
 pub mod scenario;
+pub mod sweep;
 pub mod train_wvf;
 pub mod wvf_controller;

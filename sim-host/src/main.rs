@@ -22,6 +22,8 @@ enum Command {
     /// Train a model offline from a dataset.
     #[command(subcommand)]
     Train(Train),
+    /// Success rate against dataset size for each offline WVF learner (table and plot).
+    Sweep(microvalue_sim::sweep::SweepArgs),
     /// Measure and evaluate a trained Diffusion Value Function.
     #[command(subcommand)]
     Dvf(Dvf),
@@ -51,6 +53,7 @@ fn main() -> anyhow::Result<()> {
         Command::Eval(args) => cli::eval::run(&args),
         Command::Train(Train::Wvf(args)) => microvalue_sim::train_wvf::run(&args),
         Command::Train(Train::Dvf(args)) => dvf::train_cmd::run(&args),
+        Command::Sweep(args) => microvalue_sim::sweep::run(&args),
         Command::Dvf(Dvf::Measure(args)) => dvf::measure::run(&args),
         Command::Dvf(Dvf::Eval(args)) => dvf::eval_cmd::run(&args).map(|_| ()),
     }

@@ -50,8 +50,12 @@ pub struct TrainWvfArgs {
     #[arg(long, default_value = "64,64", value_delimiter = ',')]
     pub hidden: Vec<usize>,
     /// Discrete BCQ threshold tau.
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = TrainWvfArgs::DEFAULT_BCQ_TAU)]
     pub bcq_tau: f32,
+    /// Goals per region in the acting goal set of a regions model (one pass of the networks per
+    /// goal and control step).
+    #[arg(long, default_value_t = 1)]
+    pub goals_per_region: usize,
     /// Write a checkpoint every this many steps.
     #[arg(long, default_value_t = 1000)]
     pub checkpoint_every: u64,
@@ -74,7 +78,35 @@ fn parse_algo(s: &str) -> Result<Algo, String> {
         .map_err(|e: microvalue_trainer::TrainerError| e.to_string())
 }
 
+/// The command line of `train wvf` alone, to build [`TrainWvfArgs`] with its defaults.
+#[derive(clap::Parser)]
+struct TrainWvfCommand {
+    #[command(flatten)]
+    args: TrainWvfArgs,
+}
+
 impl TrainWvfArgs {
+    /// Discrete BCQ's default threshold (METHOD.md section 4).
+    pub const DEFAULT_BCQ_TAU: f32 = 0.3;
+
+    /// The options `microvalue train wvf --algo ALGO --data DATA --out OUT` gets: every other
+    /// option at its command-line default.
+    pub fn defaults(algo: Algo, data: PathBuf, out: PathBuf) -> Self {
+        use clap::Parser;
+        let mut args = TrainWvfCommand::parse_from([
+            "train-wvf",
+            "--algo",
+            "dqn",
+            "--data",
+            "-",
+            "--out",
+            "-",
+        ])
+        .args;
+        (args.algo, args.data, args.out) = (algo, data, out);
+        args
+    }
+
     /// The learner configuration these options describe.
     pub fn config(&self) -> WvfConfig {
         WvfConfig {
@@ -83,6 +115,7 @@ impl TrainWvfArgs {
             lr: self.lr,
             hidden: self.hidden.clone(),
             bcq_tau: self.bcq_tau,
+            goals_per_region: self.goals_per_region,
             ..WvfConfig::new(self.algo)
         }
     }

@@ -60,6 +60,9 @@ impl ContinuousLearner {
     /// A learner with freshly initialised networks (seeded by `config.seed`).
     pub fn new(data: WvfData, config: WvfConfig, info: ModelInfo) -> Self {
         let device = crate::backend::training_device();
+        let _init = super::nets::INIT_LOCK
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
         device.seed(config.seed);
         let heads = data.heads.len();
         let latent = config.cbcq.latent;
@@ -227,8 +230,10 @@ impl Learner for ContinuousLearner {
             .max_dim(2)
             .reshape([h, b])
             .transpose();
+        let (low, high) = self.data.rewards.value_range();
         let y = tensor2(batch.reward, b, h, &plain)
-            .add(tensor2(batch.discount, b, h, &plain).mul(next_value));
+            .add(tensor2(batch.discount, b, h, &plain).mul(next_value))
+            .clamp(low, high);
 
         let sg = tensor2(batch.state_goal.clone(), b, STATE_GOAL_DIM, &device);
         let critic_input = Tensor::cat(vec![sg.clone(), action], 1);

@@ -81,6 +81,19 @@ impl Rewards {
         }
     }
 
+    /// The range every value lies in: at best R_MAX (no reward exceeds it), at worst wandering
+    /// until an undesired end, R_MIN + R_bar_MIN.
+    ///
+    /// Learning targets are clamped to it. Measured on regions4 (92,316 noisy transitions,
+    /// offline DQN, 10k steps) without the clamp: `max_a Q_bar(s, g, a)` reached +30 to +39 at
+    /// start states although no return exceeds 0, and the greedy policy wandered (task `A`
+    /// succeeded 2 of 100 episodes, mean length 45.9 of 50). The max over 27 noisy action values
+    /// in the target, next to the R_bar_MIN cliff, biases every target copy upwards; the clamp
+    /// is a projection onto values the true `Q_bar` satisfies, so it leaves the fixed point alone.
+    pub fn value_range(&self) -> (f32, f32) {
+        (self.r_min + self.r_bar_min, self.r_max)
+    }
+
     /// Terminal reward of `head` for an episode that ended in region `region` at the
     /// conditioning goal.
     fn terminal(&self, head: Head, region: Option<char>) -> f32 {
@@ -153,6 +166,8 @@ pub struct WvfData {
     pub action_index: Vec<u8>,
     /// phi(s_{t+1}).
     pub achieved: Vec<[f32; GOAL_DIM]>,
+    /// The goal the behaviour was heading for (its episode's desired goal).
+    pub desired: Vec<[f32; GOAL_DIM]>,
     /// Whether s_{t+1} is absorbing (the episode terminated there).
     pub terminal: Vec<bool>,
     /// Name of the region s_{t+1} lies in, for terminal transitions of a regions scenario.
@@ -193,6 +208,9 @@ pub struct Batch {
     pub state_goal: Vec<f32>,
     /// Rows of [`STATE_GOAL_DIM`]: (s_{t+1}, g).
     pub next_state_goal: Vec<f32>,
+    /// Rows of [`STATE_GOAL_DIM`]: (s_t, the goal the behaviour was heading for), the input of
+    /// a goal-conditioned behaviour model.
+    pub behaviour_state_goal: Vec<f32>,
     /// Rows of `OBS_DIM`: normalised s_t.
     pub obs: Vec<f32>,
     /// Rows of `OBS_DIM`: normalised s_{t+1}.
@@ -231,6 +249,7 @@ impl WvfData {
             action: vec![],
             action_index: vec![],
             achieved: vec![],
+            desired: vec![],
             terminal: vec![],
             region: vec![],
             episode_end: vec![],
@@ -281,6 +300,7 @@ impl WvfData {
                 data.action.push(step.action);
                 data.action_index.push(step.action_index);
                 data.achieved.push(step.achieved_goal);
+                data.desired.push(episode.desired_goal);
                 let terminal = last && episode.terminated;
                 data.terminal.push(terminal);
                 data.region.push(if terminal { region_name } else { None });
@@ -397,6 +417,11 @@ impl WvfData {
             let norm = &self.normaliser;
             norm.push_state_goal(&self.obs[i], &goal, &mut batch.state_goal);
             norm.push_state_goal(&self.next_obs[i], &goal, &mut batch.next_state_goal);
+            norm.push_state_goal(
+                &self.obs[i],
+                &self.desired[i],
+                &mut batch.behaviour_state_goal,
+            );
             batch.obs.extend_from_slice(&norm.observation(&self.obs[i]));
             batch
                 .next_obs
@@ -409,8 +434,8 @@ impl WvfData {
     }
 
     /// A goal set for acting in the regions scenario: up to `per_region` buffer goals of each
-    /// region, spread out by farthest-point selection (deterministic: it starts from the first
-    /// buffer goal of the region).
+    /// region, spread out by farthest-point selection (deterministic: it starts from the buffer
+    /// goal nearest the mean of the region's goals, the representative when `per_region` is 1).
     pub fn goal_set(&self, per_region: usize) -> Vec<[f32; GOAL_DIM]> {
         let mut names: Vec<char> = self.goal_regions.iter().flatten().copied().collect();
         names.sort_unstable();
@@ -439,12 +464,22 @@ pub fn distance(a: &[f32; GOAL_DIM], b: &[f32; GOAL_DIM]) -> f32 {
         .sqrt()
 }
 
+/// Index of the point nearest the mean of `points` (0 when empty).
+fn medoid(points: &[[f32; GOAL_DIM]]) -> usize {
+    let n = points.len().max(1) as f32;
+    let mean: [f32; GOAL_DIM] =
+        std::array::from_fn(|d| points.iter().map(|p| p[d]).sum::<f32>() / n);
+    (0..points.len())
+        .min_by(|&a, &b| distance(&points[a], &mean).total_cmp(&distance(&points[b], &mean)))
+        .unwrap_or(0)
+}
+
 fn farthest_points(points: &[[f32; GOAL_DIM]], k: usize) -> Vec<[f32; GOAL_DIM]> {
     let mut chosen: Vec<[f32; GOAL_DIM]> = Vec::new();
     let mut nearest = vec![f32::INFINITY; points.len()];
     while chosen.len() < k.min(points.len()) {
         let next = if chosen.is_empty() {
-            0
+            medoid(points)
         } else {
             (0..points.len())
                 .max_by(|&a, &b| nearest[a].total_cmp(&nearest[b]))

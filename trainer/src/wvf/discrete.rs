@@ -6,8 +6,16 @@
 //!
 //! * DQN: `y = r_bar + gamma (1 - done) max_a' Q_target(s', g, a')`;
 //! * BCQ: `a' = argmax over A(s') of Q(s', g, .)` with `A(s') = { a : G(a|s') / max G(.|s') >= tau }`
-//!   and `y = r_bar + gamma (1 - done) Q_target(s', g, a')`, where the behaviour model `G(a | s)`
-//!   is trained by cross-entropy on the data's actions alongside.
+//!   and `y = r_bar + gamma (1 - done) Q_target(s', g, a')`, where the behaviour model
+//!   `G(a | s, g)` is trained by cross-entropy on the data's actions alongside.
+//!
+//! The behaviour model is conditioned on the goal the behaviour was heading for (its episode's
+//! desired goal), and queried at the training or acting goal. Measured on reach (90,758 noisy
+//! transitions, 10k steps, 200 evaluation episodes): with a state-only `G(a | s)` discrete BCQ
+//! succeeded 77%, and 99% with the same Q but no action filter when acting. The behaviour
+//! heads for a different goal in every episode, so `G(a | s)` is the mixture over goals, and
+//! at a state the action towards a goal in a rarely visited direction falls below tau of the
+//! most common one: BCQ forbade the very actions the data shows for that goal.
 //!
 //! The Q loss is Huber (delta 1) averaged over the batch and the heads.
 use burn::module::Module;
@@ -22,7 +30,6 @@ use super::data::{WvfData, STATE_GOAL_DIM};
 use super::policy::ModelInfo;
 use super::{Algo, WvfConfig};
 use crate::checkpoint::{TrainState, Weights};
-use crate::dataset::OBS_DIM;
 use crate::mlp::{Mlp, MlpShape};
 use crate::training::{step_rng, Learner};
 use crate::Result;
@@ -49,6 +56,9 @@ impl DiscreteLearner {
     /// A learner with freshly initialised networks (seeded by `config.seed`).
     pub fn new(data: WvfData, config: WvfConfig, info: ModelInfo) -> Self {
         let device = crate::backend::training_device();
+        let _init = super::nets::INIT_LOCK
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
         device.seed(config.seed);
         let q_shape = MlpShape {
             input: STATE_GOAL_DIM,
@@ -59,7 +69,7 @@ impl DiscreteLearner {
         let target = q.valid();
         let behaviour = (config.algo == Algo::Bcq).then(|| {
             let shape = MlpShape {
-                input: OBS_DIM,
+                input: STATE_GOAL_DIM,
                 hidden: config.hidden.clone(),
                 output: data.actions,
             };
@@ -103,14 +113,22 @@ impl Learner for DiscreteLearner {
 
         let q_next_target = self
             .target
-            .forward(tensor2(batch.next_state_goal, b, STATE_GOAL_DIM, &plain))
+            .forward(tensor2(
+                batch.next_state_goal.clone(),
+                b,
+                STATE_GOAL_DIM,
+                &plain,
+            ))
             .reshape([b, h, a]);
         let next_value = match &self.behaviour {
             None => q_next_target.max_dim(2),
             Some((model, _)) => {
-                let logits = model
-                    .valid()
-                    .forward(tensor2(batch.next_obs, b, OBS_DIM, &plain));
+                let logits = model.valid().forward(tensor2(
+                    batch.next_state_goal,
+                    b,
+                    STATE_GOAL_DIM,
+                    &plain,
+                ));
                 let p = softmax(logits, 1);
                 let ratio = p.clone().div(p.max_dim(1));
                 let excluded = ratio
@@ -125,14 +143,20 @@ impl Learner for DiscreteLearner {
         .reshape([b, h]);
         let reward = tensor2(batch.reward, b, h, &plain);
         let discount = tensor2(batch.discount, b, h, &plain);
-        let y = reward.add(discount.mul(next_value));
+        let (low, high) = self.data.rewards.value_range();
+        let y = reward.add(discount.mul(next_value)).clamp(low, high);
         let q_loss = self.huber.forward(q_taken, y, Reduction::Mean);
 
         let loss_value = q_loss.clone().into_scalar::<f32>();
         let loss = match &self.behaviour {
             None => q_loss,
             Some((model, _)) => {
-                let logits = model.forward(tensor2(batch.obs, b, OBS_DIM, device));
+                let logits = model.forward(tensor2(
+                    batch.behaviour_state_goal,
+                    b,
+                    STATE_GOAL_DIM,
+                    device,
+                ));
                 let targets =
                     Tensor::<1, Int>::from_data(TensorData::new(batch.action_index, [b]), device);
                 q_loss.add(self.cross_entropy.forward(logits, targets))

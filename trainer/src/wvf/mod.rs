@@ -117,6 +117,11 @@ pub struct WvfConfig {
     /// How training goals are drawn.
     pub goal_sampling: GoalSampling,
     /// Goals per region in the acting goal set (regions scenario).
+    ///
+    /// The default is one: a regions goal is reached by entering its region, so in theory every
+    /// goal of a region has the same values, and a control step costs one pass of the networks
+    /// per goal (issue 6: at most 1.0 M Cortex-M4 instructions per step). README has the measured
+    /// success with 1, 2 and 4 goals per region.
     pub goals_per_region: usize,
     /// Continuous-BCQ settings.
     pub cbcq: CbcqConfig,
@@ -135,7 +140,7 @@ impl WvfConfig {
             target_every: 500,
             bcq_tau: 0.3,
             goal_sampling: GoalSampling { hindsight: 0.5 },
-            goals_per_region: 4,
+            goals_per_region: 1,
             cbcq: CbcqConfig::default(),
         }
     }

@@ -7,6 +7,11 @@ use burn::tensor::{Bytes, Device, Tensor, TensorData};
 use crate::checkpoint::TrainState;
 use crate::{Result, TrainerError};
 
+/// Held while a learner seeds the device and initialises its networks: the device's generator
+/// is shared by every learner in the process, so two learners built at once (tests run in
+/// parallel threads) would otherwise interleave their draws and break "same seed, same weights".
+pub(crate) static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// A `[rows, cols]` tensor from row-major host values.
 pub(crate) fn tensor2(values: Vec<f32>, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
     Tensor::from_data(TensorData::new(values, [rows, cols]), device)

@@ -156,19 +156,20 @@ impl WvfPolicy {
                     input.clear();
                     norm.push_state_goal(obs, goal, &mut input);
                     let values = q.forward(&input);
-                    let task =
+                    let mut task =
                         score(&HeadValues::new(heads, &values, actions)).map_err(compose_err)?;
-                    best.iter_mut().zip(task).for_each(|(b, v)| *b = b.max(v));
-                }
-                if let Some((model, tau)) = behaviour {
-                    let logits = model.forward(&norm.observation(obs));
-                    let top = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-                    // G(a|s) / max G = exp(logit - max logit).
-                    for (b, l) in best.iter_mut().zip(&logits) {
-                        if (l - top).exp() < *tau {
-                            *b = f32::NEG_INFINITY;
+                    if let Some((model, tau)) = behaviour {
+                        // Only the actions the behaviour takes towards this goal:
+                        // G(a|s,g) / max G = exp(logit - max logit) >= tau.
+                        let logits = model.forward(&input);
+                        let top = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                        for (v, l) in task.iter_mut().zip(&logits) {
+                            if (l - top).exp() < *tau {
+                                *v = f32::NEG_INFINITY;
+                            }
                         }
                     }
+                    best.iter_mut().zip(task).for_each(|(b, v)| *b = b.max(v));
                 }
                 let a = argmax(&best);
                 Ok(self.info.action_table[a])
