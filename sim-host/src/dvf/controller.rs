@@ -1,10 +1,17 @@
 //! The DVF as a [`Controller`]: for each entry of the action table, `Q(s, a)` from N sampled
 //! futures of the occupancy model, then the arg-max. One occupancy model serves every task;
 //! only the reward changes.
+//!
+//! The condition carries the goal of the behaviour whose occupancy is sampled. Reach: the
+//! observation's desired goal, which the data's behaviour was heading for. A regions task has
+//! no single behaviour goal, so the controller values every action under the behaviour heading
+//! for each region of the task's set and keeps the best (generalised policy improvement over
+//! those behaviours): `Q(s, a) = max_g Q(s, a; g)`. A goal-free model (trained with
+//! `--goal-dropout 1`) is asked once, with the goal hidden.
 use microvalue_trainer::dataset::{ACTION_DIM, OBS_DIM};
 use microvalue_trainer::dvf::data::CONTEXT_STATES;
 use microvalue_trainer::dvf::model::{choose_action, ActingConfig, DvfModel};
-use microvalue_trainer::dvf::reward::Reward;
+use microvalue_trainer::dvf::reward::{task_regions, Reward};
 
 use crate::controller::{Controller, TaskSpec};
 use crate::env::{Action, Observation};
@@ -81,18 +88,37 @@ impl Controller for DvfController {
         }
         self.history.push(obs.observation);
         let reward = self.reward_for(obs, task);
-        let chosen = choose_action(
-            &self.model,
-            &self.acting,
-            &self.history,
-            &self.actions,
-            &reward,
-            self.step,
-        )
-        .map(|(best, _)| self.actions[best]);
+        let goals: Vec<Option<[f32; 3]>> = match task {
+            _ if !self.model.uses_goal => vec![None],
+            TaskSpec::Reach => vec![Some(obs.desired_goal)],
+            TaskSpec::Regions { regions, task } => task_regions(task, regions)
+                .iter()
+                .map(|r| Some(r.centre))
+                .collect(),
+        };
+        let mut best: Option<(usize, f32)> = None;
+        for goal in goals {
+            let scores = choose_action(
+                &self.model,
+                &self.acting,
+                &self.history,
+                goal,
+                &self.actions,
+                &reward,
+                self.step,
+            )
+            .map(|(_, scores)| scores)
+            .unwrap_or_default();
+            for (i, q) in scores.into_iter().enumerate() {
+                if best.is_none_or(|(_, b)| q > b) {
+                    best = Some((i, q));
+                }
+            }
+        }
         self.step += 1;
         // The history was just pushed and the table is non-empty (checked in `new`), so
-        // `choose_action` cannot fail; staying put is the safe answer if it ever did.
-        chosen.unwrap_or([0.0; ACTION_DIM])
+        // `choose_action` cannot fail and a task has at least one region; staying put is the
+        // safe answer if either ever did not hold.
+        best.map_or([0.0; ACTION_DIM], |(i, _)| self.actions[i])
     }
 }

@@ -6,6 +6,7 @@ use anyhow::Context;
 use clap::Args;
 use microvalue_runtime::task::TaskExpr;
 use microvalue_trainer::dataset::Dataset;
+use microvalue_trainer::dvf::device::DEVICE;
 use microvalue_trainer::dvf::model::ActingConfig;
 use microvalue_trainer::dvf::run::load_model;
 
@@ -42,6 +43,10 @@ pub struct EvalArgs {
     /// Reward the controller values futures with.
     #[arg(long, value_enum, default_value_t = DvfReward::Dense)]
     pub reward: DvfReward,
+    /// Act with the Cortex-M4 configuration's N and K (`dvf::device::DEVICE`); overrides --n
+    /// and --k.
+    #[arg(long)]
+    pub device: bool,
     /// Weight of the exploration bonus (0: off).
     #[arg(long, default_value_t = 0.0)]
     pub exploration: f32,
@@ -52,7 +57,12 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<Vec<EvalReport>> {
     let dataset =
         Dataset::read(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
     let model = load_model(&args.checkpoint)?;
-    let sampler = model.ddim(args.k)?;
+    let (samples, k) = if args.device {
+        (DEVICE.samples, DEVICE.sampling_steps)
+    } else {
+        (args.n, args.k)
+    };
+    let sampler = model.ddim(k)?;
     let regions = dataset.meta.regions.clone();
     let (scenario, tasks): (Scenario, Vec<(String, TaskSpec)>) = if regions.is_empty() {
         (Scenario::Reach, vec![("reach".into(), TaskSpec::Reach)])
@@ -78,7 +88,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<Vec<EvalReport>> {
         let make = || {
             let acting = ActingConfig {
                 sampler: sampler.clone(),
-                samples: args.n,
+                samples,
                 exploration: args.exploration,
                 seed: 0,
             };

@@ -46,6 +46,10 @@ pub struct MeasureArgs {
     /// Seed of the probe episodes (far from the collection seeds).
     #[arg(long, default_value_t = 7_000_000)]
     pub seed: u64,
+    /// Hide the behaviour's goal from the model (the goal-marginal occupancy), to measure
+    /// what knowing it is worth.
+    #[arg(long)]
+    pub hide_goal: bool,
     /// Where to write `dvf-measure.md` and `dvf-futures.png`.
     #[arg(long, default_value = "sim-host/docs")]
     pub out: PathBuf,
@@ -184,6 +188,7 @@ fn probes(dataset: &Dataset, args: &MeasureArgs) -> anyhow::Result<Vec<Probe>> {
                 Probe {
                     history: p.history.clone(),
                     action: p.actions[a],
+                    goal: (!args.hide_goal).then_some(p.goal),
                     rewards: vec![
                         Reward::GoalDistance { goal: p.goal },
                         Reward::GoalReached {
@@ -237,6 +242,13 @@ fn table(m: &Measurement, probes: usize, args: &MeasureArgs) -> String {
         "{probes} probes ({} states x {} actions), {} rollouts each, {OCCUPANCY_SAMPLES} samples per energy distance.\n",
         args.states, args.actions, args.rollouts
     );
+    if let [dense, sparse] = m.split_half_spearman[..] {
+        let _ = writeln!(
+            s,
+            "Split-half Spearman of the rollouts themselves (even against odd rollouts, {} each): dense {dense:.3}, sparse {sparse:.3}.\n",
+            args.rollouts / 2
+        );
+    }
     let _ = writeln!(s, "| sampler | energy distance (m) |\n|---|---|");
     for row in &m.quality {
         let _ = writeln!(s, "| {} | {:.4} |", row.sampler, row.energy_distance);
@@ -275,8 +287,14 @@ fn plot_futures(
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let step = (probes.len() / 4).max(1);
     for (col, probe) in probes.iter().step_by(step).take(4).enumerate() {
-        let samples =
-            model.sample_futures(sampler, &probe.history, &probe.action, 256, col as u64)?;
+        let samples = model.sample_futures(
+            sampler,
+            &probe.history,
+            &probe.action,
+            probe.goal,
+            256,
+            col as u64,
+        )?;
         let truth: Vec<[f32; 3]> = (0..256)
             .map(|i| probe.rollouts[i % probe.rollouts.len()].sample(model.gamma, &mut rng))
             .collect();

@@ -6,8 +6,19 @@ use clap::Args;
 use microvalue_trainer::dataset::Dataset;
 use microvalue_trainer::dvf::data::OccupancyData;
 use microvalue_trainer::dvf::denoiser::DenoiserShape;
+use microvalue_trainer::dvf::device::DEVICE;
 use microvalue_trainer::dvf::learner::{DvfConfig, DvfLearner};
 use microvalue_trainer::dvf::run::{self, RunOptions};
+use microvalue_trainer::dvf::sampler::Prediction;
+
+/// What the denoiser's output predicts (see `Prediction`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum PredictionArg {
+    /// The noise eps.
+    Noise,
+    /// The velocity v = sqrt(abar) eps - sqrt(1 - abar) x_0.
+    Velocity,
+}
 
 /// Train a Diffusion Value Function: a diffusion model of the data's discounted occupancy of
 /// future tool positions and a reward model; one model serves every task.
@@ -43,6 +54,24 @@ pub struct TrainDvfArgs {
     /// Residual blocks of the denoiser.
     #[arg(long, default_value_t = DenoiserShape::default().blocks)]
     pub blocks: usize,
+    /// Probability of hiding the behaviour's goal from a training condition (0: always given,
+    /// 1: never, a goal-free model).
+    #[arg(long, default_value_t = DvfConfig::default().goal_dropout)]
+    pub goal_dropout: f32,
+    /// What the denoiser predicts: the noise (METHOD.md) or the velocity v.
+    #[arg(long, value_enum, default_value_t = PredictionArg::Velocity)]
+    pub prediction: PredictionArg,
+    /// Distillation steps after training (0: none): the denoiser is distilled into one made
+    /// for the K-step sampler of --distill-k.
+    #[arg(long, default_value_t = DvfConfig::default().distill_steps)]
+    pub distill_steps: u64,
+    /// Sampler steps K the distilled denoiser is made for.
+    #[arg(long, default_value_t = DvfConfig::default().distill_sampling_steps)]
+    pub distill_k: usize,
+    /// Train the Cortex-M4 configuration (`dvf::device::DEVICE`: its denoiser shape, and its
+    /// K for --distill-steps); overrides --hidden, --blocks and --distill-k.
+    #[arg(long)]
+    pub device: bool,
     /// Write a checkpoint every this many steps.
     #[arg(long, default_value_t = 1000)]
     pub checkpoint_every: u64,
@@ -54,16 +83,31 @@ pub struct TrainDvfArgs {
 impl TrainDvfArgs {
     /// The learner configuration these arguments ask for.
     pub fn config(&self) -> DvfConfig {
+        let (shape, distill_sampling_steps) = if self.device {
+            (DEVICE.shape, DEVICE.sampling_steps)
+        } else {
+            (
+                DenoiserShape {
+                    hidden: self.hidden,
+                    blocks: self.blocks,
+                    ..DenoiserShape::default()
+                },
+                self.distill_k,
+            )
+        };
         DvfConfig {
             seed: self.seed,
             steps: self.steps,
             batch: self.batch,
             lr: self.lr,
             gamma: self.gamma,
-            shape: DenoiserShape {
-                hidden: self.hidden,
-                blocks: self.blocks,
-                ..DenoiserShape::default()
+            shape,
+            goal_dropout: self.goal_dropout,
+            distill_steps: self.distill_steps,
+            distill_sampling_steps,
+            prediction: match self.prediction {
+                PredictionArg::Noise => Prediction::Noise,
+                PredictionArg::Velocity => Prediction::Velocity,
             },
             ..DvfConfig::default()
         }

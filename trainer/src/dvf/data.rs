@@ -21,8 +21,12 @@ use crate::dvf::DvfError;
 
 /// Number of past states in the condition's context (METHOD.md: L = 4).
 pub const CONTEXT_STATES: usize = 4;
-/// Width of the condition `c = (normalised s, a, normalised s_{t-1}, ..., s_{t-L})`.
-pub const COND_DIM: usize = OBS_DIM + ACTION_DIM + CONTEXT_STATES * OBS_DIM;
+/// Where the behaviour's goal starts in the condition (after `s`, `a` and the context).
+pub const GOAL_AT: usize = OBS_DIM + ACTION_DIM + CONTEXT_STATES * OBS_DIM;
+/// Where the goal flag is in the condition: 1 when the goal is given, 0 when it is hidden.
+pub const GOAL_FLAG_AT: usize = GOAL_AT + GOAL_DIM;
+/// Width of the condition (see [`Normaliser::condition`] for its layout).
+pub const COND_DIM: usize = GOAL_FLAG_AT + 1;
 /// Margin in metres added around the data's positions to get the workspace bounds.
 const BOUNDS_MARGIN: f32 = 0.05;
 
@@ -107,8 +111,25 @@ impl Normaliser {
     }
 
     /// The condition `c` of taking `action` after the observations `history` (oldest first,
-    /// the current state last). A history shorter than `L + 1` states is padded with its oldest
-    /// state, as at the start of an episode.
+    /// the current state last) under a behaviour heading for `goal` (world frame; `None`: not
+    /// known). A history shorter than `L + 1` states is padded with its oldest state, as at the
+    /// start of an episode.
+    ///
+    /// # Layout (37 numbers; every feature is an affine map of a raw input)
+    ///
+    /// | index | feature |
+    /// |---|---|
+    /// | 0..6 | `s_t` standardised (`(o - obs_mean) / obs_std`) |
+    /// | 6..9 | the action `a`, raw |
+    /// | 9..33 | `s_{t-1}, .., s_{t-4}` standardised, 6 each, newest first |
+    /// | 33..36 ([`GOAL_AT`]) | the behaviour's goal in network units ([`position_to_unit`](Self::position_to_unit)), 0 when hidden |
+    /// | 36 ([`GOAL_FLAG_AT`]) | 1 when the goal is given, 0 when hidden |
+    ///
+    /// The goal is the observation's desired goal: the reach goal, or the centre of the region
+    /// the data's behaviour was sent to. Without it the model knows the direction of travel
+    /// from `(s, a)` and the context but not where the behaviour stops; training hides it in a
+    /// share of the batches (`DvfConfig::goal_dropout`) so that one model also serves tasks
+    /// whose behaviour goal is unknown (regions tasks).
     ///
     /// # Panics
     /// If `history` is empty.
@@ -116,6 +137,7 @@ impl Normaliser {
         &self,
         history: &[[f32; OBS_DIM]],
         action: &[f32; ACTION_DIM],
+        goal: Option<[f32; GOAL_DIM]>,
     ) -> [f32; COND_DIM] {
         let current = history.len() - 1;
         let mut c = [0f32; COND_DIM];
@@ -126,8 +148,17 @@ impl Normaliser {
             let at = OBS_DIM + ACTION_DIM + (back - 1) * OBS_DIM;
             c[at..at + OBS_DIM].copy_from_slice(&self.observation(state));
         }
+        if let Some(goal) = goal {
+            c[GOAL_AT..GOAL_FLAG_AT].copy_from_slice(&self.position_to_unit(goal));
+            c[GOAL_FLAG_AT] = 1.0;
+        }
         c
     }
+}
+
+/// Hides the goal of condition `c` (the layout of [`Normaliser::condition`] with `None`).
+pub fn hide_goal(c: &mut [f32]) {
+    c[GOAL_AT..=GOAL_FLAG_AT].fill(0.0);
 }
 
 /// Where a transition's futures are in [`OccupancyData::positions`].
@@ -147,7 +178,7 @@ struct TransitionFuture {
 pub struct OccupancyData {
     /// The normaliser the conditions were built with.
     pub normaliser: Normaliser,
-    /// Conditions, row-major `[transitions][COND_DIM]`.
+    /// Conditions with the episode's goal given, row-major `[transitions][COND_DIM]`.
     pub conditions: Vec<f32>,
     /// Achieved positions in network units, per episode in order.
     positions: Vec<[f32; GOAL_DIM]>,
@@ -184,7 +215,11 @@ impl OccupancyData {
             let goal = normaliser.position_to_unit(episode.desired_goal);
             for (t, step) in episode.steps.iter().enumerate() {
                 let start = t.saturating_sub(CONTEXT_STATES);
-                conditions.extend(normaliser.condition(&history[start..=t], &step.action));
+                conditions.extend(normaliser.condition(
+                    &history[start..=t],
+                    &step.action,
+                    Some(episode.desired_goal),
+                ));
                 let x = normaliser.position_to_unit(step.achieved_goal);
                 positions.push(x);
                 futures.push(TransitionFuture {
@@ -362,6 +397,28 @@ mod tests {
             &c5[OBS_DIM..OBS_DIM + ACTION_DIM],
             &dataset.episodes[0].steps[5].action
         );
+    }
+
+    #[test]
+    fn conditions_carry_the_goal_or_hide_it() {
+        let dataset = line_dataset(&[(4, true)]);
+        let data = OccupancyData::new(&dataset).unwrap();
+        let norm = &data.normaliser;
+        let goal = dataset.episodes[0].desired_goal;
+        let c = data.condition(2);
+        assert_eq!(&c[GOAL_AT..GOAL_FLAG_AT], &norm.position_to_unit(goal));
+        assert_eq!(c[GOAL_FLAG_AT], 1.0);
+        let step = &dataset.episodes[0].steps[2];
+        let history: Vec<_> = dataset.episodes[0].steps[..=2]
+            .iter()
+            .map(|s| s.observation)
+            .collect();
+        let hidden = norm.condition(&history, &step.action, None);
+        let mut masked = c.to_vec();
+        hide_goal(&mut masked);
+        assert_eq!(masked, hidden);
+        assert!(hidden[GOAL_AT..].iter().all(|&v| v == 0.0));
+        assert_eq!(&hidden[..GOAL_AT], &c[..GOAL_AT]);
     }
 
     #[test]

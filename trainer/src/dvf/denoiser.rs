@@ -66,6 +66,25 @@ impl DenoiserShape {
         COND_DIM * self.hidden
     }
 
+    /// Multiply-accumulates of one DVF control step with the projections cached:
+    /// `actions x samples x steps` passes, one condition projection per action and one
+    /// timestep projection per sampler step.
+    pub fn macs_per_control_step(&self, actions: usize, samples: usize, steps: usize) -> usize {
+        actions * samples * steps * self.macs_per_pass()
+            + actions * self.macs_per_condition()
+            + steps * self.time_embedding * self.hidden
+    }
+
+    /// Mish evaluations of one DVF control step.
+    pub fn activations_per_control_step(
+        &self,
+        actions: usize,
+        samples: usize,
+        steps: usize,
+    ) -> usize {
+        actions * samples * steps * self.activations_per_pass()
+    }
+
     /// Number of parameters.
     pub fn parameters(&self) -> usize {
         let h = self.hidden;

@@ -73,6 +73,8 @@ pub struct Probe {
     pub history: Vec<[f32; OBS_DIM]>,
     /// The action taken first.
     pub action: [f32; ACTION_DIM],
+    /// The behaviour's goal as the model is told it (`None`: hidden).
+    pub goal: Option<[f32; GOAL_DIM]>,
     /// The rewards to value this probe with, e.g. dense and sparse for its goal.
     pub rewards: Vec<Reward>,
     /// The rollouts from the restored state.
@@ -110,6 +112,10 @@ pub struct Measurement {
     pub quality: Vec<QualityRow>,
     /// One row per sampler, sample count and reward.
     pub accuracy: Vec<AccuracyRow>,
+    /// Per reward, the Spearman correlation between the rollout values of the even and of the
+    /// odd rollouts: how well the rollouts themselves rank the probes, the ceiling a model's
+    /// Spearman is measured against.
+    pub split_half_spearman: Vec<f64>,
 }
 
 /// Measures every sampler on every probe: energy distance with `occupancy_samples` model
@@ -131,20 +137,26 @@ pub fn measure(
             "every probe needs rollouts and the same rewards".into(),
         ));
     }
-    let truth: Vec<Vec<f64>> = (0..rewards)
-        .map(|r| {
-            probes
-                .iter()
-                .map(|p| {
-                    let sum: f64 = p
-                        .rollouts
-                        .iter()
-                        .map(|ro| ro.mean_reward(model.gamma, &p.rewards[r], model))
-                        .sum();
-                    sum / p.rollouts.len() as f64 / (1.0 - f64::from(model.gamma))
-                })
-                .collect()
-        })
+    // Rollout values of every probe for each reward, from the rollouts `keep` selects.
+    let values = |r: usize, keep: &dyn Fn(usize) -> bool| -> Vec<f64> {
+        probes
+            .iter()
+            .map(|p| {
+                let (sum, count) = p
+                    .rollouts
+                    .iter()
+                    .enumerate()
+                    .filter(|(j, _)| keep(*j))
+                    .fold((0.0, 0usize), |(s, c), (_, ro)| {
+                        (s + ro.mean_reward(model.gamma, &p.rewards[r], model), c + 1)
+                    });
+                sum / count.max(1) as f64 / (1.0 - f64::from(model.gamma))
+            })
+            .collect()
+    };
+    let truth: Vec<Vec<f64>> = (0..rewards).map(|r| values(r, &|_| true)).collect();
+    let split_half_spearman = (0..rewards)
+        .map(|r| spearman(&values(r, &|j| j % 2 == 0), &values(r, &|j| j % 2 == 1)))
         .collect();
     let empirical: Vec<Vec<[f32; GOAL_DIM]>> = probes
         .iter()
@@ -157,6 +169,7 @@ pub fn measure(
     let mut measurement = Measurement {
         quality: Vec::new(),
         accuracy: Vec::new(),
+        split_half_spearman,
     };
     for sampler in samplers {
         let mut ed = 0.0;
@@ -168,13 +181,20 @@ pub fn measure(
                 sampler,
                 &probe.history,
                 &probe.action,
+                probe.goal,
                 occupancy_samples,
                 seed,
             )?;
             ed += energy_distance(&samples, &empirical[i]);
             for (c, &n) in sample_counts.iter().enumerate() {
-                let futures =
-                    model.sample_futures(sampler, &probe.history, &probe.action, n, seed)?;
+                let futures = model.sample_futures(
+                    sampler,
+                    &probe.history,
+                    &probe.action,
+                    probe.goal,
+                    n,
+                    seed,
+                )?;
                 for (r, reward) in probe.rewards.iter().enumerate() {
                     q[c][r].push(f64::from(model.q_from_futures(&futures, reward)));
                 }

@@ -9,11 +9,14 @@ use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use crate::dataset::GOAL_DIM;
-use crate::dvf::data::{OccupancyData, COND_DIM};
+use crate::dvf::data::{hide_goal, OccupancyData, COND_DIM};
+use crate::dvf::denoiser::DenseDenoiser;
 use crate::dvf::denoiser::{
     timestep_embedding, DenoiserShape, OccupancyDenoiser, RewardModel, REWARD_INPUT,
 };
+use crate::dvf::distill::Distiller;
 use crate::dvf::model::DvfModel;
+use crate::dvf::sampler::Prediction;
 use crate::dvf::schedule::CosineSchedule;
 use crate::dvf::DvfError;
 use crate::training::step_rng;
@@ -37,6 +40,25 @@ pub struct DvfConfig {
     pub shape: DenoiserShape,
     /// Hidden widths of the reward model.
     pub reward_hidden: Vec<usize>,
+    /// Probability that a training condition has its behaviour goal hidden: 0 where acting
+    /// always knows the goal (reach), 1 where it never does (regions tasks: no single
+    /// behaviour goal), in between for one model that samples both the goal-conditioned and
+    /// the goal-marginal occupancy.
+    pub goal_dropout: f32,
+    /// What the denoiser's output predicts.
+    pub prediction: Prediction,
+    /// Distillation steps after the `steps` of denoiser training (0: none); see
+    /// [`crate::dvf::distill`].
+    pub distill_steps: u64,
+    /// Sampler steps K the distilled denoiser is made for.
+    pub distill_sampling_steps: usize,
+}
+
+impl DvfConfig {
+    /// Every optimisation step of the run: training, then distillation.
+    pub fn total_steps(&self) -> u64 {
+        self.steps + self.distill_steps
+    }
 }
 
 impl Default for DvfConfig {
@@ -50,6 +72,10 @@ impl Default for DvfConfig {
             diffusion_steps: crate::dvf::schedule::DEFAULT_TRAIN_STEPS,
             shape: DenoiserShape::default(),
             reward_hidden: vec![64, 64],
+            goal_dropout: 0.0,
+            prediction: Prediction::Velocity,
+            distill_steps: 0,
+            distill_sampling_steps: 4,
         }
     }
 }
@@ -73,6 +99,8 @@ pub struct DvfLearner {
     denoiser_opt: ModuleOptimizer,
     reward: RewardModel,
     reward_opt: ModuleOptimizer,
+    /// The frozen denoiser of step `steps`, once distillation has begun.
+    teacher: Option<Distiller>,
 }
 
 fn tensor2(values: Vec<f32>, cols: usize, device: &Device) -> Tensor<2> {
@@ -89,11 +117,18 @@ impl DvfLearner {
                 config.batch, config.shape.hidden, config.shape.time_embedding
             )));
         }
-        if !(0.0..1.0).contains(&config.gamma) || config.diffusion_steps == 0 {
+        if !(0.0..1.0).contains(&config.gamma)
+            || config.diffusion_steps == 0
+            || !(0.0..=1.0).contains(&config.goal_dropout)
+        {
             return Err(DvfError::BadConfig(format!(
-                "gamma {} must be in [0, 1) and the diffusion steps {} positive",
-                config.gamma, config.diffusion_steps
+                "gamma {} must be in [0, 1), the diffusion steps {} positive and the goal dropout {} in [0, 1]",
+                config.gamma, config.diffusion_steps, config.goal_dropout
             )));
+        }
+        if config.distill_steps > 0 {
+            // Validates K against the schedule.
+            CosineSchedule::new(config.diffusion_steps).ddim(config.distill_sampling_steps)?;
         }
         device.seed(config.seed);
         Ok(DvfLearner {
@@ -102,6 +137,7 @@ impl DvfLearner {
             reward: RewardModel::new(&config.reward_hidden, &device),
             denoiser_opt: AdamConfig::new().init(),
             reward_opt: AdamConfig::new().init(),
+            teacher: None,
             data,
             config,
             device,
@@ -113,12 +149,16 @@ impl DvfLearner {
         &self.config
     }
 
-    /// Runs optimisation step `step` (0-based).
+    /// Runs optimisation step `step` (0-based): denoiser training for the first `steps`, then
+    /// distillation.
     pub fn train_step(&mut self, step: u64) -> StepLoss {
         let mut rng = step_rng(self.config.seed, step);
+        if step >= self.config.steps {
+            return self.distill_step(&mut rng);
+        }
         let b = self.config.batch;
         let e_dim = self.config.shape.time_embedding;
-        let (mut x_t, mut temb, mut cond, mut eps) = (
+        let (mut x_t, mut temb, mut cond, mut target) = (
             Vec::with_capacity(b * GOAL_DIM),
             Vec::with_capacity(b * e_dim),
             Vec::with_capacity(b * COND_DIM),
@@ -132,10 +172,14 @@ impl DvfLearner {
             for x in x0 {
                 let e: f32 = rng.sample(StandardNormal);
                 x_t.push(abar.sqrt() * x + (1.0 - abar).sqrt() * e);
-                eps.push(e);
+                target.push(self.config.prediction.target(x, e, abar));
             }
             temb.extend(timestep_embedding(t, e_dim));
+            let at = cond.len();
             cond.extend_from_slice(self.data.condition(i));
+            if rng.random::<f32>() < self.config.goal_dropout {
+                hide_goal(&mut cond[at..]);
+            }
         }
         let (mut reward_in, mut reward_target) =
             (Vec::with_capacity(b * REWARD_INPUT), Vec::with_capacity(b));
@@ -150,7 +194,7 @@ impl DvfLearner {
             tensor2(temb, e_dim, device),
             tensor2(cond, COND_DIM, device),
         );
-        let denoise_loss = (predicted - tensor2(eps, GOAL_DIM, device))
+        let denoise_loss = (predicted - tensor2(target, GOAL_DIM, device))
             .powi_scalar(2)
             .mean();
         let reward_loss = (self
@@ -173,12 +217,72 @@ impl DvfLearner {
         losses
     }
 
+    /// One distillation step: the student (the denoiser, initialised as the teacher) learns to
+    /// take each of its K sampler steps where the teacher's every-timestep DDIM goes.
+    fn distill_step(&mut self, rng: &mut impl Rng) -> StepLoss {
+        let teacher = self.teacher.get_or_insert_with(|| {
+            Distiller::new(
+                self.denoiser.valid().to_dense(&self.config.shape),
+                &self.schedule,
+                self.config.distill_sampling_steps,
+            )
+        });
+        let b = self.config.batch;
+        let e_dim = self.config.shape.time_embedding;
+        let (mut x_t, mut temb, mut cond, mut target) = (
+            Vec::with_capacity(b * GOAL_DIM),
+            Vec::with_capacity(b * e_dim),
+            Vec::with_capacity(b * COND_DIM),
+            Vec::with_capacity(b * GOAL_DIM),
+        );
+        for _ in 0..b {
+            let i = rng.random_range(0..self.data.len());
+            let x0 = self.data.sample_future(i, self.config.gamma, rng);
+            let mut c: [f32; COND_DIM] = self
+                .data
+                .condition(i)
+                .try_into()
+                .expect("conditions are COND_DIM wide");
+            if rng.random::<f32>() < self.config.goal_dropout {
+                hide_goal(&mut c);
+            }
+            let eps: [f32; GOAL_DIM] = std::array::from_fn(|_| rng.sample(StandardNormal));
+            let span = rng.random_range(0..teacher.spans());
+            let (x, o, t) = teacher.target(span, x0, eps, &c, self.config.prediction);
+            x_t.extend(x);
+            target.extend(o);
+            temb.extend(timestep_embedding(t, e_dim));
+            cond.extend(c);
+        }
+        let device = &self.device;
+        let predicted = self.denoiser.forward(
+            tensor2(x_t, GOAL_DIM, device),
+            tensor2(temb, e_dim, device),
+            tensor2(cond, COND_DIM, device),
+        );
+        let loss = (predicted - tensor2(target, GOAL_DIM, device))
+            .powi_scalar(2)
+            .mean();
+        let denoise = loss.clone().into_scalar::<f32>();
+        let mut grads = loss.backward();
+        let g = GradientsParams::from_module(&mut grads, &self.denoiser);
+        self.denoiser = self
+            .denoiser_opt
+            .step(self.config.lr, self.denoiser.clone(), g);
+        StepLoss {
+            denoise,
+            reward: f32::NAN,
+        }
+    }
+
     /// The trained model in f32, ready to sample and act.
     pub fn model(&self) -> DvfModel {
         DvfModel {
             normaliser: self.data.normaliser.clone(),
             gamma: self.config.gamma,
             diffusion_steps: self.config.diffusion_steps,
+            uses_goal: self.config.goal_dropout < 1.0,
+            prediction: self.config.prediction,
             denoiser: self.denoiser.valid().to_dense(&self.config.shape),
             reward: self.reward.valid().to_dense(),
         }
@@ -191,6 +295,11 @@ impl DvfLearner {
             ("denoiser_opt".into(), optimiser_bytes(&self.denoiser_opt)?),
             ("reward".into(), module_bytes(&self.reward)?),
             ("reward_opt".into(), optimiser_bytes(&self.reward_opt)?),
+            (
+                "teacher".into(),
+                serde_json::to_vec(&self.teacher.as_ref().map(|t| &t.teacher))
+                    .expect("a dense denoiser always encodes"),
+            ),
         ])
     }
 
@@ -207,6 +316,10 @@ impl DvfLearner {
         self.reward = load_module(self.reward.clone(), blob("reward")?)?;
         self.denoiser_opt = load_optimiser(blob("denoiser_opt")?)?;
         self.reward_opt = load_optimiser(blob("reward_opt")?)?;
+        let teacher: Option<DenseDenoiser> =
+            serde_json::from_slice(blob("teacher")?).map_err(record_error)?;
+        self.teacher =
+            teacher.map(|t| Distiller::new(t, &self.schedule, self.config.distill_sampling_steps));
         Ok(())
     }
 }
@@ -300,7 +413,7 @@ mod tests {
         let probes = [0, n / 4, n / 2, 3 * n / 4];
         for (j, &i) in probes.iter().enumerate() {
             let c: [f32; COND_DIM] = data.condition(i).try_into().unwrap();
-            let samples = sampler.sample(&model.denoiser, &c, 64, j as u64);
+            let samples = sampler.sample(&model.denoiser, model.prediction, &c, 64, j as u64);
             let truth: Vec<[f32; 3]> = (0..256)
                 .map(|_| data.sample_future(i, 0.95, &mut rng))
                 .collect();

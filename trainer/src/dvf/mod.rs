@@ -8,6 +8,8 @@
 //!   geometric-offset targets, with the handling of episode ends;
 //! * [`denoiser`]: the denoiser and reward model in burn, and their f32 twins;
 //! * [`sampler`]: the deterministic K-step DDIM sampler and 100-step ancestral sampling;
+//! * [`device`]: what a control step costs on a Cortex-M4, and the device configuration;
+//! * [`distill`]: distillation of the denoiser into one made for the K-step sampler;
 //! * [`reward`]: analytic rewards (goal distance, region indicators) and the learned one;
 //! * [`model`]: a trained model: sampling futures, Q, and the arg-max action choice;
 //! * [`metrics`]: energy distance, Spearman correlation, relative RMSE;
@@ -17,6 +19,8 @@ use std::path::Path;
 pub mod data;
 pub mod denoiser;
 pub mod dense;
+pub mod device;
+pub mod distill;
 pub mod evaluate;
 pub mod learner;
 pub mod metrics;

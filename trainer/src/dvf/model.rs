@@ -5,7 +5,7 @@ use crate::dataset::{ACTION_DIM, GOAL_DIM, OBS_DIM};
 use crate::dvf::data::Normaliser;
 use crate::dvf::denoiser::{DenseDenoiser, DenseRewardModel};
 use crate::dvf::reward::Reward;
-use crate::dvf::sampler::Sampler;
+use crate::dvf::sampler::{Prediction, Sampler};
 use crate::dvf::schedule::CosineSchedule;
 use crate::dvf::DvfError;
 
@@ -18,6 +18,11 @@ pub struct DvfModel {
     pub gamma: f32,
     /// Diffusion training steps `T`.
     pub diffusion_steps: usize,
+    /// Whether training gave the condition the behaviour's goal (`DvfConfig::goal_dropout`
+    /// below 1); a model trained without it is always asked with the goal hidden.
+    pub uses_goal: bool,
+    /// What the denoiser's output predicts.
+    pub prediction: Prediction,
     /// The occupancy denoiser.
     pub denoiser: DenseDenoiser,
     /// The reward model `r_psi(x, g)`.
@@ -41,12 +46,14 @@ impl DvfModel {
     }
 
     /// `n` world-frame samples of the discounted occupancy of taking `action` after the
-    /// observations `history` (oldest first, current last).
+    /// observations `history` (oldest first, current last), the behaviour heading for `goal`
+    /// (`None`: the goal-marginal occupancy).
     pub fn sample_futures(
         &self,
         sampler: &Sampler,
         history: &[[f32; OBS_DIM]],
         action: &[f32; ACTION_DIM],
+        goal: Option<[f32; GOAL_DIM]>,
         n: usize,
         seed: u64,
     ) -> Result<Vec<[f32; GOAL_DIM]>, DvfError> {
@@ -55,9 +62,10 @@ impl DvfModel {
                 "the observation history is empty".into(),
             ));
         }
-        let c = self.normaliser.condition(history, action);
+        let goal = goal.filter(|_| self.uses_goal);
+        let c = self.normaliser.condition(history, action, goal);
         Ok(sampler
-            .sample(&self.denoiser, &c, n, seed)
+            .sample(&self.denoiser, self.prediction, &c, n, seed)
             .into_iter()
             .map(|u| self.normaliser.position_from_unit(u))
             .collect())
@@ -85,11 +93,13 @@ pub struct ActingConfig {
 }
 
 /// The arg-max over `actions` of `Q(s, a)` (plus the exploration bonus) for `reward`, with the
-/// Q of every action. Ties go to the first action.
+/// Q of every action, the occupancy that of the behaviour heading for `goal` (`None`: hidden).
+/// Ties go to the first action.
 pub fn choose_action(
     model: &DvfModel,
     acting: &ActingConfig,
     history: &[[f32; OBS_DIM]],
+    goal: Option<[f32; GOAL_DIM]>,
     actions: &[[f32; ACTION_DIM]],
     reward: &Reward,
     step: u64,
@@ -103,7 +113,7 @@ pub fn choose_action(
         // The same noise for every action (common random numbers) makes the comparison fairer.
         let seed = acting.seed ^ step.wrapping_mul(0x9E37_79B9_7F4A_7C15);
         let futures =
-            model.sample_futures(&acting.sampler, history, action, acting.samples, seed)?;
+            model.sample_futures(&acting.sampler, history, action, goal, acting.samples, seed)?;
         let mut q = model.q_from_futures(&futures, reward);
         if acting.exploration != 0.0 {
             let bonus = futures

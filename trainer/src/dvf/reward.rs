@@ -43,8 +43,8 @@ pub enum Reward {
     },
 }
 
-/// The regions of `task`'s set, in scenario order.
-fn task_regions(task: &TaskExpr, regions: &[Region]) -> Vec<Region> {
+/// The regions of `task`'s set over the scenario's `regions`, in scenario order.
+pub fn task_regions(task: &TaskExpr, regions: &[Region]) -> Vec<Region> {
     let set = task.regions(regions.len());
     regions
         .iter()

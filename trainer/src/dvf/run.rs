@@ -22,7 +22,7 @@ use crate::progress::TrainProgress;
 use crate::TrainerError;
 
 /// Version of the DVF checkpoint layout.
-pub const DVF_CHECKPOINT_VERSION: u32 = 1;
+pub const DVF_CHECKPOINT_VERSION: u32 = 2;
 const MANIFEST: &str = "manifest.json";
 
 /// The manifest of a DVF checkpoint.
@@ -73,7 +73,7 @@ pub fn dataset_digest(dataset: &Dataset) -> String {
     format!("{:08x}", crc32fast::hash(&bytes))
 }
 
-/// Trains `learner` (built on `dataset`) to `learner.config().steps`, as `options` say, and
+/// Trains `learner` (built on `dataset`) to `learner.config().total_steps()`, as `options` say, and
 /// returns the manifest of the last checkpoint.
 pub fn train(
     learner: &mut DvfLearner,
@@ -88,7 +88,7 @@ pub fn train(
     let digest = dataset_digest(dataset);
     let transitions = dataset.episodes.iter().map(|e| e.steps.len()).sum();
     let (first, seconds_before) = start(learner, &digest, options)?;
-    let total = learner.config().steps;
+    let total = learner.config().total_steps();
     let bar = TrainProgress::new("dvf", total, first, options.progress);
     let started = Instant::now();
     let mut manifest = None;
@@ -253,8 +253,10 @@ mod tests {
     use crate::dvf::testdata::{point_reach_dataset, training_device};
 
     fn config() -> DvfConfig {
+        // 24 training and 16 distillation steps: the checkpoint of step 30 holds the teacher.
         DvfConfig {
-            steps: 40,
+            steps: 24,
+            distill_steps: 16,
             batch: 32,
             shape: DenoiserShape {
                 hidden: 16,
@@ -302,6 +304,9 @@ mod tests {
         // "Killed" after step 25: the last checkpoint on disk is the one of step 20.
         let killed = train(&mut learner(), &dataset, &options(&parts, false, Some(25))).unwrap();
         assert_eq!(killed.step, 20);
+        // Resumed and killed again during distillation, after the checkpoint of step 30.
+        let killed = train(&mut learner(), &dataset, &options(&parts, true, Some(35))).unwrap();
+        assert_eq!(killed.step, 30);
         // Without --resume the directory is refused; with it, the run completes.
         assert!(matches!(
             train(&mut learner(), &dataset, &options(&parts, false, None)),

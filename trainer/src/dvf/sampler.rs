@@ -4,11 +4,53 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
 
 use crate::dataset::GOAL_DIM;
 use crate::dvf::data::COND_DIM;
 use crate::dvf::denoiser::DenseDenoiser;
 use crate::dvf::schedule::{CosineSchedule, DdimSchedule};
+
+/// What the denoiser's output `o` is trained to predict, at noise level `abar` of
+/// `x_t = sqrt(abar) x_0 + sqrt(1 - abar) eps`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Prediction {
+    /// The noise: `o = eps` (METHOD.md's loss).
+    Noise,
+    /// The velocity `o = v = sqrt(abar) eps - sqrt(1 - abar) x_0`: then
+    /// `x_0 = sqrt(abar) x_t - sqrt(1 - abar) v` and `eps = sqrt(1 - abar) x_t + sqrt(abar) v`,
+    /// both well conditioned at every level, where the noise parametrisation divides by
+    /// `sqrt(abar(99)) ~ 5e-4` at the first sampler step.
+    Velocity,
+}
+
+impl Prediction {
+    /// The training target for clean point `x0` and noise `eps` at level `abar`.
+    pub fn target(self, x0: f32, eps: f32, abar: f32) -> f32 {
+        match self {
+            Prediction::Noise => eps,
+            Prediction::Velocity => abar.sqrt() * eps - (1.0 - abar).sqrt() * x0,
+        }
+    }
+
+    /// `(x0_hat, eps_hat)` from output `o` at `x_t` and level `abar`, with `x0_hat` clipped to
+    /// the unit box.
+    pub fn split(
+        self,
+        x: [f32; GOAL_DIM],
+        o: [f32; GOAL_DIM],
+        abar: f32,
+    ) -> ([f32; GOAL_DIM], [f32; GOAL_DIM]) {
+        let (a, s) = (abar.sqrt(), (1.0 - abar).sqrt());
+        match self {
+            Prediction::Noise => (predict_clean(x, o, abar), o),
+            Prediction::Velocity => (
+                std::array::from_fn(|i| (a * x[i] - s * o[i]).clamp(-1.0, 1.0)),
+                std::array::from_fn(|i| s * x[i] + a * o[i]),
+            ),
+        }
+    }
+}
 
 /// How to turn noise into a sample.
 #[derive(Clone, Debug, PartialEq)]
@@ -36,10 +78,12 @@ impl Sampler {
         }
     }
 
-    /// `n` samples (network units) of the occupancy of condition `c`, from `seed`.
+    /// `n` samples (network units) of the occupancy of condition `c`, from `seed`, with a
+    /// denoiser whose output is a `prediction`.
     pub fn sample(
         &self,
         model: &DenseDenoiser,
+        prediction: Prediction,
         c: &[f32; COND_DIM],
         n: usize,
         seed: u64,
@@ -57,8 +101,9 @@ impl Sampler {
                     .map(|_| {
                         let mut x = gaussian(&mut rng);
                         for (step, tp) in ddim.steps().iter().zip(&t_proj) {
-                            let e = model.predict_noise(x, tp, &c_proj);
-                            x = ddim_step(x, e, step.abar, step.abar_prev);
+                            let o = model.predict_noise(x, tp, &c_proj);
+                            let (x0, e) = prediction.split(x, o, step.abar);
+                            x = ddim_step(x0, e, step.abar_prev);
                         }
                         x
                     })
@@ -72,8 +117,9 @@ impl Sampler {
                     .map(|_| {
                         let mut x = gaussian(&mut rng);
                         for t in (0..schedule.steps()).rev() {
-                            let e = model.predict_noise(x, &t_proj[t], &c_proj);
-                            x = ancestral_step(schedule, t, x, e, &mut rng);
+                            let o = model.predict_noise(x, &t_proj[t], &c_proj);
+                            let (x0, _) = prediction.split(x, o, schedule.abar(t) as f32);
+                            x = ancestral_step(schedule, t, x, x0, &mut rng);
                         }
                         x
                     })
@@ -94,15 +140,10 @@ pub fn predict_clean(x: [f32; GOAL_DIM], e: [f32; GOAL_DIM], abar: f32) -> [f32;
     std::array::from_fn(|i| ((x[i] - s * e[i]) / a).clamp(-1.0, 1.0))
 }
 
-/// One DDIM (eta = 0) step from level `abar` to `abar_prev`:
-/// `x_prev = sqrt(abar_prev) x0_hat + sqrt(1 - abar_prev) e` (just `x0_hat` when `abar_prev = 1`).
-pub fn ddim_step(
-    x: [f32; GOAL_DIM],
-    e: [f32; GOAL_DIM],
-    abar: f32,
-    abar_prev: f32,
-) -> [f32; GOAL_DIM] {
-    let x0 = predict_clean(x, e, abar);
+/// One DDIM (eta = 0) step to level `abar_prev` from the estimates `x0_hat` and `e` at the
+/// current level: `x_prev = sqrt(abar_prev) x0_hat + sqrt(1 - abar_prev) e` (just `x0_hat` when
+/// `abar_prev = 1`).
+pub fn ddim_step(x0: [f32; GOAL_DIM], e: [f32; GOAL_DIM], abar_prev: f32) -> [f32; GOAL_DIM] {
     let (a, s) = (abar_prev.sqrt(), (1.0 - abar_prev).max(0.0).sqrt());
     std::array::from_fn(|i| a * x0[i] + s * e[i])
 }
@@ -114,11 +155,10 @@ fn ancestral_step(
     schedule: &CosineSchedule,
     t: usize,
     x: [f32; GOAL_DIM],
-    e: [f32; GOAL_DIM],
+    x0: [f32; GOAL_DIM],
     rng: &mut ChaCha8Rng,
 ) -> [f32; GOAL_DIM] {
     let abar = schedule.abar(t);
-    let x0 = predict_clean(x, e, abar as f32);
     if t == 0 {
         return x0;
     }
@@ -142,7 +182,7 @@ mod tests {
         for (abar, abar_prev) in [(0.01f32, 0.5f32), (0.5, 1.0), (0.9, 0.99)] {
             let x_t: [f32; 3] =
                 std::array::from_fn(|i| abar.sqrt() * x0[i] + (1.0 - abar).sqrt() * eps[i]);
-            let x_prev = ddim_step(x_t, eps, abar, abar_prev);
+            let x_prev = ddim_step(predict_clean(x_t, eps, abar), eps, abar_prev);
             for i in 0..3 {
                 let want = abar_prev.sqrt() * x0[i] + (1.0 - abar_prev).sqrt() * eps[i];
                 assert!(
@@ -150,6 +190,26 @@ mod tests {
                     "abar {abar}: {} vs {want}",
                     x_prev[i]
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn both_parametrisations_recover_the_clean_point_and_the_noise() {
+        let (x0, eps) = ([0.3f32, -0.7, 0.1], [1.2f32, -0.4, 0.8]);
+        for abar in [2.4e-7f32, 0.2, 0.9] {
+            let x_t: [f32; 3] =
+                std::array::from_fn(|i| abar.sqrt() * x0[i] + (1.0 - abar).sqrt() * eps[i]);
+            for p in [Prediction::Noise, Prediction::Velocity] {
+                let o = std::array::from_fn(|i| p.target(x0[i], eps[i], abar));
+                let (x0_hat, e_hat) = p.split(x_t, o, abar);
+                for i in 0..3 {
+                    assert!((e_hat[i] - eps[i]).abs() < 1e-5, "{p:?} abar {abar}");
+                    // The noise parametrisation loses x0 in f32 at abar ~ 2e-7 (the clip's reason).
+                    if p == Prediction::Velocity || abar > 1e-3 {
+                        assert!((x0_hat[i] - x0[i]).abs() < 1e-5, "{p:?} abar {abar}");
+                    }
+                }
             }
         }
     }
