@@ -7,6 +7,8 @@
 //!   and inference fails only on bad inputs (wrong length, NaN, infinity).
 //! * [`Network`] and [`Executor`]: run a network's op sequence in one
 //!   caller-owned scratch arena of [`Network::scratch_len`] bytes.
+//! * [`control`]: the WVF and DVF controllers (with the K-step DDIM sampler)
+//!   that act with a blob's networks.
 //! * [`fixed_point`]: TFLite-Micro / CMSIS-NN requantisation arithmetic.
 //!
 //! ```
@@ -38,6 +40,7 @@
     )
 )]
 
+pub mod control;
 mod crc32;
 mod error;
 pub mod fixed_point;

@@ -149,6 +149,48 @@ impl<'m, 'a> Network<'m, 'a> {
     }
 }
 
+/// The values of an output buffer as f32, int8 ones dequantised.
+#[derive(Debug, Clone)]
+pub(crate) struct OutputValues<'b> {
+    bytes: &'b [u8],
+    element: Element,
+}
+
+impl OutputValues<'_> {
+    fn width(&self) -> usize {
+        crate::layout::element_bytes(self.element)
+    }
+}
+
+impl Iterator for OutputValues<'_> {
+    type Item = f32;
+
+    fn next(&mut self) -> Option<f32> {
+        let (head, rest) = self.bytes.split_at_checked(self.width())?;
+        self.bytes = rest;
+        Some(match (self.element, head) {
+            (Element::F32, &[a, b, c, d]) => f32::from_le_bytes([a, b, c, d]),
+            (Element::I8 { scale, zero_point }, &[q]) => {
+                scale * (i32::from(q as i8) - i32::from(zero_point)) as f32
+            }
+            _ => return None,
+        })
+    }
+
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        let len = self.bytes.len() / self.width();
+        (len, Some(len))
+    }
+
+    fn nth(&mut self, n: usize) -> Option<f32> {
+        let skip = n.checked_mul(self.width())?;
+        self.bytes = self.bytes.get(skip..)?;
+        self.next()
+    }
+}
+
+impl ExactSizeIterator for OutputValues<'_> {}
+
 /// Runs a network's ops in a scratch arena.
 ///
 /// ```
@@ -182,6 +224,14 @@ impl<'m, 'a, 's> Executor<'m, 'a, 's> {
     /// Writes input `index`, normalised as the blob says; every value must be
     /// finite before and after normalisation.
     pub fn set_input(&mut self, index: usize, values: &[f32]) -> Result<()> {
+        self.set_input_values(index, values.iter().copied())
+    }
+
+    /// [`Executor::set_input`] from an iterator (read twice: first checked, then written).
+    pub(crate) fn set_input_values<I>(&mut self, index: usize, values: I) -> Result<()>
+    where
+        I: ExactSizeIterator<Item = f32> + Clone,
+    {
         let input = self.network.input(index)?;
         let expected = self.network.buffer_len(input.buffer);
         if values.len() != expected {
@@ -200,9 +250,9 @@ impl<'m, 'a, 's> Executor<'m, 'a, 's> {
             let offsets = f32s(input.offset).chain(core::iter::repeat(0.0));
             let scales = f32s(input.scale).chain(core::iter::repeat(1.0));
             values
-                .iter()
+                .clone()
                 .zip(offsets.zip(scales))
-                .map(|(&raw, (offset, scale))| (raw, (raw - offset) * scale))
+                .map(|(raw, (offset, scale))| (raw, (raw - offset) * scale))
         };
         let bad = |(raw, value): (f32, f32)| !raw.is_finite() || !value.is_finite();
         if let Some(position) = normalised().position(bad) {
@@ -210,6 +260,31 @@ impl<'m, 'a, 's> Executor<'m, 'a, 's> {
         }
         kernels::write_f32s(bytes, normalised().map(|(_, value)| value));
         Ok(())
+    }
+
+    /// The values of output `index` as f32 (int8 dequantised), unchecked.
+    pub(crate) fn output_values(&self, index: usize) -> Result<OutputValues<'_>> {
+        let id = self.network.output_buffer(index)?;
+        Ok(OutputValues {
+            bytes: self.buffer(id)?,
+            element: self.network.element(id)?,
+        })
+    }
+
+    /// Value `position` of output `index` as f32; fails if it is not finite.
+    pub(crate) fn output_at(&self, index: usize, position: usize) -> Result<f32> {
+        let value = self
+            .output_values(index)?
+            .nth(position)
+            .ok_or(Error::WrongLength {
+                expected: position + 1,
+                found: position,
+            })?;
+        if value.is_finite() {
+            Ok(value)
+        } else {
+            Err(Error::NonFiniteOutput { position })
+        }
     }
 
     /// Runs the whole op sequence.

@@ -2,4 +2,5 @@
 //! what several of them share.
 #![deny(missing_docs)]
 
+pub mod controller_blobs;
 pub mod firmware;

@@ -1,0 +1,537 @@
+//! The DVF controller: for every action, N futures of the occupancy model from
+//! the K-step DDIM sampler, `Q(s, a) = mean r(x) / (1 - gamma)` (plus the
+//! exploration bonus), and the first arg-max.
+
+use crate::control::noise::NoiseRng;
+use crate::control::sampler::ddim_step;
+use crate::control::{
+    action_at, check_input, corrupt, distance, first_argmax, Action, Controller, Objective,
+    SUCCESS_DISTANCE,
+};
+use crate::error::{Error, Result};
+use crate::format::{
+    ControllerDesc, DvfDesc, SchedulePair, MAX_ACTIONS, MAX_CONTEXT, MAX_OBSERVATION_DIM,
+    MAX_SAMPLES,
+};
+use crate::model::Model;
+use crate::network::{Executor, Network};
+use crate::task::{RegionSet, MAX_REGIONS as TASK_REGIONS};
+
+/// Most values of an observation history (`L + 1` observations).
+const HISTORY: usize = (MAX_CONTEXT + 1) * MAX_OBSERVATION_DIM;
+/// Most values of a raw condition: the history and a 3-D action.
+const CONDITION: usize = HISTORY + 3;
+
+/// Which reward values a sampled future `x` (world frame).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DvfReward {
+    /// Goal: `-||x - g||`. Task: minus the distance to the nearest centre of
+    /// the task's regions.
+    Dense,
+    /// Goal: 0 within [`SUCCESS_DISTANCE`] of `g`, else -1. Task: 1 inside a
+    /// region of the task's set, else 0.
+    Sparse,
+    /// Goal only: the blob's learned reward network `r(x, g)`.
+    Learned,
+}
+
+/// The reward of one control step, resolved from the objective.
+#[derive(Debug, Clone, Copy)]
+enum Valuation {
+    GoalDistance([f32; 3]),
+    GoalReached([f32; 3]),
+    NearestRegion(RegionSet),
+    InRegions(RegionSet),
+    Learned([f32; 3]),
+}
+
+/// The networks of a DVF, found once.
+#[derive(Clone, Copy)]
+struct DvfNetworks<'m, 'a> {
+    condition: Network<'m, 'a>,
+    timestep: Network<'m, 'a>,
+    denoiser: Network<'m, 'a>,
+    reward: Option<Network<'m, 'a>>,
+}
+
+impl<'m, 'a> DvfNetworks<'m, 'a> {
+    fn of(model: &'m Model<'a>) -> Result<(Self, &'m DvfDesc<'a>)> {
+        let ControllerDesc::Dvf(desc) = model.controller() else {
+            return Err(Error::ControllerMismatch);
+        };
+        let networks = DvfNetworks {
+            condition: model.network(desc.condition)?,
+            timestep: model.network(desc.timestep)?,
+            denoiser: model.network(desc.denoiser)?,
+            reward: match desc.reward {
+                "" => None,
+                name => Some(model.network(name)?),
+            },
+        };
+        Ok((networks, desc))
+    }
+
+    /// Width `h` of the first layer's parts.
+    fn hidden(&self) -> usize {
+        self.denoiser.input_len(1).unwrap_or(0)
+    }
+
+    /// Arena bytes: the four networks side by side, then the cached
+    /// timestep parts (`K x h` f32).
+    fn scratch_lens(&self, steps: usize) -> [usize; 5] {
+        [
+            self.condition.scratch_len(),
+            self.timestep.scratch_len(),
+            self.denoiser.scratch_len(),
+            self.reward.map_or(0, |r| r.scratch_len()),
+            steps * self.hidden() * 4,
+        ]
+    }
+}
+
+/// Acts with the blob's Diffusion Value Function (`ControllerDesc::Dvf`).
+///
+/// The condition part of the denoiser's first layer is computed once per
+/// action and the timestep part once per sampler step, and both are reused
+/// across the N samples and K steps ([`DvfController::set_reuse`] turns that
+/// off to measure what it saves). The initial noise comes from [`NoiseRng`].
+pub struct DvfController<'m, 'a, 's> {
+    model: &'m Model<'a>,
+    desc: &'m DvfDesc<'a>,
+    networks: DvfNetworks<'m, 'a>,
+    reward: DvfReward,
+    reuse: bool,
+    explore: f32,
+    history: [f32; HISTORY],
+    history_len: usize,
+    scratch: &'s mut [u8],
+}
+
+impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
+    /// The controller of `model` valuing futures with `reward`, working in
+    /// `scratch` (at least [`DvfController::required_scratch`] bytes).
+    pub fn new(model: &'m Model<'a>, scratch: &'s mut [u8], reward: DvfReward) -> Result<Self> {
+        let (networks, desc) = DvfNetworks::of(model)?;
+        if reward == DvfReward::Learned && networks.reward.is_none() {
+            return Err(Error::UnsupportedObjective);
+        }
+        let needed = Self::required_scratch(model)?;
+        if scratch.len() < needed {
+            return Err(Error::ScratchTooSmall {
+                needed,
+                available: scratch.len(),
+            });
+        }
+        Ok(DvfController {
+            model,
+            desc,
+            networks,
+            reward,
+            reuse: true,
+            explore: desc.explore,
+            history: [0.0; HISTORY],
+            history_len: 0,
+            scratch,
+        })
+    }
+
+    /// Bytes of scratch the controller of `model` needs: every network's
+    /// arena and the `K x h` cached timestep parts.
+    pub fn required_scratch(model: &Model<'_>) -> Result<usize> {
+        let (networks, _) = DvfNetworks::of(model)?;
+        Ok(networks.scratch_lens(model.schedule().len()).iter().sum())
+    }
+
+    /// Whether the condition and timestep parts are computed once and reused
+    /// (the default) or recomputed for every denoiser pass (same results,
+    /// for the benchmark).
+    pub fn set_reuse(&mut self, reuse: bool) {
+        self.reuse = reuse;
+    }
+
+    /// Sets the weight of the exploration bonus `mean ||x - position||`
+    /// (the blob's `explore` by default; 0 turns it off). A non-finite weight
+    /// is refused and leaves the weight as it was.
+    pub fn set_explore(&mut self, weight: f32) -> Result<()> {
+        if !weight.is_finite() {
+            return Err(Error::NonFiniteInput { position: 0 });
+        }
+        self.explore = weight;
+        Ok(())
+    }
+
+    /// `Q(s, a)` for every action (`values` has one entry per action), with
+    /// the exploration bonus. `history` holds the last observations, oldest
+    /// first and the current one last, `observation_dim` values each: 1 to
+    /// `L + 1` of them (a shorter history is padded with its oldest
+    /// observation, as at the start of an episode; a longer one is cut).
+    pub fn q_values(
+        &mut self,
+        history: &[f32],
+        objective: Objective<'_>,
+        seed: u64,
+        values: &mut [f32],
+    ) -> Result<()> {
+        let actions = self.model.actions().len();
+        if values.len() != actions {
+            return Err(Error::WrongLength {
+                expected: actions,
+                found: values.len(),
+            });
+        }
+        let valuation = self.valuation(objective)?;
+        let samples = usize::from(self.desc.samples);
+        let mut noise = [[0.0f32; 3]; MAX_SAMPLES];
+        let noise = noise.get_mut(..samples).ok_or_else(corrupt)?;
+        let mut rng = NoiseRng::new(seed);
+        noise.iter_mut().for_each(|x| *x = rng.gaussian3());
+        let mut raw = [0.0f32; CONDITION];
+        let here = self.condition_history(history, &mut raw)?;
+        let gamma = self.model.metadata().gamma;
+        let (explore, reuse) = (self.explore, self.reuse);
+        let mut passes = Passes::open(self.model, self.desc, self.networks, self.scratch)?;
+        if reuse {
+            passes.cache_timesteps()?;
+        }
+        for (action, slot) in values.iter_mut().enumerate() {
+            let condition = passes.condition_of(&mut raw, action)?;
+            if reuse {
+                passes.run_condition(condition)?;
+            }
+            let (mut reward_sum, mut bonus_sum) = (0.0f32, 0.0f32);
+            for x_t in noise.iter() {
+                let unit = passes.sample(*x_t, condition, reuse)?;
+                let x = passes.to_world(unit);
+                reward_sum += passes.reward(valuation, x)?;
+                if explore != 0.0 {
+                    bonus_sum += distance(x, here);
+                }
+            }
+            let n = samples as f32;
+            let mut q = reward_sum / n / (1.0 - gamma);
+            if explore != 0.0 {
+                q += explore * (bonus_sum / n);
+            }
+            *slot = q;
+        }
+        Ok(())
+    }
+
+    /// The futures (world frame) of `action` after `history` (as in
+    /// [`DvfController::q_values`]) from the caller's initial noise: one
+    /// future per entry of `noise`, in the unit cube's coordinates.
+    pub fn sample_futures(
+        &mut self,
+        history: &[f32],
+        action: usize,
+        noise: &[[f32; 3]],
+        futures: &mut [[f32; 3]],
+    ) -> Result<()> {
+        if futures.len() != noise.len() {
+            return Err(Error::WrongLength {
+                expected: noise.len(),
+                found: futures.len(),
+            });
+        }
+        let actions = self.model.actions().len();
+        if action >= actions {
+            return Err(Error::WrongLength {
+                expected: actions,
+                found: action,
+            });
+        }
+        for (position, x) in noise.iter().flatten().enumerate() {
+            if !x.is_finite() {
+                return Err(Error::NonFiniteInput { position });
+            }
+        }
+        let mut raw = [0.0f32; CONDITION];
+        self.condition_history(history, &mut raw)?;
+        let reuse = self.reuse;
+        let mut passes = Passes::open(self.model, self.desc, self.networks, self.scratch)?;
+        if reuse {
+            passes.cache_timesteps()?;
+        }
+        let condition = passes.condition_of(&mut raw, action)?;
+        if reuse {
+            passes.run_condition(condition)?;
+        }
+        for (x_t, future) in noise.iter().zip(futures.iter_mut()) {
+            let unit = passes.sample(*x_t, condition, reuse)?;
+            *future = passes.to_world(unit);
+        }
+        Ok(())
+    }
+
+    /// The reward of `objective`, checked against what the model has.
+    fn valuation(&self, objective: Objective<'_>) -> Result<Valuation> {
+        Ok(match (objective, self.reward) {
+            (Objective::Goal(goal), reward) => {
+                check_input(&goal, 3)?;
+                match reward {
+                    DvfReward::Dense => Valuation::GoalDistance(goal),
+                    DvfReward::Sparse => Valuation::GoalReached(goal),
+                    DvfReward::Learned => Valuation::Learned(goal),
+                }
+            }
+            (Objective::Task(task), DvfReward::Dense) => {
+                Valuation::NearestRegion(task.regions(TASK_REGIONS))
+            }
+            (Objective::Task(task), DvfReward::Sparse) => {
+                Valuation::InRegions(task.regions(TASK_REGIONS))
+            }
+            (Objective::Task(_), DvfReward::Learned) => return Err(Error::UnsupportedObjective),
+        })
+    }
+
+    /// Writes the history part of the raw condition, `[s_t, (action), s_{t-1},
+    /// .., s_{t-L}]` with a gap for the action, and returns the current position.
+    fn condition_history(&self, history: &[f32], condition: &mut [f32]) -> Result<[f32; 3]> {
+        let dim = usize::from(self.model.metadata().observation_dim);
+        let count = history.len() / dim.max(1);
+        if count == 0 || history.len() % dim.max(1) != 0 {
+            return Err(Error::WrongLength {
+                expected: dim * (count + 1),
+                found: history.len(),
+            });
+        }
+        if let Some(position) = history.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFiniteInput { position });
+        }
+        let observation = |back: usize| {
+            let index = (count - 1).saturating_sub(back);
+            history.chunks_exact(dim).nth(index).ok_or_else(corrupt)
+        };
+        let current = observation(0)?;
+        let (now, rest) = condition.split_at_mut_checked(dim).ok_or_else(corrupt)?;
+        now.copy_from_slice(current);
+        let past = rest.get_mut(3..).ok_or_else(corrupt)?;
+        for (back, slot) in (1..=usize::from(self.desc.context)).zip(past.chunks_exact_mut(dim)) {
+            slot.copy_from_slice(observation(back)?);
+        }
+        match *current {
+            [x, y, z, ..] => Ok([x, y, z]),
+            _ => Err(corrupt()),
+        }
+    }
+}
+
+impl Controller for DvfController<'_, '_, '_> {
+    /// Forgets the observation history.
+    fn reset(&mut self) {
+        self.history_len = 0;
+    }
+
+    /// Appends `observation` to the history (the last `L + 1` are kept) and
+    /// takes the first arg-max of [`DvfController::q_values`].
+    fn act(&mut self, observation: &[f32], objective: Objective<'_>, seed: u64) -> Result<Action> {
+        let dim = usize::from(self.model.metadata().observation_dim);
+        check_input(observation, dim)?;
+        let keep = usize::from(self.desc.context) + 1;
+        if self.history_len == keep {
+            self.history.copy_within(dim..keep * dim, 0);
+            self.history_len -= 1;
+        }
+        let start = self.history_len * dim;
+        let slot = self
+            .history
+            .get_mut(start..start + dim)
+            .ok_or_else(corrupt)?;
+        slot.copy_from_slice(observation);
+        self.history_len += 1;
+        let actions = self.model.actions().len();
+        let mut values = [0.0f32; MAX_ACTIONS];
+        let values = values.get_mut(..actions).ok_or_else(corrupt)?;
+        let history = self.history;
+        let len = self.history_len * dim;
+        self.q_values(
+            history.get(..len).ok_or_else(corrupt)?,
+            objective,
+            seed,
+            values,
+        )?;
+        let (index, value) = first_argmax(values.iter().copied()).ok_or_else(corrupt)?;
+        action_at(self.model, index, value)
+    }
+}
+
+/// The executors of one control step, each in its own part of the scratch.
+struct Passes<'m, 'a, 's> {
+    model: &'m Model<'a>,
+    desc: &'m DvfDesc<'a>,
+    condition: Executor<'m, 'a, 's>,
+    timestep: Executor<'m, 'a, 's>,
+    denoiser: Executor<'m, 'a, 's>,
+    reward: Option<Executor<'m, 'a, 's>>,
+    /// `K x h` f32: the timestep part of every sampler step.
+    timestep_parts: &'s mut [u8],
+}
+
+impl<'m, 'a, 's> Passes<'m, 'a, 's> {
+    fn open(
+        model: &'m Model<'a>,
+        desc: &'m DvfDesc<'a>,
+        networks: DvfNetworks<'m, 'a>,
+        scratch: &'s mut [u8],
+    ) -> Result<Self> {
+        let [c, t, d, r, _] = networks.scratch_lens(model.schedule().len());
+        let (condition, rest) = scratch.split_at_mut_checked(c).ok_or_else(corrupt)?;
+        let (timestep, rest) = rest.split_at_mut_checked(t).ok_or_else(corrupt)?;
+        let (denoiser, rest) = rest.split_at_mut_checked(d).ok_or_else(corrupt)?;
+        let (reward, timestep_parts) = rest.split_at_mut_checked(r).ok_or_else(corrupt)?;
+        Ok(Passes {
+            model,
+            desc,
+            condition: networks.condition.executor(condition)?,
+            timestep: networks.timestep.executor(timestep)?,
+            denoiser: networks.denoiser.executor(denoiser)?,
+            reward: match networks.reward {
+                Some(network) => Some(network.executor(reward)?),
+                None => None,
+            },
+            timestep_parts,
+        })
+    }
+
+    fn steps(&self) -> &'m [SchedulePair] {
+        self.model.schedule()
+    }
+
+    /// Runs the timestep network for every step and keeps its outputs.
+    fn cache_timesteps(&mut self) -> Result<()> {
+        let hidden = self.denoiser.network().input_len(2)?;
+        let parts = self.timestep_parts.chunks_exact_mut(hidden * 4);
+        for (step, part) in self.model.schedule().iter().zip(parts) {
+            self.timestep.set_input(0, &[f32::from(step.timestep)])?;
+            self.timestep.run()?;
+            let values = self.timestep.output_values(0)?;
+            for (position, (bytes, value)) in part.chunks_exact_mut(4).zip(values).enumerate() {
+                if !value.is_finite() {
+                    return Err(Error::NonFiniteOutput { position });
+                }
+                bytes.copy_from_slice(&value.to_le_bytes());
+            }
+        }
+        Ok(())
+    }
+
+    /// Completes the raw condition of `action` (the history part is in place).
+    fn condition_of<'c>(&self, condition: &'c mut [f32], action: usize) -> Result<&'c [f32]> {
+        let dim = usize::from(self.model.metadata().observation_dim);
+        let vector = self.model.actions().get_vec3(action).ok_or_else(corrupt)?;
+        let slot = condition.get_mut(dim..dim + 3).ok_or_else(corrupt)?;
+        slot.copy_from_slice(&vector.to_array());
+        let len = self.condition.network().input_len(0)?;
+        condition
+            .get(..len)
+            .ok_or_else(corrupt)
+            .map(|c| c as &[f32])
+    }
+
+    fn run_condition(&mut self, condition: &[f32]) -> Result<()> {
+        self.condition.set_input(0, condition)?;
+        self.condition.run()
+    }
+
+    /// One future in the unit cube from the initial noise `x_t`.
+    fn sample(&mut self, mut x_t: [f32; 3], condition: &[f32], reuse: bool) -> Result<[f32; 3]> {
+        let hidden = self.denoiser.network().input_len(2)?;
+        for (k, step) in self.steps().iter().enumerate() {
+            if !reuse {
+                self.run_condition(condition)?;
+                self.timestep.set_input(0, &[f32::from(step.timestep)])?;
+                self.timestep.run()?;
+            }
+            self.denoiser.set_input(0, &x_t)?;
+            let parts = self.condition.output_values(0)?;
+            self.denoiser
+                .set_input_values(1, parts)
+                .map_err(as_output_error)?;
+            if reuse {
+                let start = k * hidden * 4;
+                let part = self
+                    .timestep_parts
+                    .get(start..start + hidden * 4)
+                    .ok_or_else(corrupt)?;
+                self.denoiser.set_input_values(2, le_f32s(part))?;
+            } else {
+                let parts = self.timestep.output_values(0)?;
+                self.denoiser
+                    .set_input_values(2, parts)
+                    .map_err(as_output_error)?;
+            }
+            self.denoiser.run()?;
+            let mut e = [0.0f32; 3];
+            self.denoiser.read_output(0, &mut e)?;
+            x_t = ddim_step(x_t, e, step);
+        }
+        Ok(x_t)
+    }
+
+    /// A unit-cube point in the world frame, as the trainer's normaliser maps it.
+    fn to_world(&self, unit: [f32; 3]) -> [f32; 3] {
+        let (low, high) = (self.desc.position_low, self.desc.position_high);
+        let corner = |u: f32, l: f32, h: f32| l + (u + 1.0) * 0.5 * (h - l);
+        let ([u0, u1, u2], [l0, l1, l2], [h0, h1, h2]) = (unit, low, high);
+        [corner(u0, l0, h0), corner(u1, l1, h1), corner(u2, l2, h2)]
+    }
+
+    /// `r(x)` for a world-frame future.
+    fn reward(&mut self, valuation: Valuation, x: [f32; 3]) -> Result<f32> {
+        let regions = self.model.regions();
+        let in_set = |set: RegionSet, name: u8| set.contains(usize::from(name.wrapping_sub(b'A')));
+        Ok(match valuation {
+            Valuation::GoalDistance(goal) => -distance(x, goal),
+            Valuation::GoalReached(goal) => {
+                if distance(x, goal) < SUCCESS_DISTANCE {
+                    0.0
+                } else {
+                    -1.0
+                }
+            }
+            Valuation::InRegions(set) => {
+                let inside = regions
+                    .iter()
+                    .any(|r| in_set(set, r.name) && distance(x, r.centre) < r.radius);
+                if inside {
+                    1.0
+                } else {
+                    0.0
+                }
+            }
+            Valuation::NearestRegion(set) => -regions
+                .iter()
+                .filter(|r| in_set(set, r.name))
+                .map(|r| distance(x, r.centre))
+                .fold(f32::INFINITY, f32::min),
+            Valuation::Learned(goal) => {
+                let network = self.reward.as_mut().ok_or(Error::UnsupportedObjective)?;
+                let [x0, x1, x2] = x;
+                let [g0, g1, g2] = goal;
+                network.set_input(0, &[x0, x1, x2, g0, g1, g2])?;
+                network.run()?;
+                let mut r = [0.0f32];
+                network.read_output(0, &mut r)?;
+                let [r] = r;
+                r
+            }
+        })
+    }
+}
+
+/// f32 values of little-endian bytes, as an iterator the executor can check
+/// and then write.
+fn le_f32s(bytes: &[u8]) -> impl ExactSizeIterator<Item = f32> + Clone + '_ {
+    bytes
+        .chunks_exact(4)
+        .map(|word| word.first_chunk().map_or(0.0, |b| f32::from_le_bytes(*b)))
+}
+
+/// A non-finite value copied from one network's output into the next
+/// network's input is the first network's output error.
+fn as_output_error(error: Error) -> Error {
+    match error {
+        Error::NonFiniteInput { position } => Error::NonFiniteOutput { position },
+        other => other,
+    }
+}

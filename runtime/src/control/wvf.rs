@@ -1,0 +1,237 @@
+//! The WVF controller: `pi(s) = argmax_a max_{g in G} Q(s, g, a)` over the
+//! task's composition of the heads, among the actions discrete BCQ allows.
+
+use crate::control::{
+    action_at, check_input, corrupt, first_argmax, Action, Controller, Objective,
+};
+use crate::error::{Error, Result};
+use crate::format::{ControllerDesc, Head, WvfDesc, MAX_ACTIONS, MAX_OBSERVATION_DIM};
+use crate::model::Model;
+use crate::network::{Executor, Network};
+use crate::task::TaskAlgebra;
+
+/// Acts with the blob's World Value Function (`ControllerDesc::Wvf`).
+///
+/// For a goal, the value of action `a` is the `Reach` head of `q` at that
+/// goal. For a task, it is the maximum over the blob's goal table of the
+/// task's composition of the heads (`|` max, `&` min, `!A` = `SUP + INF - A`).
+/// With a behaviour network, only actions with `exp(logit - max logit) >= tau`
+/// are chosen from.
+pub struct WvfController<'m, 'a, 's> {
+    model: &'m Model<'a>,
+    desc: &'m WvfDesc<'a>,
+    q: Network<'m, 'a>,
+    behaviour: Option<Network<'m, 'a>>,
+    scratch: &'s mut [u8],
+}
+
+impl<'m, 'a, 's> WvfController<'m, 'a, 's> {
+    /// The controller of `model`, working in `scratch` (at least
+    /// [`WvfController::required_scratch`] bytes).
+    pub fn new(model: &'m Model<'a>, scratch: &'s mut [u8]) -> Result<Self> {
+        let ControllerDesc::Wvf(desc) = model.controller() else {
+            return Err(Error::ControllerMismatch);
+        };
+        let q = model.network(desc.q)?;
+        let behaviour = match desc.behaviour {
+            "" => None,
+            name => Some(model.network(name)?),
+        };
+        let needed = Self::required_scratch(model)?;
+        if scratch.len() < needed {
+            return Err(Error::ScratchTooSmall {
+                needed,
+                available: scratch.len(),
+            });
+        }
+        Ok(WvfController {
+            model,
+            desc,
+            q,
+            behaviour,
+            scratch,
+        })
+    }
+
+    /// Bytes of scratch the controller of `model` needs: its networks run one
+    /// after another in the same arena.
+    pub fn required_scratch(model: &Model<'_>) -> Result<usize> {
+        let ControllerDesc::Wvf(desc) = model.controller() else {
+            return Err(Error::ControllerMismatch);
+        };
+        let q = model.network(desc.q)?.scratch_len();
+        let behaviour = match desc.behaviour {
+            "" => 0,
+            name => model.network(name)?.scratch_len(),
+        };
+        Ok(q.max(behaviour))
+    }
+
+    /// `Q(s, a)` of `objective` for every action of the table, before the
+    /// behaviour filter: `values` has one entry per action.
+    pub fn q_values(
+        &mut self,
+        observation: &[f32],
+        objective: Objective<'_>,
+        values: &mut [f32],
+    ) -> Result<()> {
+        let dim = usize::from(self.model.metadata().observation_dim);
+        check_input(observation, dim)?;
+        let actions = self.model.actions().len();
+        if values.len() != actions {
+            return Err(Error::WrongLength {
+                expected: actions,
+                found: values.len(),
+            });
+        }
+        let goals = self.model.goals();
+        let (goal_count, reach) = match objective {
+            Objective::Goal(goal) => {
+                check_input(&goal, 3)?;
+                let reach = self.desc.heads.iter().position(|h| *h == Head::Reach);
+                (1, Some(reach.ok_or(Error::UnsupportedObjective)?))
+            }
+            Objective::Task(_) if goals.is_empty() => return Err(Error::UnsupportedObjective),
+            Objective::Task(_) => (goals.len(), None),
+        };
+        values.fill(f32::NEG_INFINITY);
+        let mut executor = self.q.executor(self.scratch)?;
+        let mut input = [0.0f32; MAX_OBSERVATION_DIM + 6];
+        let input = input.get_mut(..dim + 6).ok_or_else(corrupt)?;
+        for g in 0..goal_count {
+            let goal = match objective {
+                Objective::Goal(goal) => goal,
+                Objective::Task(_) => goals.get_vec3(g).ok_or_else(corrupt)?.to_array(),
+            };
+            state_goal(observation, goal, input);
+            executor.set_input(0, input)?;
+            executor.run()?;
+            for (action, slot) in values.iter_mut().enumerate() {
+                let value = match (objective, reach) {
+                    (Objective::Task(task), _) => task.evaluate(&mut HeadAlgebra {
+                        executor: &executor,
+                        heads: &self.desc.heads,
+                        actions,
+                        action,
+                    })?,
+                    (Objective::Goal(_), head) => {
+                        executor.output_at(0, head.unwrap_or(0) * actions + action)?
+                    }
+                };
+                *slot = slot.max(value);
+            }
+        }
+        Ok(())
+    }
+
+    /// Which actions discrete BCQ's behaviour model allows at `observation`
+    /// (all of them without a behaviour network): `allowed` has one entry per action.
+    pub fn allowed_actions(&mut self, observation: &[f32], allowed: &mut [bool]) -> Result<()> {
+        let dim = usize::from(self.model.metadata().observation_dim);
+        check_input(observation, dim)?;
+        let actions = self.model.actions().len();
+        if allowed.len() != actions {
+            return Err(Error::WrongLength {
+                expected: actions,
+                found: allowed.len(),
+            });
+        }
+        let Some(behaviour) = self.behaviour else {
+            allowed.fill(true);
+            return Ok(());
+        };
+        let mut executor = behaviour.executor(self.scratch)?;
+        executor.set_input(0, observation)?;
+        executor.run()?;
+        let mut top = f32::NEG_INFINITY;
+        for action in 0..actions {
+            top = top.max(executor.output_at(0, action)?);
+        }
+        for (action, slot) in allowed.iter_mut().enumerate() {
+            let logit = executor.output_at(0, action)?;
+            // G(a|s) / max G = exp(logit - max logit), as discrete BCQ acts.
+            *slot = libm::expf(logit - top) >= self.desc.tau;
+        }
+        Ok(())
+    }
+}
+
+impl Controller for WvfController<'_, '_, '_> {
+    /// A WVF has no memory: nothing to forget.
+    fn reset(&mut self) {}
+
+    /// The first arg-max of [`WvfController::q_values`] among the allowed
+    /// actions; `seed` is unused (the choice is deterministic).
+    fn act(&mut self, observation: &[f32], objective: Objective<'_>, _seed: u64) -> Result<Action> {
+        let actions = self.model.actions().len();
+        let mut values = [0.0f32; MAX_ACTIONS];
+        let values = values.get_mut(..actions).ok_or_else(corrupt)?;
+        self.q_values(observation, objective, values)?;
+        let mut allowed = [true; MAX_ACTIONS];
+        let allowed = allowed.get_mut(..actions).ok_or_else(corrupt)?;
+        self.allowed_actions(observation, allowed)?;
+        let masked = values
+            .iter()
+            .zip(allowed.iter())
+            .map(|(&v, &ok)| if ok { v } else { f32::NEG_INFINITY });
+        let (index, value) = first_argmax(masked).ok_or_else(corrupt)?;
+        action_at(self.model, index, value)
+    }
+}
+
+/// The raw input of `q`: `[observation, goal, goal - position]`.
+fn state_goal(observation: &[f32], goal: [f32; 3], input: &mut [f32]) {
+    let position = observation.iter().chain(core::iter::repeat(&0.0));
+    let relative = goal.iter().zip(position).map(|(g, p)| g - p);
+    let values = observation.iter().copied().chain(goal).chain(relative);
+    for (slot, value) in input.iter_mut().zip(values) {
+        *slot = value;
+    }
+}
+
+/// The WVF reading of a task for one action at one goal: leaves are the heads'
+/// values, `|` max, `&` min, `!x` = `SUP + INF - x`.
+struct HeadAlgebra<'e, 'm, 'a, 's> {
+    executor: &'e Executor<'m, 'a, 's>,
+    heads: &'e [Head],
+    actions: usize,
+    action: usize,
+}
+
+impl HeadAlgebra<'_, '_, '_, '_> {
+    fn head(&self, wanted: Head) -> Option<Result<f32>> {
+        let head = self.heads.iter().position(|h| *h == wanted)?;
+        Some(
+            self.executor
+                .output_at(0, head * self.actions + self.action),
+        )
+    }
+}
+
+impl TaskAlgebra for HeadAlgebra<'_, '_, '_, '_> {
+    type Value = Result<f32>;
+
+    fn leaf(&mut self, region: usize) -> Result<f32> {
+        // The task module keeps region indices below 26, so this is a capital letter.
+        let name = b'A'.saturating_add(region as u8);
+        self.head(Head::Region(name))
+            .unwrap_or(Err(Error::UnknownRegion {
+                name: char::from(name),
+            }))
+    }
+
+    fn or(&mut self, a: Result<f32>, b: Result<f32>) -> Result<f32> {
+        Ok(a?.max(b?))
+    }
+
+    fn and(&mut self, a: Result<f32>, b: Result<f32>) -> Result<f32> {
+        Ok(a?.min(b?))
+    }
+
+    fn not(&mut self, a: Result<f32>) -> Result<f32> {
+        let a = a?;
+        let sup = self.head(Head::Sup).ok_or(Error::NoBounds)??;
+        let inf = self.head(Head::Inf).ok_or(Error::NoBounds)??;
+        Ok((sup + inf) - a)
+    }
+}
