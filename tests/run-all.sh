@@ -20,6 +20,12 @@ cargo clippy -p microvalue-runtime --lib --target thumbv7em-none-eabihf -- -D wa
 echo "== firmware (thumbv7em-none-eabihf, qemu mps2-an386)"
 (cd runtime/firmware && cargo build --release --target-dir target)
 
+echo "== Python with NumPy for the .npz check (sim-host/tests/npz_numpy.rs)"
+npz_venv="${CARGO_TARGET_DIR:-target}/npz-venv"
+python3 -m venv "$npz_venv"
+"$npz_venv/bin/pip" install -q numpy
+export MICROVALUE_PYTHON="$npz_venv/bin/python"
+
 echo "== workspace tests (the firmware in qemu against the host: tests/tests/firmware_qemu.rs)"
 cargo test --workspace
 

@@ -1,10 +1,11 @@
 //! The physical Panda: a rapier3d multibody built from the modified-DH table,
 //! driven by torque-limited joint position servos.
 //!
-//! Links carry mass but no colliders: self-collision is off by specification,
-//! and the tool target is kept at z >= 0 with the gripper pointing down, so the
-//! links stay above the table; a collider per link would only add broad-phase
-//! work. The table is a fixed collider whose top is at z = 0.
+//! Each link carries Franka's published mass and a simple collider (capsules
+//! along the link, boxes for the hand and fingers, massless: the mass comes
+//! from the published inertial parameters alone); the fingertip box ends at the
+//! tool point, so the tool meets the table, a fixed box whose top is at z = 0.
+//! Self-collision is off by specification: links touch only the table.
 use rapier3d::prelude::*;
 
 use crate::panda::{self, JOINTS};
@@ -35,6 +36,24 @@ const LINK_COM: [[f32; 3]; JOINTS] = [
 ];
 /// Each link's rotational inertia is that of a solid sphere of this radius.
 const LINK_INERTIA_RADIUS: f32 = 0.1;
+/// Capsules of the links, in their DH frames: segment ends (m) and radius (m),
+/// sized after the Panda's housings (outer diameter about 12 cm at the shoulder
+/// and elbow, 10 cm at the wrist).
+const LINK_CAPSULES: [([f32; 3], [f32; 3], f32); JOINTS] = [
+    ([0.0, 0.0, -0.19], [0.0, 0.0, 0.0], 0.06),
+    ([0.0, 0.0, 0.0], [0.0, -0.15, 0.0], 0.06),
+    ([0.0, 0.0, -0.15], [0.0825, 0.0, 0.0], 0.06),
+    ([0.0, 0.0, 0.0], [-0.0825, 0.12, 0.0], 0.06),
+    ([0.0, 0.0, -0.26], [0.0, 0.0, 0.0], 0.05),
+    ([0.0, 0.0, 0.0], [0.088, 0.0, 0.0], 0.05),
+    ([0.0, 0.0, 0.0], [0.0, 0.0, 0.09], 0.045),
+];
+/// The hand (on link 7, beyond the flange): half extents (m) of its body, 20 cm
+/// across the fingers and 6.5 cm tall, and of the closed fingers, which end at
+/// the tool point. Both are turned -45 degrees about the flange axis, as the
+/// Panda's hand is mounted.
+const HAND_HALF_EXTENTS: [f32; 3] = [0.03, 0.1, 0.0325];
+const FINGERS_HALF_EXTENTS: [f32; 3] = [0.01, 0.03, 0.02];
 
 /// Gains of the joint servos (see [`PandaArm::step`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -111,6 +130,17 @@ impl PandaArm {
                         Vector::splat(inertia),
                     )),
             );
+            let (a, b, radius) = LINK_CAPSULES[i];
+            world.colliders.insert_with_parent(
+                ColliderBuilder::capsule_from_endpoints(
+                    Vector::from_array(a),
+                    Vector::from_array(b),
+                    radius,
+                )
+                .density(0.0),
+                link,
+                &mut world.bodies,
+            );
             let twist = Rotation::from_rotation_x(panda::DH_ALPHA[i] as f32);
             let origin = Vector::new(panda::DH_A[i] as f32, 0.0, 0.0)
                 + twist * Vector::new(0.0, 0.0, panda::DH_D[i] as f32);
@@ -130,6 +160,13 @@ impl PandaArm {
             parent = link;
             handle
         });
+        add_hand(&mut world, joints[JOINTS - 1]);
+        world
+            .multibody_joints
+            .get_mut(joints[JOINTS - 1])
+            .expect("the arm was just built")
+            .0
+            .set_self_contacts_enabled(false);
         let mut arm = Self {
             world,
             joints,
@@ -212,7 +249,9 @@ impl PandaArm {
     /// Each physics step, joint i is commanded the rate
     /// `clamp(position_gain * (target_i - q_i), -QD_MAX_i, QD_MAX_i)`, which rapier
     /// enforces with a joint motor of at most `TORQUE_MAX_i`: a position servo that
-    /// respects the velocity and torque limits. The joint limits are rapier limits too.
+    /// respects the velocity and torque limits. The joint limits are rapier limits too,
+    /// and after every physics step the rates and angles are held within their limits
+    /// (see `enforce_limits`).
     pub fn step(&mut self, target: &[f32; JOINTS]) {
         let gains = self.gains;
         for _ in 0..SUBSTEPS {
@@ -231,7 +270,82 @@ impl PandaArm {
                     .set_motor_velocity(JointAxis::AngX, rate, gains.rate_stiffness);
             }
             self.world.step();
+            self.enforce_limits();
         }
+    }
+
+    /// Saturates every joint rate at its limit and stops every joint that passed a
+    /// position limit on it. The servo commands at most the rate limit, but the
+    /// solver's single iteration and the torque-limited wrist motors let coupling
+    /// forces and the soft limit constraints push joints past both (measured: 2.1
+    /// times the rate limit, 7.8 mrad beyond a position limit); the Panda's drives
+    /// never exceed them, so the simulation saturates as the drives do.
+    fn enforce_limits(&mut self) {
+        let bodies = &mut self.world.bodies;
+        let multibody = self
+            .world
+            .multibody_joints
+            .get_mut(self.joints[JOINTS - 1])
+            .expect("the arm's joints are never removed")
+            .0;
+        let mut moved = false;
+        for i in 0..JOINTS {
+            let link = multibody.link_mut(i + 1).expect("seven links");
+            let q = link.joint.coords()[3];
+            let stop = q.clamp(panda::Q_MIN[i] as f32, panda::Q_MAX[i] as f32);
+            if stop != q {
+                link.joint.apply_displacement(&[stop - q]);
+                moved = true;
+            }
+        }
+        if moved {
+            multibody.forward_kinematics(bodies, true);
+            multibody.update_rigid_bodies(bodies, true);
+        }
+        let positions: [f32; JOINTS] = std::array::from_fn(|i| {
+            multibody.link(i + 1).expect("seven links").joint().coords()[3]
+        });
+        let mut velocity = multibody.generalized_velocity_mut();
+        for i in 0..JOINTS {
+            let limit = panda::QD_MAX[i] as f32;
+            let mut rate = velocity[i].clamp(-limit, limit);
+            if positions[i] <= panda::Q_MIN[i] as f32 {
+                rate = rate.max(0.0);
+            }
+            if positions[i] >= panda::Q_MAX[i] as f32 {
+                rate = rate.min(0.0);
+            }
+            velocity[i] = rate;
+        }
+    }
+}
+
+/// The hand and finger boxes on link 7 (the multibody link of `last_joint`).
+fn add_hand(world: &mut PhysicsWorld, last_joint: MultibodyJointHandle) {
+    let link7 = world
+        .multibody_joints
+        .get(last_joint)
+        .expect("the arm was just built")
+        .0
+        .link(JOINTS)
+        .expect("seven links")
+        .rigid_body_handle();
+    let mount = Rotation::from_rotation_z(-std::f32::consts::FRAC_PI_4);
+    let flange = panda::FLANGE_D as f32;
+    let fingertips = (panda::FLANGE_D + panda::TCP_OFFSET) as f32;
+    let hand_centre = flange + HAND_HALF_EXTENTS[2];
+    let fingers_centre = fingertips - FINGERS_HALF_EXTENTS[2];
+    for (half, centre) in [
+        (HAND_HALF_EXTENTS, hand_centre),
+        (FINGERS_HALF_EXTENTS, fingers_centre),
+    ] {
+        world.colliders.insert_with_parent(
+            ColliderBuilder::cuboid(half[0], half[1], half[2])
+                .position(Pose::from_parts(Vector::new(0.0, 0.0, centre), mount))
+                .density(0.0),
+            link7,
+            &mut world.bodies,
+        );
     }
 }
 

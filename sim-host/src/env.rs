@@ -245,6 +245,11 @@ impl ReachEnv {
     /// Applies `action` (clipped to [-1, 1]^3; NaN counts as 0) for one control period.
     pub fn step(&mut self, action: Action) -> Step {
         let action = executed_action(action);
+        // The rapier world keeps contact memory (manifolds, warm-start impulses,
+        // pair order) that `SimState` does not hold; building the arm afresh from
+        // the state makes every action a function of `SimState` alone, so a restored
+        // episode continues bit for bit.
+        self.arm = PandaArm::new(&self.state.arm, self.config.gains);
         let tcp = self.arm.tcp_position();
         let mut target: [f32; 3] =
             std::array::from_fn(|k| tcp[k] + self.config.action_scale * action[k]);
@@ -361,6 +366,25 @@ mod tests {
         other.restore(&saved);
         assert_eq!(other.state(), saved);
         assert_eq!(rollout(&mut other, &actions[15..]), continued);
+    }
+
+    #[test]
+    fn restore_is_exact_while_the_fingers_press_on_the_table() {
+        let mut env = ReachEnv::new(EnvConfig::default(), Scenario::Reach);
+        env.reset(4);
+        let down = |k: usize| [0.5 * (k % 3) as f32 - 0.5, 0.3, -1.0];
+        let pressing: Vec<Action> = (0..20).map(down).collect();
+        let reached = rollout(&mut env, &pressing[..12]);
+        let z: Vec<f32> = reached
+            .iter()
+            .map(|s| s.observation.achieved_goal[2])
+            .collect();
+        assert!(z[11] < 0.005, "{z:?}");
+        let saved = env.state();
+        let continued = rollout(&mut env, &pressing[12..]);
+        let mut other = ReachEnv::new(EnvConfig::default(), Scenario::Reach);
+        other.restore(&saved);
+        assert_eq!(rollout(&mut other, &pressing[12..]), continued);
     }
 
     #[test]

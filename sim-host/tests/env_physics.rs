@@ -58,6 +58,11 @@ fn five_centimetre_step_is_reached_within_5_mm() {
             arm.step(&q_target);
             errors.push(error(&arm));
         }
+        let millimetres: Vec<String> = errors.iter().map(|e| format!("{:.1}", e * 1e3)).collect();
+        eprintln!(
+            "{direction}: {} mm after 1-4 actions",
+            millimetres.join(", ")
+        );
         assert!(errors[3] < 0.005, "{direction}: errors {errors:?}");
         let beyond = {
             let p = arm.tcp_position();
@@ -67,16 +72,25 @@ fn five_centimetre_step_is_reached_within_5_mm() {
     }
 }
 
+/// 10,000 uniform random actions in one episode (no truncation: `step` is called
+/// past 50 actions) from the neutral pose, which fold the arm into every corner
+/// of its range and press the fingers onto the table again and again.
 #[test]
-fn ten_thousand_random_actions_stay_within_limits() {
+fn ten_thousand_random_actions_stay_within_the_limits_and_above_the_table() {
     let mut env = ReachEnv::new(EnvConfig::default(), Scenario::Reach);
     env.reset(0);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
-    // rapier enforces joint limits as soft velocity constraints, so a joint arriving
-    // fast can pass a limit by a little before it is pushed back: 10 mrad (0.6
-    // degrees) bounds that; the worst seen is printed (--nocapture).
-    let tolerance = 1e-2;
-    let mut worst_violation = 0.0f64;
+    // The arm holds angles and rates within their limits after every physics
+    // step; what is left is f32 rounding of the f64 limits (below 1e-6).
+    let rounding = 1e-6;
+    // The fingertips meet the table through rapier's soft contact, which lets them
+    // sink a little while the arm pushes down (this walk: 0.8 mm at most). In folded
+    // poses where joint 6 sits on its limit stop, the stop and the contact fight and
+    // the tool can sink a few millimetres for a step (5.0 mm the deepest seen in
+    // other walks). 6 mm bounds that; without colliders the tool sank 75 mm.
+    let table_tolerance = 0.006;
+    let mut lowest = f32::INFINITY;
+    let mut on_table = 0;
     for t in 0..10_000 {
         let action = std::array::from_fn(|_| rng.random_range(-1.0..=1.0));
         let step = env.step(action);
@@ -85,18 +99,19 @@ fn ten_thousand_random_actions_stay_within_limits() {
         for i in 0..JOINTS {
             let q = f64::from(obs.joint_positions[i]);
             let qd = f64::from(obs.joint_velocities[i]);
-            worst_violation = worst_violation
-                .max(panda::Q_MIN[i] - q)
-                .max(q - panda::Q_MAX[i]);
             assert!(
-                q >= panda::Q_MIN[i] - tolerance && q <= panda::Q_MAX[i] + tolerance,
+                q >= panda::Q_MIN[i] - rounding && q <= panda::Q_MAX[i] + rounding,
                 "step {t}: joint {i} at {q}"
             );
-            // The servos command at most QD_MAX, but near the joint limits the 12 N m
-            // wrist motors cannot always hold it (up to 3.1 times measured); 10 rad/s
-            // is far above that and marks a blow-up.
-            assert!(qd.abs() < 10.0, "step {t}: joint {i} rate {qd}");
+            assert!(
+                qd.abs() <= panda::QD_MAX[i] + rounding,
+                "step {t}: joint {i} rate {qd}"
+            );
         }
+        let z = obs.achieved_goal[2];
+        assert!(z >= -table_tolerance, "step {t}: tool at z = {z}");
+        lowest = lowest.min(z);
+        on_table += usize::from(z < 0.005);
         let tcp = DVec3::new(
             obs.achieved_goal[0].into(),
             obs.achieved_goal[1].into(),
@@ -110,7 +125,11 @@ fn ten_thousand_random_actions_stay_within_limits() {
             "step {t}"
         );
     }
-    eprintln!("worst joint-limit violation: {worst_violation:e} rad");
+    eprintln!("lowest tool point: {lowest} m; {on_table} steps within 5 mm of the table");
+    assert!(
+        on_table >= 100,
+        "the walk touched the table {on_table} times"
+    );
 }
 
 #[test]
