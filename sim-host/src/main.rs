@@ -19,9 +19,13 @@ enum Command {
     Collect(cli::collect::CollectArgs),
     /// Evaluate a controller in the Panda simulation: success rate, return, length.
     Eval(cli::eval::EvalArgs),
+    /// The main job: collect, train, evaluate every controller, write a report.
+    Demo(cli::demo::DemoArgs),
     /// Train a model offline from a dataset.
     #[command(subcommand)]
     Train(Train),
+    /// Success rate against dataset size for each offline WVF learner (table and plot).
+    Sweep(microvalue_sim::sweep::SweepArgs),
     /// Measure and evaluate a trained Diffusion Value Function.
     #[command(subcommand)]
     Dvf(Dvf),
@@ -49,8 +53,10 @@ fn main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Collect(args) => cli::collect::run(&args),
         Command::Eval(args) => cli::eval::run(&args),
+        Command::Demo(args) => cli::demo::run(&args),
         Command::Train(Train::Wvf(args)) => microvalue_sim::train_wvf::run(&args),
         Command::Train(Train::Dvf(args)) => dvf::train_cmd::run(&args),
+        Command::Sweep(args) => microvalue_sim::sweep::run(&args),
         Command::Dvf(Dvf::Measure(args)) => dvf::measure::run(&args),
         Command::Dvf(Dvf::Eval(args)) => dvf::eval_cmd::run(&args).map(|_| ()),
     }
