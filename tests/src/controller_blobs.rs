@@ -21,6 +21,7 @@ use microvalue_trainer::dvf::denoiser::{
 use microvalue_trainer::dvf::dense::{Affine, Norm};
 use microvalue_trainer::dvf::model::DvfModel;
 use microvalue_trainer::dvf::schedule::CosineSchedule;
+use microvalue_trainer::dvf::sampler::Prediction;
 use microvalue_trainer::mlp::{DenseLayer, DenseNetwork};
 use microvalue_trainer::wvf::data::Normaliser as WvfNormaliser;
 
@@ -426,6 +427,8 @@ pub fn random_dvf(seed: u64, shape: DenoiserShape, reward_hidden: usize) -> DvfM
         },
         gamma: 0.95,
         diffusion_steps: 100,
+        uses_goal: false,
+        prediction: Prediction::Noise,
         denoiser,
         reward,
     }

@@ -30,7 +30,7 @@ use microvalue_trainer::dvf::data::CONTEXT_STATES;
 use microvalue_trainer::dvf::denoiser::{timestep_embedding, DenoiserShape};
 use microvalue_trainer::dvf::model::DvfModel;
 use microvalue_trainer::dvf::reward::Reward;
-use microvalue_trainer::dvf::sampler::ddim_step;
+use microvalue_trainer::dvf::sampler::{ddim_step, predict_clean};
 use microvalue_trainer::dvf::schedule::DdimSchedule;
 use microvalue_trainer::wvf::compose::HeadValues;
 use microvalue_trainer::wvf::data::Head as TrainerHead;
@@ -357,7 +357,7 @@ fn dvf_blob_reproduces_the_trainers_noise_predictions() {
     for case in 0..8 {
         let (states, _) = history(12 + case);
         let action = actions[(5 * case as usize) % ACTIONS];
-        let c = model.normaliser.condition(&states, &action);
+        let c = model.normaliser.condition(&states, &action, None);
         let mut raw = states[CONTEXT_STATES].to_vec();
         raw.extend(action);
         for back in 1..=CONTEXT_STATES {
@@ -402,7 +402,7 @@ fn trainer_futures(
     action: &[f32; 3],
     noise: &[[f32; 3]],
 ) -> Vec<[f32; 3]> {
-    let c = model.normaliser.condition(states, action);
+    let c = model.normaliser.condition(states, action, None);
     let c_proj = model.denoiser.condition_projection(&c);
     noise
         .iter()
@@ -411,7 +411,7 @@ fn trainer_futures(
             for step in ddim.steps() {
                 let t_proj = model.denoiser.timestep_projection(step.timestep);
                 let e = model.denoiser.predict_noise(x, &t_proj, &c_proj);
-                x = ddim_step(x, e, step.abar, step.abar_prev);
+                x = ddim_step(predict_clean(x, e, step.abar), e, step.abar_prev);
             }
             model.normaliser.position_from_unit(x)
         })
