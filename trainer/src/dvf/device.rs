@@ -56,13 +56,14 @@ impl DeviceConfig {
 
 /// The device configuration (`microvalue train dvf --device`, `microvalue dvf eval --device`),
 /// chosen from the measured trade-off in sim-host/docs/dvf.md: success on regions4 was flat
-/// (93.6 to 94.5% mean over the tasks) across every configuration measured, so this is the
-/// cheapest one, with every task at 85% or more; its worst regions4 task (three regions, `!A`)
-/// is estimated at 2.4 M instructions, a third of [`INSTRUCTION_BUDGET`], which leaves room
-/// for small layers costing more per MAC than the dense benchmark.
+/// (93.6 to 94.5% mean over the tasks) across every configuration measured; with 500 episodes
+/// per task, width 16 at N = K = 2 left `!A` at 85.0%, width 24 kept every task at 89.6% or
+/// more. Its worst regions4 task (three regions, `!A`) is estimated at 4.4 M instructions,
+/// two thirds of [`INSTRUCTION_BUDGET`], leaving room for small layers costing more per MAC
+/// than the dense benchmark.
 pub const DEVICE: DeviceConfig = DeviceConfig {
     shape: DenoiserShape {
-        hidden: 16,
+        hidden: 24,
         blocks: 1,
         time_embedding: 16,
     },

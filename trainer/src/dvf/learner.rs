@@ -73,6 +73,8 @@ impl Default for DvfConfig {
             shape: DenoiserShape::default(),
             reward_hidden: vec![64, 64],
             goal_dropout: 0.0,
+            // Not METHOD.md's eps: measured in sim-host/docs/dvf.md (K = 1 energy distance
+            // 0.538 -> 0.035 m on reach), and distillation needs the well-conditioned first step.
             prediction: Prediction::Velocity,
             distill_steps: 0,
             distill_sampling_steps: 4,
@@ -87,6 +89,40 @@ pub struct StepLoss {
     pub denoise: f32,
     /// Mean squared error of the predicted reward.
     pub reward: f32,
+}
+
+/// Denoiser inputs and targets of one batch, row-major.
+struct DenoiserBatch {
+    e_dim: usize,
+    x_t: Vec<f32>,
+    temb: Vec<f32>,
+    cond: Vec<f32>,
+    target: Vec<f32>,
+}
+
+impl DenoiserBatch {
+    fn new(rows: usize, e_dim: usize) -> Self {
+        DenoiserBatch {
+            e_dim,
+            x_t: Vec::with_capacity(rows * GOAL_DIM),
+            temb: Vec::with_capacity(rows * e_dim),
+            cond: Vec::with_capacity(rows * COND_DIM),
+            target: Vec::with_capacity(rows * GOAL_DIM),
+        }
+    }
+
+    fn push(
+        &mut self,
+        x_t: [f32; GOAL_DIM],
+        t: usize,
+        c: &[f32; COND_DIM],
+        target: [f32; GOAL_DIM],
+    ) {
+        self.x_t.extend(x_t);
+        self.temb.extend(timestep_embedding(t, self.e_dim));
+        self.cond.extend(c);
+        self.target.extend(target);
+    }
 }
 
 /// A DVF being trained.
@@ -157,29 +193,23 @@ impl DvfLearner {
             return self.distill_step(&mut rng);
         }
         let b = self.config.batch;
-        let e_dim = self.config.shape.time_embedding;
-        let (mut x_t, mut temb, mut cond, mut target) = (
-            Vec::with_capacity(b * GOAL_DIM),
-            Vec::with_capacity(b * e_dim),
-            Vec::with_capacity(b * COND_DIM),
-            Vec::with_capacity(b * GOAL_DIM),
-        );
+        let mut batch = DenoiserBatch::new(b, self.config.shape.time_embedding);
         for _ in 0..b {
             let i = rng.random_range(0..self.data.len());
             let x0 = self.data.sample_future(i, self.config.gamma, &mut rng);
             let t = rng.random_range(0..self.schedule.steps());
             let abar = self.schedule.abar(t) as f32;
-            for x in x0 {
+            let (mut x_t, mut target) = ([0.0; GOAL_DIM], [0.0; GOAL_DIM]);
+            for k in 0..GOAL_DIM {
                 let e: f32 = rng.sample(StandardNormal);
-                x_t.push(abar.sqrt() * x + (1.0 - abar).sqrt() * e);
-                target.push(self.config.prediction.target(x, e, abar));
+                x_t[k] = abar.sqrt() * x0[k] + (1.0 - abar).sqrt() * e;
+                target[k] = self.config.prediction.target(x0[k], e, abar);
             }
-            temb.extend(timestep_embedding(t, e_dim));
-            let at = cond.len();
-            cond.extend_from_slice(self.data.condition(i));
+            let mut c = self.condition(i);
             if rng.random::<f32>() < self.config.goal_dropout {
-                hide_goal(&mut cond[at..]);
+                hide_goal(&mut c);
             }
+            batch.push(x_t, t, &c, target);
         }
         let (mut reward_in, mut reward_target) =
             (Vec::with_capacity(b * REWARD_INPUT), Vec::with_capacity(b));
@@ -189,14 +219,7 @@ impl DvfLearner {
             reward_target.push(sample.reward);
         }
         let device = &self.device;
-        let predicted = self.denoiser.forward(
-            tensor2(x_t, GOAL_DIM, device),
-            tensor2(temb, e_dim, device),
-            tensor2(cond, COND_DIM, device),
-        );
-        let denoise_loss = (predicted - tensor2(target, GOAL_DIM, device))
-            .powi_scalar(2)
-            .mean();
+        let denoise_loss = self.denoise_loss(batch);
         let reward_loss = (self
             .reward
             .forward(tensor2(reward_in, REWARD_INPUT, device))
@@ -217,52 +240,53 @@ impl DvfLearner {
         losses
     }
 
+    /// The condition of transition `i`, goal given.
+    fn condition(&self, i: usize) -> [f32; COND_DIM] {
+        self.data
+            .condition(i)
+            .try_into()
+            .expect("conditions are COND_DIM wide")
+    }
+
+    /// The denoiser's mean squared error on `batch`.
+    fn denoise_loss(&self, batch: DenoiserBatch) -> Tensor<1> {
+        let device = &self.device;
+        let predicted = self.denoiser.forward(
+            tensor2(batch.x_t, GOAL_DIM, device),
+            tensor2(batch.temb, batch.e_dim, device),
+            tensor2(batch.cond, COND_DIM, device),
+        );
+        (predicted - tensor2(batch.target, GOAL_DIM, device))
+            .powi_scalar(2)
+            .mean()
+    }
+
     /// One distillation step: the student (the denoiser, initialised as the teacher) learns to
     /// take each of its K sampler steps where the teacher's every-timestep DDIM goes.
     fn distill_step(&mut self, rng: &mut impl Rng) -> StepLoss {
-        let teacher = self.teacher.get_or_insert_with(|| {
-            Distiller::new(
+        if self.teacher.is_none() {
+            self.teacher = Some(Distiller::new(
                 self.denoiser.valid().to_dense(&self.config.shape),
                 &self.schedule,
                 self.config.distill_sampling_steps,
-            )
-        });
+            ));
+        }
+        let teacher = self.teacher.as_ref().expect("the teacher was just set");
         let b = self.config.batch;
-        let e_dim = self.config.shape.time_embedding;
-        let (mut x_t, mut temb, mut cond, mut target) = (
-            Vec::with_capacity(b * GOAL_DIM),
-            Vec::with_capacity(b * e_dim),
-            Vec::with_capacity(b * COND_DIM),
-            Vec::with_capacity(b * GOAL_DIM),
-        );
+        let mut batch = DenoiserBatch::new(b, self.config.shape.time_embedding);
         for _ in 0..b {
             let i = rng.random_range(0..self.data.len());
             let x0 = self.data.sample_future(i, self.config.gamma, rng);
-            let mut c: [f32; COND_DIM] = self
-                .data
-                .condition(i)
-                .try_into()
-                .expect("conditions are COND_DIM wide");
+            let mut c = self.condition(i);
             if rng.random::<f32>() < self.config.goal_dropout {
                 hide_goal(&mut c);
             }
             let eps: [f32; GOAL_DIM] = std::array::from_fn(|_| rng.sample(StandardNormal));
             let span = rng.random_range(0..teacher.spans());
-            let (x, o, t) = teacher.target(span, x0, eps, &c, self.config.prediction);
-            x_t.extend(x);
-            target.extend(o);
-            temb.extend(timestep_embedding(t, e_dim));
-            cond.extend(c);
+            let (x_t, target, t) = teacher.target(span, x0, eps, &c, self.config.prediction);
+            batch.push(x_t, t, &c, target);
         }
-        let device = &self.device;
-        let predicted = self.denoiser.forward(
-            tensor2(x_t, GOAL_DIM, device),
-            tensor2(temb, e_dim, device),
-            tensor2(cond, COND_DIM, device),
-        );
-        let loss = (predicted - tensor2(target, GOAL_DIM, device))
-            .powi_scalar(2)
-            .mean();
+        let loss = self.denoise_loss(batch);
         let denoise = loss.clone().into_scalar::<f32>();
         let mut grads = loss.backward();
         let g = GradientsParams::from_module(&mut grads, &self.denoiser);
