@@ -68,6 +68,9 @@ pub struct TrainDvfArgs {
     /// Sampler steps K the distilled denoiser is made for.
     #[arg(long, default_value_t = DvfConfig::default().distill_sampling_steps)]
     pub distill_k: usize,
+    /// Adam learning rate of the distillation steps.
+    #[arg(long, default_value_t = DvfConfig::default().distill_lr)]
+    pub distill_lr: f64,
     /// Train the Cortex-M4 configuration (`dvf::device::DEVICE`: its denoiser shape, and its
     /// K for --distill-steps); overrides --hidden, --blocks and --distill-k.
     #[arg(long)]
@@ -105,6 +108,7 @@ impl TrainDvfArgs {
             goal_dropout: self.goal_dropout,
             distill_steps: self.distill_steps,
             distill_sampling_steps,
+            distill_lr: self.distill_lr,
             prediction: match self.prediction {
                 PredictionArg::Noise => Prediction::Noise,
                 PredictionArg::Velocity => Prediction::Velocity,

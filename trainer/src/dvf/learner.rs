@@ -52,6 +52,14 @@ pub struct DvfConfig {
     pub distill_steps: u64,
     /// Sampler steps K the distilled denoiser is made for.
     pub distill_sampling_steps: usize,
+    /// Adam learning rate of the distillation steps (absent in the first version-2
+    /// checkpoints, which distilled at 1e-3).
+    #[serde(default = "default_distill_lr")]
+    pub distill_lr: f64,
+}
+
+fn default_distill_lr() -> f64 {
+    1e-3
 }
 
 impl DvfConfig {
@@ -78,6 +86,7 @@ impl Default for DvfConfig {
             prediction: Prediction::Velocity,
             distill_steps: 0,
             distill_sampling_steps: 4,
+            distill_lr: default_distill_lr(),
         }
     }
 }
@@ -292,7 +301,7 @@ impl DvfLearner {
         let g = GradientsParams::from_module(&mut grads, &self.denoiser);
         self.denoiser = self
             .denoiser_opt
-            .step(self.config.lr, self.denoiser.clone(), g);
+            .step(self.config.distill_lr, self.denoiser.clone(), g);
         StepLoss {
             denoise,
             reward: f32::NAN,

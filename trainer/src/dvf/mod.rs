@@ -4,8 +4,8 @@
 //!
 //! * [`schedule`]: the cosine schedule (`T = 100`, betas clipped at 0.999) and the K-step
 //!   DDIM timetable on trailing timesteps with explicit `(abar_t, abar_prev)` pairs;
-//! * [`data`]: normalisation, conditions `c = (s, a, last L = 4 states)` and the Monte Carlo
-//!   geometric-offset targets, with the handling of episode ends;
+//! * [`data`]: normalisation, conditions `c = (s, a, last L = 4 states, behaviour goal)` and
+//!   the Monte Carlo geometric-offset targets, with the handling of episode ends;
 //! * [`denoiser`]: the denoiser and reward model in burn, and their f32 twins;
 //! * [`sampler`]: the deterministic K-step DDIM sampler and 100-step ancestral sampling;
 //! * [`device`]: what a control step costs on a Cortex-M4, and the device configuration;
