@@ -20,8 +20,8 @@ use microvalue_trainer::dvf::denoiser::{
 };
 use microvalue_trainer::dvf::dense::{Affine, Norm};
 use microvalue_trainer::dvf::model::DvfModel;
-use microvalue_trainer::dvf::schedule::CosineSchedule;
 use microvalue_trainer::dvf::sampler::Prediction;
+use microvalue_trainer::dvf::schedule::CosineSchedule;
 use microvalue_trainer::mlp::{DenseLayer, DenseNetwork};
 use microvalue_trainer::wvf::data::Normaliser as WvfNormaliser;
 

@@ -50,6 +50,10 @@ pub struct EvalArgs {
     /// Weight of the exploration bonus (0: off).
     #[arg(long, default_value_t = 0.0)]
     pub exploration: f32,
+    /// Print each task's report as one JSON object per line (the fields of `microvalue eval
+    /// --json`) instead of a summary line.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Runs the evaluation and prints one line per task.
@@ -105,15 +109,19 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<Vec<EvalReport>> {
         );
         let report = EvalReport::new("dvf", &scenario, task, args.seed, &outcomes);
         let (low, high) = report.success_interval_95;
-        println!(
-            "{name}: {}/{} = {:.1}% (95% CI {:.1} to {:.1}), mean length {:.1}",
-            report.successes,
-            report.episodes,
-            100.0 * report.success_rate,
-            100.0 * low,
-            100.0 * high,
-            report.mean_length
-        );
+        if args.json {
+            println!("{}", serde_json::to_string(&report)?);
+        } else {
+            println!(
+                "{name}: {}/{} = {:.1}% (95% CI {:.1} to {:.1}), mean length {:.1}",
+                report.successes,
+                report.episodes,
+                100.0 * report.success_rate,
+                100.0 * low,
+                100.0 * high,
+                report.mean_length
+            );
+        }
         results.push(report);
     }
     Ok(results)

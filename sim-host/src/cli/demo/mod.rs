@@ -72,13 +72,29 @@ fn scenarios() -> [(&'static str, Vec<Option<&'static str>>); 2] {
     ]
 }
 
-/// How a controller is named on `microvalue eval`'s command line.
-#[derive(Clone, Debug, Serialize)]
-pub struct ControllerUnderTest {
+/// A controller and the subcommand that evaluates it (`eval`, or `dvf eval` for the DVF
+/// checkpoint); both take `--episodes`, `--seed` and `--json`.
+#[derive(Clone, Debug)]
+struct ControllerUnderTest {
     /// Name in the report.
-    pub label: String,
-    /// Arguments selecting it on `microvalue eval`.
-    pub args: Vec<String>,
+    label: String,
+    /// The evaluating subcommand with the options that select the controller.
+    args: Vec<String>,
+    /// The option that names a regions task.
+    task_flag: &'static str,
+}
+
+impl ControllerUnderTest {
+    /// One of `microvalue eval`'s controllers on `scenario`.
+    fn eval(label: &str, scenario: &str, selector: [&str; 2]) -> Self {
+        ControllerUnderTest {
+            label: label.into(),
+            args: ["eval", "--scenario", scenario, selector[0], selector[1]]
+                .map(String::from)
+                .to_vec(),
+            task_flag: "--task",
+        }
+    }
 }
 
 /// One evaluation job and what it measures.
@@ -122,14 +138,8 @@ fn plan_jobs(out: &Path, plan: &Plan) -> (Vec<Job>, Vec<Evaluation>) {
             ],
         ));
         let mut controllers = vec![
-            ControllerUnderTest {
-                label: "oracle".into(),
-                args: vec!["--controller".into(), "oracle".into()],
-            },
-            ControllerUnderTest {
-                label: "noisy behaviour".into(),
-                args: vec!["--controller".into(), "noisy".into()],
-            },
+            ControllerUnderTest::eval("oracle", scenario, ["--controller", "oracle"]),
+            ControllerUnderTest::eval("noisy behaviour", scenario, ["--controller", "noisy"]),
         ];
         for (algo, label) in [("dqn", "WVF-DQN"), ("bcq", "WVF-BCQ")] {
             let dir = out.join(format!("wvf-{algo}-{scenario}"));
@@ -151,20 +161,25 @@ fn plan_jobs(out: &Path, plan: &Plan) -> (Vec<Job>, Vec<Evaluation>) {
                     "--resume",
                 ],
             ));
-            controllers.push(ControllerUnderTest {
-                label: format!("{label} (f32 checkpoint)"),
-                args: vec!["--checkpoint".into(), path_arg(&dir)],
-            });
+            controllers.push(ControllerUnderTest::eval(
+                &format!("{label} (f32 checkpoint)"),
+                scenario,
+                ["--checkpoint", &path_arg(&dir)],
+            ));
         }
+        // The DVF in its Cortex-M4 configuration (`dvf::device::DEVICE`), the one the
+        // firmware runs.
+        let dvf = path_arg(&out.join(format!("dvf-{scenario}")));
         jobs.push(Job::writes(
             format!("train-dvf-{scenario}"),
             &[
                 "train",
                 "dvf",
+                "--device",
                 "--data",
                 &path_arg(&data),
                 "--out",
-                &path_arg(&out.join(format!("dvf-{scenario}"))),
+                &dvf,
                 "--steps",
                 &n(plan.dvf_steps),
                 "--seed",
@@ -172,20 +187,32 @@ fn plan_jobs(out: &Path, plan: &Plan) -> (Vec<Job>, Vec<Evaluation>) {
                 "--resume",
             ],
         ));
+        controllers.push(ControllerUnderTest {
+            label: "DVF (f32 checkpoint)".into(),
+            args: [
+                "dvf",
+                "eval",
+                "--device",
+                "--checkpoint",
+                &dvf,
+                "--data",
+                &path_arg(&data),
+            ]
+            .map(String::from)
+            .to_vec(),
+            task_flag: "--tasks",
+        });
         for (t, task) in tasks.iter().enumerate() {
             for (c, controller) in controllers.iter().enumerate() {
                 let name = format!("eval-{scenario}-task{t}-controller{c}");
                 let file = out.join("evaluations").join(format!("{name}.json"));
-                let mut args: Vec<String> = ["eval", "--scenario", scenario, "--json"]
-                    .iter()
-                    .map(|a| a.to_string())
-                    .collect();
+                let mut args = controller.args.clone();
+                args.push("--json".into());
                 args.extend(["--episodes".into(), n(plan.eval_episodes)]);
                 args.extend(["--seed".into(), n(plan.eval_seed)]);
                 if let Some(task) = task {
-                    args.extend(["--task".into(), task.to_string()]);
+                    args.extend([controller.task_flag.into(), task.to_string()]);
                 }
-                args.extend(controller.args.iter().cloned());
                 let args: Vec<&str> = args.iter().map(String::as_str).collect();
                 jobs.push(Job::prints(name, &args, file.clone()));
                 evaluations.push(Evaluation {
