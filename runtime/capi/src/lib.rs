@@ -1,0 +1,246 @@
+//! C ABI over the microvalue runtime, for C firmware.
+//!
+//! The library allocates nothing: a loaded model lives in storage the caller
+//! provides ([`mv_model_storage_size`] bytes), borrows the blob (which must stay
+//! in place while the model is used), and every network runs in a scratch
+//! buffer the caller provides ([`mv_model_scratch_size`] bytes). Every function
+//! returns an [`MvStatus`]; [`mv_status_message`] gives its text. The header
+//! `include/microvalue.h` is generated from this file by cbindgen.
+//!
+//! Acting (a controller's action for an observation and a task) follows once
+//! the runtime's controllers exist; for now the ABI loads models and runs
+//! their networks.
+#![cfg_attr(target_os = "none", no_std)]
+#![deny(missing_docs)]
+
+use core::ffi::{c_char, CStr};
+use core::mem::{align_of, size_of};
+
+use microvalue_runtime::{Error, Model};
+
+/// A loaded model (opaque to C), placed in caller storage by [`mv_model_load`].
+pub struct MvModel {
+    model: Model<'static>,
+}
+
+/// What a call did: `MV_STATUS_OK`, or why it failed.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MvStatus {
+    /// Success.
+    Ok = 0,
+    /// A pointer argument was null.
+    NullPointer = 1,
+    /// The model storage is smaller than `mv_model_storage_size()`.
+    StorageTooSmall = 2,
+    /// The network name is not UTF-8.
+    BadName = 3,
+    /// The blob is shorter than its header says.
+    Truncated = 10,
+    /// The blob is longer than its header says.
+    TrailingBytes = 11,
+    /// The blob does not start with the model-blob magic.
+    BadMagic = 12,
+    /// The blob's format version is not the one this runtime reads.
+    UnsupportedVersion = 13,
+    /// The blob's checksum does not match: it is damaged.
+    ChecksumMismatch = 14,
+    /// The blob could not be decoded or exceeds the runtime's capacities.
+    Malformed = 15,
+    /// The blob decodes but is not a consistent model.
+    Invalid = 16,
+    /// The model has no network of that name.
+    NoSuchNetwork = 20,
+    /// An input or output index past the network's list.
+    NoSuchPort = 21,
+    /// A buffer has the wrong length for the network.
+    WrongLength = 22,
+    /// The scratch buffer is smaller than the network needs.
+    ScratchTooSmall = 23,
+    /// An input value is NaN or infinite.
+    NonFiniteInput = 24,
+    /// A computed output is NaN or infinite.
+    NonFiniteOutput = 25,
+    /// Any other runtime error (op ranges, controller descriptions).
+    Other = 99,
+}
+
+impl From<&Error> for MvStatus {
+    fn from(error: &Error) -> Self {
+        match error {
+            Error::Truncated { .. } => Self::Truncated,
+            Error::TrailingBytes { .. } => Self::TrailingBytes,
+            Error::BadMagic { .. } => Self::BadMagic,
+            Error::UnsupportedVersion { .. } => Self::UnsupportedVersion,
+            Error::ChecksumMismatch { .. } => Self::ChecksumMismatch,
+            Error::Malformed { .. } => Self::Malformed,
+            Error::Invalid { .. } => Self::Invalid,
+            Error::NoSuchNetwork => Self::NoSuchNetwork,
+            Error::NoSuchPort { .. } => Self::NoSuchPort,
+            Error::WrongLength { .. } => Self::WrongLength,
+            Error::ScratchTooSmall { .. } => Self::ScratchTooSmall,
+            Error::NonFiniteInput { .. } => Self::NonFiniteInput,
+            Error::NonFiniteOutput { .. } => Self::NonFiniteOutput,
+            _ => Self::Other,
+        }
+    }
+}
+
+/// The message of status `code` (any integer; unknown codes get a message
+/// saying so), a static NUL-terminated string.
+#[no_mangle]
+pub extern "C" fn mv_status_message(code: i32) -> *const c_char {
+    let message: &'static CStr = match code {
+        0 => c"ok",
+        1 => c"a pointer argument is null",
+        2 => c"model storage is smaller than mv_model_storage_size()",
+        3 => c"network name is not UTF-8",
+        10 => c"blob is truncated",
+        11 => c"blob is longer than its header says",
+        12 => c"not a model blob (bad magic)",
+        13 => c"unsupported blob format version",
+        14 => c"blob checksum mismatch: the blob is damaged",
+        15 => c"blob payload is malformed or exceeds the runtime's capacities",
+        16 => c"blob is not a consistent model",
+        20 => c"no network of that name",
+        21 => c"no input or output of that index",
+        22 => c"buffer length does not match the network",
+        23 => c"scratch buffer is smaller than mv_model_scratch_size()",
+        24 => c"input value is NaN or infinite",
+        25 => c"computed output is NaN or infinite",
+        99 => c"runtime error",
+        _ => c"unknown status code",
+    };
+    message.as_ptr()
+}
+
+/// Bytes of storage [`mv_model_load`] needs, alignment slack included.
+#[no_mangle]
+pub extern "C" fn mv_model_storage_size() -> usize {
+    size_of::<MvModel>() + align_of::<MvModel>() - 1
+}
+
+/// Checks the blob and places a model over it in `storage`; on success
+/// `*model` points at it. The blob must stay unchanged and in place while
+/// the model is used; the model needs no freeing (it owns no memory).
+///
+/// # Safety
+/// `blob` must point at `blob_len` readable bytes, `storage` at `storage_len`
+/// writable bytes, and `model` at a writable pointer; the blob and the storage
+/// must outlive every use of `*model`.
+#[no_mangle]
+pub unsafe extern "C" fn mv_model_load(
+    blob: *const u8,
+    blob_len: usize,
+    storage: *mut u8,
+    storage_len: usize,
+    model: *mut *const MvModel,
+) -> MvStatus {
+    if blob.is_null() || storage.is_null() || model.is_null() {
+        return MvStatus::NullPointer;
+    }
+    if storage_len < mv_model_storage_size() {
+        return MvStatus::StorageTooSmall;
+    }
+    // SAFETY: the caller guarantees `blob_len` readable bytes that outlive
+    // the model, so borrowing them for the model's whole life is sound.
+    let bytes: &'static [u8] = unsafe { core::slice::from_raw_parts(blob, blob_len) };
+    let loaded = match Model::from_bytes(bytes) {
+        Ok(loaded) => loaded,
+        Err(error) => return MvStatus::from(&error),
+    };
+    let offset = storage.align_offset(align_of::<MvModel>());
+    if offset > storage_len - size_of::<MvModel>() {
+        return MvStatus::StorageTooSmall;
+    }
+    // SAFETY: `offset + size_of::<MvModel>() <= storage_len` (checked above),
+    // so the aligned slot lies inside the caller's writable storage.
+    let slot = unsafe { storage.add(offset) }.cast::<MvModel>();
+    // SAFETY: `slot` is aligned for MvModel and writable; `model` is a
+    // writable pointer (caller's contract).
+    unsafe {
+        slot.write(MvModel { model: loaded });
+        model.write(slot);
+    }
+    MvStatus::Ok
+}
+
+/// Bytes of scratch every network of the model runs in.
+///
+/// # Safety
+/// `model` must be null or a model from [`mv_model_load`] still in place.
+#[no_mangle]
+pub unsafe extern "C" fn mv_model_scratch_size(model: *const MvModel) -> usize {
+    // SAFETY: null or a live model (caller's contract).
+    match unsafe { model.as_ref() } {
+        Some(model) => model.model.scratch_len(),
+        None => 0,
+    }
+}
+
+/// Runs network `name` on `input` (its input 0) and copies its output
+/// `output_index` into `output`, whose length must match.
+///
+/// # Safety
+/// `model` must be a model from [`mv_model_load`] still in place, `name` a
+/// NUL-terminated string, `input` `input_len` readable floats, `scratch`
+/// `scratch_len` writable bytes and `output` `output_len` writable floats.
+#[no_mangle]
+#[allow(clippy::too_many_arguments)]
+pub unsafe extern "C" fn mv_network_run(
+    model: *const MvModel,
+    name: *const c_char,
+    input: *const f32,
+    input_len: usize,
+    scratch: *mut u8,
+    scratch_len: usize,
+    output_index: usize,
+    output: *mut f32,
+    output_len: usize,
+) -> MvStatus {
+    if model.is_null() || name.is_null() || input.is_null() || scratch.is_null() || output.is_null()
+    {
+        return MvStatus::NullPointer;
+    }
+    // SAFETY: all pointers are non-null and, by the caller's contract, valid
+    // for the lengths given; the slices do not outlive this call.
+    let (model, name, input, scratch, output) = unsafe {
+        (
+            &*model,
+            CStr::from_ptr(name),
+            core::slice::from_raw_parts(input, input_len),
+            core::slice::from_raw_parts_mut(scratch, scratch_len),
+            core::slice::from_raw_parts_mut(output, output_len),
+        )
+    };
+    let Ok(name) = name.to_str() else {
+        return MvStatus::BadName;
+    };
+    match run(&model.model, name, input, scratch, output_index, output) {
+        Ok(()) => MvStatus::Ok,
+        Err(error) => MvStatus::from(&error),
+    }
+}
+
+fn run(
+    model: &Model<'_>,
+    name: &str,
+    input: &[f32],
+    scratch: &mut [u8],
+    output_index: usize,
+    output: &mut [f32],
+) -> Result<(), Error> {
+    let network = model.network(name)?;
+    let mut executor = network.executor(scratch)?;
+    executor.set_input(0, input)?;
+    executor.run()?;
+    executor.read_output(output_index, output)
+}
+
+#[cfg(target_os = "none")]
+#[panic_handler]
+fn halt(_: &core::panic::PanicInfo) -> ! {
+    // The runtime never panics on any blob or input (its no-panic lints);
+    // should it anyway, stopping is all a C host can be offered.
+    loop {}
+}

@@ -1,0 +1,107 @@
+//! The C ABI from C: `runtime/capi/examples/run_network.c`, built with gcc
+//! against the host static library, reproduces the Rust runtime's outputs
+//! bit for bit on the firmware's golden blob, and reports a damaged blob by
+//! its status message.
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use microvalue_runtime::Model;
+
+fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// Builds the static library in this test's profile and target directory and
+/// links the C example against it.
+fn c_example() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let profile_dir = exe.parent().and_then(Path::parent).unwrap().to_owned();
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let mut build = Command::new(cargo);
+    build
+        .current_dir(workspace())
+        .args(["build", "-p", "microvalue-capi"]);
+    if profile_dir.ends_with("release") {
+        build.arg("--release");
+    }
+    let status = build.status().unwrap();
+    assert!(status.success(), "cargo build -p microvalue-capi failed");
+    let out = profile_dir.join("capi-run-network");
+    let capi = workspace().join("runtime/capi");
+    let output = Command::new("gcc")
+        .args(["-std=c11", "-Wall", "-Wextra", "-Werror", "-I"])
+        .arg(capi.join("include"))
+        .arg(capi.join("examples/run_network.c"))
+        .arg(profile_dir.join("libmicrovalue_capi.a"))
+        .args(["-lpthread", "-ldl", "-lm", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "gcc: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    out
+}
+
+#[test]
+fn c_example_reproduces_the_runtime_and_reports_bad_blobs() {
+    let blob_path = workspace().join("runtime/firmware/golden/mixed.mvb");
+    let blob = std::fs::read(&blob_path).unwrap();
+    let model = Model::from_bytes(&blob).unwrap();
+    let input = [0.1f32, -0.4, 0.0, 1.2, 0.3, -0.9, 0.5];
+    let example = c_example();
+    let mut scratch = vec![0u8; model.scratch_len()];
+    for name in ["mix-f32", "mix-w8", "mix-w8a8"] {
+        let network = model.network(name).unwrap();
+        for port in 0..network.output_count() {
+            let len = network.output_len(port).unwrap();
+            let mut golden = vec![0.0f32; len];
+            let mut executor = network.executor(&mut scratch).unwrap();
+            executor.set_input(0, &input).unwrap();
+            executor.run().unwrap();
+            executor.read_output(port, &mut golden).unwrap();
+
+            let output = Command::new(&example)
+                .arg(&blob_path)
+                .arg(name)
+                .arg(port.to_string())
+                .arg(len.to_string())
+                .args(input.map(|v| v.to_string()))
+                .output()
+                .unwrap();
+            let stdout = String::from_utf8_lossy(&output.stdout);
+            assert!(
+                output.status.success(),
+                "{name}: {}",
+                String::from_utf8_lossy(&output.stderr)
+            );
+            let from_c: Vec<u32> = stdout
+                .lines()
+                .map(|line| u32::from_str_radix(line, 16).unwrap())
+                .collect();
+            let expected: Vec<u32> = golden.iter().map(|v| v.to_bits()).collect();
+            assert_eq!(from_c, expected, "{name} output {port}");
+        }
+    }
+
+    let mut damaged = blob.clone();
+    let last = damaged.len() - 1;
+    damaged[last] ^= 0x40;
+    let damaged_path =
+        std::env::temp_dir().join(format!("capi-damaged-{}.mvb", std::process::id()));
+    std::fs::write(&damaged_path, &damaged).unwrap();
+    let output = Command::new(&example)
+        .arg(&damaged_path)
+        .args(["mix-f32", "0", "1", "0.5"])
+        .output()
+        .unwrap();
+    std::fs::remove_file(&damaged_path).unwrap();
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("blob checksum mismatch") && stderr.contains("status 14"),
+        "{stderr}"
+    );
+}
