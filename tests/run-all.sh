@@ -17,6 +17,9 @@ cargo build -p microvalue-runtime --target thumbv7em-none-eabihf
 cargo build -p microvalue-runtime --target thumbv6m-none-eabi
 cargo clippy -p microvalue-runtime --lib --target thumbv7em-none-eabihf -- -D warnings
 
+echo "== C ABI static library on bare metal (Cortex-M4F)"
+cargo build -p microvalue-capi --release --target thumbv7em-none-eabihf
+
 echo "== firmware (thumbv7em-none-eabihf, qemu mps2-an386)"
 (cd runtime/firmware && cargo build --release --target-dir target)
 

@@ -1,19 +1,23 @@
-//! The C ABI from C: `runtime/capi/examples/run_network.c`, built with gcc
-//! against the host static library, reproduces the Rust runtime's outputs
-//! bit for bit on the firmware's golden blob, and reports a damaged blob by
+//! The C ABI from C: the examples in `runtime/capi/examples/`, built with gcc
+//! against the host static library, reproduce the Rust runtime bit for bit:
+//! `run_network.c` the outputs of the firmware's golden blob, `act.c` the
+//! actions of a WVF controller blob; a damaged blob is reported by
 //! its status message.
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use microvalue_runtime::control::{Controller, Objective, WvfController};
+use microvalue_runtime::task::TaskExpr;
 use microvalue_runtime::Model;
+use microvalue_tests::controller_blobs::{Mode, WvfTwin};
 
 fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
 /// Builds the static library in this test's profile and target directory and
-/// links the C example against it.
-fn c_example() -> PathBuf {
+/// links the C example `name` against it.
+fn c_example(name: &str) -> PathBuf {
     let exe = std::env::current_exe().unwrap();
     let profile_dir = exe.parent().and_then(Path::parent).unwrap().to_owned();
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
@@ -26,12 +30,12 @@ fn c_example() -> PathBuf {
     }
     let status = build.status().unwrap();
     assert!(status.success(), "cargo build -p microvalue-capi failed");
-    let out = profile_dir.join("capi-run-network");
+    let out = profile_dir.join(format!("capi-{name}"));
     let capi = workspace().join("runtime/capi");
     let output = Command::new("gcc")
         .args(["-std=c11", "-Wall", "-Wextra", "-Werror", "-I"])
         .arg(capi.join("include"))
-        .arg(capi.join("examples/run_network.c"))
+        .arg(capi.join(format!("examples/{name}.c")))
         .arg(profile_dir.join("libmicrovalue_capi.a"))
         .args(["-lpthread", "-ldl", "-lm", "-o"])
         .arg(&out)
@@ -51,7 +55,7 @@ fn c_example_reproduces_the_runtime_and_reports_bad_blobs() {
     let blob = std::fs::read(&blob_path).unwrap();
     let model = Model::from_bytes(&blob).unwrap();
     let input = [0.1f32, -0.4, 0.0, 1.2, 0.3, -0.9, 0.5];
-    let example = c_example();
+    let example = c_example("run_network");
     let mut scratch = vec![0u8; model.scratch_len()];
     for name in ["mix-f32", "mix-w8", "mix-w8a8"] {
         let network = model.network(name).unwrap();
@@ -103,5 +107,78 @@ fn c_example_reproduces_the_runtime_and_reports_bad_blobs() {
     assert!(
         stderr.contains("blob checksum mismatch") && stderr.contains("status 14"),
         "{stderr}"
+    );
+}
+
+fn bits(action: &microvalue_runtime::control::Action) -> Vec<String> {
+    let mut lines = vec![action.index.to_string()];
+    lines.extend(
+        action
+            .vector
+            .iter()
+            .chain([&action.value])
+            .map(|v| format!("{:08x}", v.to_bits())),
+    );
+    lines
+}
+
+/// Runs `act.c` on `blob` and returns its stdout lines.
+fn act_in_c(
+    example: &Path,
+    blob: &[u8],
+    seed: u64,
+    objective: &[&str],
+    obs: &[f32],
+) -> Vec<String> {
+    let path = std::env::temp_dir().join(format!("capi-act-{}-{seed}.mvb", std::process::id()));
+    std::fs::write(&path, blob).unwrap();
+    let output = Command::new(example)
+        .arg(&path)
+        .arg(seed.to_string())
+        .args(objective)
+        .args(obs.iter().map(|v| v.to_string()))
+        .output()
+        .unwrap();
+    std::fs::remove_file(&path).unwrap();
+    assert!(
+        output.status.success(),
+        "{objective:?}, seed {seed}: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    String::from_utf8_lossy(&output.stdout)
+        .lines()
+        .map(str::to_owned)
+        .collect()
+}
+
+#[test]
+fn c_example_acts_as_the_runtime_controllers() {
+    let example = c_example("act");
+    let observation = [0.05f32, -0.02, 0.12, 0.1, 0.0, -0.1];
+
+    let wvf = WvfTwin::regions(1, &[8], Some(0.3)).blob(Mode::W8A8);
+    let model = Model::from_bytes(&wvf).unwrap();
+    let mut scratch = vec![0u8; microvalue_runtime::control::required_scratch(&model).unwrap()];
+    let task = TaskExpr::parse("A|!B").unwrap();
+    let mut controller = WvfController::new(&model, &mut scratch).unwrap();
+    let expected = bits(
+        &controller
+            .act(&observation, Objective::Task(&task), 0)
+            .unwrap(),
+    );
+    assert_eq!(
+        act_in_c(&example, &wvf, 0, &["task", "A|!B"], &observation),
+        expected
+    );
+    // The regions WVF has no reach head, so both objectives are tasks.
+    let other = TaskExpr::parse("(A|B)&!C").unwrap();
+    let expected = bits(
+        &controller
+            .act(&observation, Objective::Task(&other), 0)
+            .unwrap(),
+    );
+    assert_eq!(
+        act_in_c(&example, &wvf, 0, &["task", "(A|B)&!C"], &observation),
+        expected
     );
 }

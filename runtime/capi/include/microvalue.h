@@ -26,9 +26,17 @@ typedef enum MvStatus {
    */
   MV_STATUS_STORAGE_TOO_SMALL = 2,
   /**
-   * The network name is not UTF-8.
+   * The network name or task text is not UTF-8.
    */
   MV_STATUS_BAD_NAME = 3,
+  /**
+   * The task text does not parse as a task expression.
+   */
+  MV_STATUS_BAD_TASK = 4,
+  /**
+   * Neither or both of a goal and a task were given, or an unknown reward.
+   */
+  MV_STATUS_BAD_OBJECTIVE = 5,
   /**
    * The blob is shorter than its header says.
    */
@@ -82,15 +90,68 @@ typedef enum MvStatus {
    */
   MV_STATUS_NON_FINITE_OUTPUT = 25,
   /**
+   * The blob's controller section does not fit the call.
+   */
+  MV_STATUS_CONTROLLER_MISMATCH = 26,
+  /**
+   * The task names a region the blob does not have.
+   */
+  MV_STATUS_UNKNOWN_REGION = 27,
+  /**
+   * The controller lacks the bounds (SUP/INF heads) the task's negation needs.
+   */
+  MV_STATUS_NO_BOUNDS = 28,
+  /**
+   * The controller cannot pursue this kind of objective.
+   */
+  MV_STATUS_UNSUPPORTED_OBJECTIVE = 29,
+  /**
    * Any other runtime error (op ranges, controller descriptions).
    */
   MV_STATUS_OTHER = 99,
 } MvStatus;
 
 /**
+ * Which reward a DVF controller values its sampled futures with
+ * (a WVF controller ignores it).
+ */
+typedef enum MvReward {
+  /**
+   * Minus the distance to the goal or to the task's nearest region centre.
+   */
+  MV_REWARD_DENSE = 0,
+  /**
+   * 0 within 5 cm of the goal, else -1; task: 1 inside an accepted region.
+   */
+  MV_REWARD_SPARSE = 1,
+  /**
+   * The blob's learned reward network (goals only).
+   */
+  MV_REWARD_LEARNED = 2,
+} MvReward;
+
+/**
  * A loaded model (opaque to C), placed in caller storage by [`mv_model_load`].
  */
 typedef struct MvModel MvModel;
+
+/**
+ * The action a controller chose.
+ */
+typedef struct MvAction {
+  /**
+   * Index in the blob's action table.
+   */
+  size_t index;
+  /**
+   * The table's entry: tool displacement in action units.
+   */
+  float vector[3];
+  /**
+   * The value the choice maximised.
+   */
+  float value;
+} MvAction;
 
 #ifdef __cplusplus
 extern "C" {
@@ -149,6 +210,39 @@ enum MvStatus mv_network_run(const struct MvModel *model,
                              size_t output_index,
                              float *output,
                              size_t output_len);
+
+/**
+ * Bytes of scratch [`mv_act`] needs for the model's controller (0 when the
+ * model is null or has no controller).
+ *
+ * # Safety
+ * `model` must be null or a model from [`mv_model_load`] still in place.
+ */
+size_t mv_act_scratch_size(const struct MvModel *model);
+
+/**
+ * The action of the model's controller for `observation` and exactly one
+ * of `goal` (3 floats, world metres) and `task` (a NUL-terminated task
+ * expression such as `"A|B"`); `seed` seeds a DVF's noise, so one call is a
+ * pure function of its arguments; `reward` is an [`MvReward`] value. Each call starts an episode afresh: a DVF
+ * whose condition spans past observations sees only this one.
+ *
+ * # Safety
+ * `model` must be a model from [`mv_model_load`] still in place,
+ * `observation` `observation_len` readable floats, `goal` null or 3 readable
+ * floats, `task` null or a NUL-terminated string, `scratch` `scratch_len`
+ * writable bytes and `action` a writable [`MvAction`].
+ */
+enum MvStatus mv_act(const struct MvModel *model,
+                     const float *observation,
+                     size_t observation_len,
+                     const float *goal,
+                     const char *task,
+                     uint64_t seed,
+                     uint32_t reward,
+                     uint8_t *scratch,
+                     size_t scratch_len,
+                     struct MvAction *action);
 
 #ifdef __cplusplus
 }  // extern "C"

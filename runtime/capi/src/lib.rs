@@ -7,15 +7,20 @@
 //! returns an [`MvStatus`]; [`mv_status_message`] gives its text. The header
 //! `include/microvalue.h` is generated from this file by cbindgen.
 //!
-//! Acting (a controller's action for an observation and a task) follows once
-//! the runtime's controllers exist; for now the ABI loads models and runs
-//! their networks.
+//! [`mv_act`] runs the blob's controller (WVF or DVF) for one observation and
+//! a goal or a task text; [`mv_network_run`] runs any one network.
 #![cfg_attr(target_os = "none", no_std)]
 #![deny(missing_docs)]
+#![deny(unsafe_op_in_unsafe_fn, clippy::undocumented_unsafe_blocks)]
 
 use core::ffi::{c_char, CStr};
 use core::mem::{align_of, size_of};
 
+use microvalue_runtime::control::{
+    required_scratch, Controller, DvfController, DvfReward, Objective, WvfController,
+};
+use microvalue_runtime::format::ControllerDesc;
+use microvalue_runtime::task::TaskExpr;
 use microvalue_runtime::{Error, Model};
 
 /// A loaded model (opaque to C), placed in caller storage by [`mv_model_load`].
@@ -33,8 +38,12 @@ pub enum MvStatus {
     NullPointer = 1,
     /// The model storage is smaller than `mv_model_storage_size()`.
     StorageTooSmall = 2,
-    /// The network name is not UTF-8.
+    /// The network name or task text is not UTF-8.
     BadName = 3,
+    /// The task text does not parse as a task expression.
+    BadTask = 4,
+    /// Neither or both of a goal and a task were given, or an unknown reward.
+    BadObjective = 5,
     /// The blob is shorter than its header says.
     Truncated = 10,
     /// The blob is longer than its header says.
@@ -61,6 +70,14 @@ pub enum MvStatus {
     NonFiniteInput = 24,
     /// A computed output is NaN or infinite.
     NonFiniteOutput = 25,
+    /// The blob's controller section does not fit the call.
+    ControllerMismatch = 26,
+    /// The task names a region the blob does not have.
+    UnknownRegion = 27,
+    /// The controller lacks the bounds (SUP/INF heads) the task's negation needs.
+    NoBounds = 28,
+    /// The controller cannot pursue this kind of objective.
+    UnsupportedObjective = 29,
     /// Any other runtime error (op ranges, controller descriptions).
     Other = 99,
 }
@@ -81,6 +98,10 @@ impl From<&Error> for MvStatus {
             Error::ScratchTooSmall { .. } => Self::ScratchTooSmall,
             Error::NonFiniteInput { .. } => Self::NonFiniteInput,
             Error::NonFiniteOutput { .. } => Self::NonFiniteOutput,
+            Error::ControllerMismatch => Self::ControllerMismatch,
+            Error::UnknownRegion { .. } => Self::UnknownRegion,
+            Error::NoBounds => Self::NoBounds,
+            Error::UnsupportedObjective => Self::UnsupportedObjective,
             _ => Self::Other,
         }
     }
@@ -94,7 +115,9 @@ pub extern "C" fn mv_status_message(code: i32) -> *const c_char {
         0 => c"ok",
         1 => c"a pointer argument is null",
         2 => c"model storage is smaller than mv_model_storage_size()",
-        3 => c"network name is not UTF-8",
+        3 => c"network name or task text is not UTF-8",
+        4 => c"task text is not a task expression",
+        5 => c"give exactly one of a goal and a task, and a known MvReward",
         10 => c"blob is truncated",
         11 => c"blob is longer than its header says",
         12 => c"not a model blob (bad magic)",
@@ -108,6 +131,10 @@ pub extern "C" fn mv_status_message(code: i32) -> *const c_char {
         23 => c"scratch buffer is smaller than mv_model_scratch_size()",
         24 => c"input value is NaN or infinite",
         25 => c"computed output is NaN or infinite",
+        26 => c"the blob's controller does not fit the call",
+        27 => c"the task names a region the blob does not have",
+        28 => c"the controller lacks the bounds a negated task needs",
+        29 => c"the controller cannot pursue this objective",
         99 => c"runtime error",
         _ => c"unknown status code",
     };
@@ -219,6 +246,142 @@ pub unsafe extern "C" fn mv_network_run(
     match run(&model.model, name, input, scratch, output_index, output) {
         Ok(()) => MvStatus::Ok,
         Err(error) => MvStatus::from(&error),
+    }
+}
+
+/// Which reward a DVF controller values its sampled futures with
+/// (a WVF controller ignores it).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MvReward {
+    /// Minus the distance to the goal or to the task's nearest region centre.
+    Dense = 0,
+    /// 0 within 5 cm of the goal, else -1; task: 1 inside an accepted region.
+    Sparse = 1,
+    /// The blob's learned reward network (goals only).
+    Learned = 2,
+}
+
+/// The action a controller chose.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MvAction {
+    /// Index in the blob's action table.
+    pub index: usize,
+    /// The table's entry: tool displacement in action units.
+    pub vector: [f32; 3],
+    /// The value the choice maximised.
+    pub value: f32,
+}
+
+/// Bytes of scratch [`mv_act`] needs for the model's controller (0 when the
+/// model is null or has no controller).
+///
+/// # Safety
+/// `model` must be null or a model from [`mv_model_load`] still in place.
+#[no_mangle]
+pub unsafe extern "C" fn mv_act_scratch_size(model: *const MvModel) -> usize {
+    // SAFETY: null or a live model (caller's contract).
+    match unsafe { model.as_ref() } {
+        Some(model) => required_scratch(&model.model).unwrap_or(0),
+        None => 0,
+    }
+}
+
+/// The action of the model's controller for `observation` and exactly one
+/// of `goal` (3 floats, world metres) and `task` (a NUL-terminated task
+/// expression such as `"A|B"`); `seed` seeds a DVF's noise, so one call is a
+/// pure function of its arguments; `reward` is an [`MvReward`] value. Each call starts an episode afresh: a DVF
+/// whose condition spans past observations sees only this one.
+///
+/// # Safety
+/// `model` must be a model from [`mv_model_load`] still in place,
+/// `observation` `observation_len` readable floats, `goal` null or 3 readable
+/// floats, `task` null or a NUL-terminated string, `scratch` `scratch_len`
+/// writable bytes and `action` a writable [`MvAction`].
+#[no_mangle]
+#[allow(clippy::too_many_arguments)]
+pub unsafe extern "C" fn mv_act(
+    model: *const MvModel,
+    observation: *const f32,
+    observation_len: usize,
+    goal: *const f32,
+    task: *const c_char,
+    seed: u64,
+    reward: u32,
+    scratch: *mut u8,
+    scratch_len: usize,
+    action: *mut MvAction,
+) -> MvStatus {
+    if model.is_null() || observation.is_null() || scratch.is_null() || action.is_null() {
+        return MvStatus::NullPointer;
+    }
+    // SAFETY: the pointers are non-null and, by the caller's contract, valid
+    // for the lengths given; the borrows end with this call.
+    let (model, observation, scratch) = unsafe {
+        (
+            &*model,
+            core::slice::from_raw_parts(observation, observation_len),
+            core::slice::from_raw_parts_mut(scratch, scratch_len),
+        )
+    };
+    let parsed;
+    let objective = match (goal.is_null(), task.is_null()) {
+        // SAFETY: a non-null goal points at 3 readable floats (contract).
+        (false, true) => Objective::Goal(unsafe { goal.cast::<[f32; 3]>().read_unaligned() }),
+        (true, false) => {
+            // SAFETY: a non-null task is NUL-terminated (contract).
+            let Ok(text) = unsafe { CStr::from_ptr(task) }.to_str() else {
+                return MvStatus::BadName;
+            };
+            let Ok(expr) = TaskExpr::parse(text) else {
+                return MvStatus::BadTask;
+            };
+            parsed = expr;
+            Objective::Task(&parsed)
+        }
+        _ => return MvStatus::BadObjective,
+    };
+    // An integer, not the enum: C may pass any value, and an out-of-range
+    // enum would be undefined behaviour on the Rust side.
+    let reward = match reward {
+        r if r == MvReward::Dense as u32 => DvfReward::Dense,
+        r if r == MvReward::Sparse as u32 => DvfReward::Sparse,
+        r if r == MvReward::Learned as u32 => DvfReward::Learned,
+        _ => return MvStatus::BadObjective,
+    };
+    match act(&model.model, observation, objective, seed, reward, scratch) {
+        Ok(chosen) => {
+            // SAFETY: `action` is a writable MvAction (contract).
+            unsafe {
+                action.write(MvAction {
+                    index: chosen.index,
+                    vector: chosen.vector,
+                    value: chosen.value,
+                });
+            }
+            MvStatus::Ok
+        }
+        Err(error) => MvStatus::from(&error),
+    }
+}
+
+fn act(
+    model: &Model<'_>,
+    observation: &[f32],
+    objective: Objective<'_>,
+    seed: u64,
+    reward: DvfReward,
+    scratch: &mut [u8],
+) -> Result<microvalue_runtime::control::Action, Error> {
+    match model.controller() {
+        ControllerDesc::Wvf(_) => {
+            WvfController::new(model, scratch)?.act(observation, objective, seed)
+        }
+        ControllerDesc::Dvf(_) => {
+            DvfController::new(model, scratch, reward)?.act(observation, objective, seed)
+        }
+        ControllerDesc::None => Err(Error::ControllerMismatch),
     }
 }
 
