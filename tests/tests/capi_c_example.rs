@@ -159,26 +159,14 @@ fn c_example_acts_as_the_runtime_controllers() {
     let wvf = WvfTwin::regions(1, &[8], Some(0.3)).blob(Mode::W8A8);
     let model = Model::from_bytes(&wvf).unwrap();
     let mut scratch = vec![0u8; microvalue_runtime::control::required_scratch(&model).unwrap()];
-    let task = TaskExpr::parse("A|!B").unwrap();
     let mut controller = WvfController::new(&model, &mut scratch).unwrap();
-    let expected = bits(
-        &controller
+    // The regions WVF has no reach head, so the objectives are tasks.
+    for text in ["A|!B", "(A|B)&!C"] {
+        let task = TaskExpr::parse(text).unwrap();
+        let action = controller
             .act(&observation, Objective::Task(&task), 0)
-            .unwrap(),
-    );
-    assert_eq!(
-        act_in_c(&example, &wvf, 0, &["task", "A|!B"], &observation),
-        expected
-    );
-    // The regions WVF has no reach head, so both objectives are tasks.
-    let other = TaskExpr::parse("(A|B)&!C").unwrap();
-    let expected = bits(
-        &controller
-            .act(&observation, Objective::Task(&other), 0)
-            .unwrap(),
-    );
-    assert_eq!(
-        act_in_c(&example, &wvf, 0, &["task", "(A|B)&!C"], &observation),
-        expected
-    );
+            .unwrap();
+        let from_c = act_in_c(&example, &wvf, 0, &["task", text], &observation);
+        assert_eq!(from_c, bits(&action), "{text}");
+    }
 }

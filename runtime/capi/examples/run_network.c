@@ -4,37 +4,19 @@
  *   run_network BLOB NETWORK OUTPUT_INDEX OUTPUT_LEN INPUT...
  *
  * Storage and scratch are static buffers: the library allocates nothing. */
-#include <stdint.h>
-#include <stdio.h>
 #include <stdlib.h>
-#include <string.h>
 
-#include "microvalue.h"
+#include "load_model.h"
 
-static uint8_t blob[1 << 20];
-static _Alignas(16) uint8_t storage[16384];
 static _Alignas(16) uint8_t scratch[1 << 16];
 static float input[1024];
 static float output[1024];
-
-static int fail(const char *what, MvStatus status) {
-  fprintf(stderr, "%s: %s (status %d)\n", what, mv_status_message(status), (int)status);
-  return 1;
-}
 
 int main(int argc, char **argv) {
   if (argc < 5) {
     fprintf(stderr, "usage: %s BLOB NETWORK OUTPUT_INDEX OUTPUT_LEN INPUT...\n", argv[0]);
     return 2;
   }
-  FILE *file = fopen(argv[1], "rb");
-  if (file == NULL) {
-    perror(argv[1]);
-    return 2;
-  }
-  size_t blob_len = fread(blob, 1, sizeof blob, file);
-  fclose(file);
-
   size_t output_index = strtoul(argv[3], NULL, 10);
   size_t output_len = strtoul(argv[4], NULL, 10);
   size_t input_len = (size_t)(argc - 5);
@@ -47,26 +29,21 @@ int main(int argc, char **argv) {
     input[i] = strtof(argv[5 + i], NULL);
   }
 
-  if (mv_model_storage_size() > sizeof storage) {
-    return fail("storage", MV_STATUS_STORAGE_TOO_SMALL);
-  }
   const MvModel *model = NULL;
-  MvStatus status = mv_model_load(blob, blob_len, storage, sizeof storage, &model);
-  if (status != MV_STATUS_OK) {
-    return fail("loading the blob", status);
+  int loaded = load_model(argv[1], &model);
+  if (loaded != 0) {
+    return loaded;
   }
   if (mv_model_scratch_size(model) > sizeof scratch) {
     return fail("scratch", MV_STATUS_SCRATCH_TOO_SMALL);
   }
-  status = mv_network_run(model, argv[2], input, input_len, scratch, sizeof scratch,
+  MvStatus status = mv_network_run(model, argv[2], input, input_len, scratch, sizeof scratch,
                           output_index, output, output_len);
   if (status != MV_STATUS_OK) {
     return fail("running the network", status);
   }
   for (size_t i = 0; i < output_len; i++) {
-    uint32_t bits;
-    memcpy(&bits, &output[i], sizeof bits);
-    printf("%08x\n", (unsigned)bits);
+    printf("%08x\n", bits(output[i]));
   }
   return 0;
 }
