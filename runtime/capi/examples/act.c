@@ -1,0 +1,65 @@
+/* Acts with the controller of a model blob through the microvalue C ABI and
+ * prints the action: its index, then the bit patterns of its vector and value.
+ *
+ *   act BLOB SEED goal X Y Z OBSERVATION...
+ *   act BLOB SEED task EXPRESSION OBSERVATION...
+ *
+ * Storage and scratch are static buffers: the library allocates nothing. */
+#include <stdlib.h>
+
+#include "load_model.h"
+
+static _Alignas(16) uint8_t scratch[1 << 18];
+static float observation[256];
+
+int main(int argc, char **argv) {
+  if (argc < 5) {
+    fprintf(stderr, "usage: %s BLOB SEED (goal X Y Z | task EXPR) OBSERVATION...\n", argv[0]);
+    return 2;
+  }
+  uint64_t seed = strtoull(argv[2], NULL, 10);
+
+  float goal[3];
+  const float *goal_arg = NULL;
+  const char *task = NULL;
+  int next;
+  if (strcmp(argv[3], "goal") == 0 && argc >= 7) {
+    for (int k = 0; k < 3; k++) {
+      goal[k] = strtof(argv[4 + k], NULL);
+    }
+    goal_arg = goal;
+    next = 7;
+  } else if (strcmp(argv[3], "task") == 0) {
+    task = argv[4];
+    next = 5;
+  } else {
+    fprintf(stderr, "expected goal X Y Z or task EXPR\n");
+    return 2;
+  }
+  size_t observation_len = (size_t)(argc - next);
+  if (observation_len > sizeof observation / sizeof observation[0]) {
+    fprintf(stderr, "observation too long\n");
+    return 2;
+  }
+  for (size_t i = 0; i < observation_len; i++) {
+    observation[i] = strtof(argv[next + (int)i], NULL);
+  }
+
+  const MvModel *model = NULL;
+  int loaded = load_model(argv[1], &model);
+  if (loaded != 0) {
+    return loaded;
+  }
+  if (mv_act_scratch_size(model) > sizeof scratch) {
+    return fail("scratch", MV_STATUS_SCRATCH_TOO_SMALL);
+  }
+  MvAction action;
+  MvStatus status = mv_act(model, observation, observation_len, goal_arg, task, seed, MV_REWARD_DENSE,
+                  scratch, sizeof scratch, &action);
+  if (status != MV_STATUS_OK) {
+    return fail("acting", status);
+  }
+  printf("%zu\n%08x\n%08x\n%08x\n%08x\n", action.index, bits(action.vector[0]),
+         bits(action.vector[1]), bits(action.vector[2]), bits(action.value));
+  return 0;
+}
