@@ -8,6 +8,7 @@
 //! * [`collect`]: datasets from behaviour policies, parallel and thread-count independent;
 //! * [`evaluate`]: success rates with confidence intervals;
 //! * [`wvf_controller`]: a trained World Value Function as a controller;
+//! * [`model_controller`]: a model blob as a controller, through the runtime's controllers;
 //! * [`train_wvf`]: `microvalue train wvf`;
 //! * [`dvf`]: the Diffusion Value Function's commands, controller and measurements.
 #![deny(missing_docs)]
@@ -18,6 +19,7 @@ pub mod controller;
 pub mod dvf;
 pub mod env;
 pub mod evaluate;
+pub mod model_controller;
 pub mod panda;
 pub mod plot;
 pub mod scenario;

@@ -27,6 +27,12 @@ enum Command {
     /// Measure and evaluate a trained Diffusion Value Function.
     #[command(subcommand)]
     Dvf(Dvf),
+    /// Export a trained checkpoint as a model blob (f32, w8 or w8a8) with a report.
+    Export(cli::export::ExportArgs),
+    /// Describe a model blob: header, networks, sizes, scratch, sampler, controller.
+    Inspect(cli::inspect::InspectArgs),
+    /// Act with a model blob: one JSON observation per stdin line, one JSON action per line.
+    Act(cli::act::ActArgs),
 }
 
 /// The offline learners.
@@ -56,5 +62,8 @@ fn main() -> anyhow::Result<()> {
         Command::Train(Train::Dvf(args)) => dvf::train_cmd::run(&args),
         Command::Dvf(Dvf::Measure(args)) => dvf::measure::run(&args),
         Command::Dvf(Dvf::Eval(args)) => dvf::eval_cmd::run(&args).map(|_| ()),
+        Command::Export(args) => cli::export::run(&args),
+        Command::Inspect(args) => cli::inspect::run(&args),
+        Command::Act(args) => cli::act::run(&args),
     }
 }

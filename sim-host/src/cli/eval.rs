@@ -7,6 +7,7 @@ use microvalue_runtime::task::TaskExpr;
 use microvalue_sim::controller::{ControllerKind, TaskSpec};
 use microvalue_sim::env::{EnvConfig, ReachEnv};
 use microvalue_sim::evaluate::{evaluate, EvalReport};
+use microvalue_sim::model_controller::evaluate_blob;
 use microvalue_sim::scenario::Scenario;
 use microvalue_sim::wvf_controller::WvfController;
 
@@ -21,6 +22,12 @@ pub struct EvalArgs {
     /// Evaluate a trained WVF checkpoint directory (`microvalue train wvf --out DIR`) instead.
     #[arg(long, conflicts_with = "controller")]
     checkpoint: Option<PathBuf>,
+    /// Evaluate a model blob (`microvalue export --out BLOB`) with the runtime's controller.
+    #[arg(long, conflicts_with_all = ["controller", "checkpoint"])]
+    model: Option<PathBuf>,
+    /// DVF blobs: the reward futures are valued with.
+    #[arg(long, value_enum, default_value_t = super::RewardArg::Dense)]
+    reward: super::RewardArg,
     #[command(flatten)]
     scenario: ScenarioArgs,
     /// Task over region names for multi-goal scenarios, e.g. "A", "A|B", "!(A&B)", "{A,B}&{B,C}".
@@ -73,8 +80,23 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     let scenario = args.scenario.scenario()?;
     let task = task_spec(&scenario, args.task.as_ref())?;
     let config = EnvConfig::default();
-    let (name, outcomes) = match &args.checkpoint {
-        Some(dir) => {
+    let (name, outcomes) = match (&args.model, &args.checkpoint) {
+        (Some(path), _) => {
+            let blob =
+                std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+            let outcomes = evaluate_blob(
+                &blob,
+                args.reward.into(),
+                &config,
+                &scenario,
+                &task,
+                args.episodes,
+                args.seed,
+            )
+            .with_context(|| format!("model {}", path.display()))?;
+            (format!("blob:{}", path.display()), outcomes)
+        }
+        (None, Some(dir)) => {
             let mut wvf = WvfController::load(dir)
                 .with_context(|| format!("cannot load WVF checkpoint {}", dir.display()))?;
             let mut probe_env = ReachEnv::new(config.clone(), scenario.clone());
@@ -92,7 +114,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
             );
             (format!("wvf:{}", dir.display()), outcomes)
         }
-        None => {
+        (None, None) => {
             let kind = args.controller;
             let outcomes = evaluate(
                 &config,

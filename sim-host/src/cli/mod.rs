@@ -2,9 +2,12 @@
 use clap::Args;
 use microvalue_sim::scenario::Scenario;
 
+pub mod act;
 pub mod collect;
 pub mod demo;
 pub mod eval;
+pub mod export;
+pub mod inspect;
 
 /// The scenario options shared by subcommands that run the simulation.
 #[derive(Args, Debug, Clone)]
@@ -21,5 +24,26 @@ impl ScenarioArgs {
     /// The scenario these options name.
     pub fn scenario(&self) -> anyhow::Result<Scenario> {
         Ok(Scenario::by_name(&self.scenario, self.layout_seed)?)
+    }
+}
+
+/// How a DVF blob values sampled futures (`eval --model`, `act`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum RewardArg {
+    /// Reach: `-||x - g||`; regions: minus the distance to the nearest region of the task.
+    Dense,
+    /// Reach: 0 within 5 cm of the goal, else -1; regions: the task's region indicator.
+    Sparse,
+    /// The blob's learned reward network (reach).
+    Learned,
+}
+
+impl From<RewardArg> for microvalue_runtime::control::DvfReward {
+    fn from(arg: RewardArg) -> Self {
+        match arg {
+            RewardArg::Dense => Self::Dense,
+            RewardArg::Sparse => Self::Sparse,
+            RewardArg::Learned => Self::Learned,
+        }
     }
 }

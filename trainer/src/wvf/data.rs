@@ -439,7 +439,9 @@ pub fn distance(a: &[f32; GOAL_DIM], b: &[f32; GOAL_DIM]) -> f32 {
         .sqrt()
 }
 
-fn farthest_points(points: &[[f32; GOAL_DIM]], k: usize) -> Vec<[f32; GOAL_DIM]> {
+/// Up to `k` of `points`, each the farthest from those chosen before, starting with the first
+/// point (deterministic).
+pub fn farthest_points(points: &[[f32; GOAL_DIM]], k: usize) -> Vec<[f32; GOAL_DIM]> {
     let mut chosen: Vec<[f32; GOAL_DIM]> = Vec::new();
     let mut nearest = vec![f32::INFINITY; points.len()];
     while chosen.len() < k.min(points.len()) {

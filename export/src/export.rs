@@ -1,0 +1,444 @@
+//! From a checkpoint to a blob: the networks as graphs, their inputs for
+//! calibration and for the report, the blob in the chosen mode and its f32 twin,
+//! and the comparison of the two on held-out inputs.
+use microvalue_runtime::control::{required_scratch, DvfReward};
+use microvalue_runtime::format::{Head as BlobHead, Region as BlobRegion, SchedulePair};
+use microvalue_runtime::Model;
+use microvalue_trainer::dataset::{Dataset, Region, ACTION_DIM, GOAL_DIM, OBS_DIM};
+use microvalue_trainer::dvf::data::CONTEXT_STATES;
+use microvalue_trainer::dvf::sampler::ddim_step;
+use microvalue_trainer::dvf::schedule::DdimStep;
+use microvalue_trainer::wvf::Head;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::acting::agreement;
+use crate::blob::{BlobBuilder, BlobMetadata, ControllerSpec, DvfSpec, WvfSpec};
+use crate::goals::select_goals;
+use crate::graph::Graph;
+use crate::lower::{lower, Mode, Ranges};
+use crate::networks;
+use crate::probes::{spread, Probe, Probes};
+use crate::report::{compare_networks, ExportReport};
+use crate::source::{DvfSource, Source, WvfSource};
+use crate::vectors::GoldenVectors;
+use crate::{ExportError, Result};
+
+/// How to export.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExportOptions {
+    /// Quantisation mode.
+    pub mode: Mode,
+    /// Goal-set size of a WVF regions model.
+    pub goals: usize,
+    /// DVF: samples per action (N).
+    pub samples: u8,
+    /// DVF: fixed sampler steps (K).
+    pub sampler_steps: usize,
+    /// DVF: weight of the exploration bonus.
+    pub explore: f32,
+    /// Most probes of each kind (calibration, held out).
+    pub probes: usize,
+    /// Cases per network in the golden-vector file.
+    pub golden_cases: usize,
+    /// Held-out states the chosen-action agreement is measured on (0: skip).
+    pub agreement_states: usize,
+}
+
+impl Default for ExportOptions {
+    fn default() -> Self {
+        ExportOptions {
+            mode: Mode::F32,
+            goals: crate::goals::DEFAULT_GOALS,
+            samples: 8,
+            sampler_steps: 4,
+            explore: 0.0,
+            probes: 2000,
+            golden_cases: 3,
+            agreement_states: 200,
+        }
+    }
+}
+
+/// A written blob with its report and golden vectors.
+#[derive(Debug, Clone)]
+pub struct Exported {
+    /// The blob.
+    pub blob: Vec<u8>,
+    /// The blob of the same model in f32 (the reference of the report).
+    pub reference: Vec<u8>,
+    /// What the export measured.
+    pub report: ExportReport,
+    /// Inputs and the runtime's outputs for every network of `blob`.
+    pub golden: GoldenVectors,
+}
+
+/// Inputs of one network: cases, each one slice per input port.
+pub type Cases = Vec<Vec<Vec<f32>>>;
+
+/// Everything about a model the blob needs, before a mode is chosen.
+pub(crate) struct Plan {
+    pub graphs: Vec<Graph>,
+    pub calibration: Vec<Cases>,
+    pub held_out: Vec<Cases>,
+    pub metadata: BlobMetadata,
+    pub schedule: Vec<DdimStep>,
+    pub actions: Vec<[f32; ACTION_DIM]>,
+    pub goals: Vec<[f32; GOAL_DIM]>,
+    pub regions: Vec<Region>,
+    pub controller: ControllerPlan,
+}
+
+/// What the blob's controller section will say.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ControllerPlan {
+    /// A WVF: its heads, and BCQ's tau when it has a behaviour network.
+    Wvf {
+        /// Heads of `q`'s output, in order.
+        heads: Vec<Head>,
+        /// BCQ's threshold (with the behaviour network).
+        tau: Option<f32>,
+    },
+    /// A DVF.
+    Dvf {
+        /// Samples per action.
+        samples: u8,
+        /// World position of the unit cube's corner (-1, -1, -1).
+        position_low: [f32; GOAL_DIM],
+        /// World position of the corner (1, 1, 1).
+        position_high: [f32; GOAL_DIM],
+        /// Weight of the exploration bonus.
+        explore: f32,
+    },
+}
+
+/// The 27-entry action table of the DVF controller (the exporter's default table).
+pub fn table_actions() -> Vec<[f32; ACTION_DIM]> {
+    crate::blob::default_action_table()
+        .chunks_exact(ACTION_DIM)
+        .map(|a| [a[0], a[1], a[2]])
+        .collect()
+}
+
+fn digest_bytes(hex: &str) -> [u8; 32] {
+    let mut bytes = [0u8; 32];
+    let value = u32::from_str_radix(hex, 16).unwrap_or(0);
+    bytes[..4].copy_from_slice(&value.to_be_bytes());
+    bytes
+}
+
+fn metadata(gamma: f32, digest: &str, what: String) -> BlobMetadata {
+    BlobMetadata {
+        gamma,
+        observation_dim: OBS_DIM as u16,
+        action_dim: ACTION_DIM as u16,
+        goal_dim: GOAL_DIM as u16,
+        producer: format!("microvalue-export {} ({what})", env!("CARGO_PKG_VERSION")),
+        dataset_digest: digest_bytes(digest),
+    }
+}
+
+fn q_input(obs: &[f32; OBS_DIM], goal: &[f32; GOAL_DIM]) -> Vec<f32> {
+    let mut x = obs.to_vec();
+    x.extend_from_slice(goal);
+    x.extend((0..GOAL_DIM).map(|d| goal[d] - obs[d]));
+    x
+}
+
+fn wvf_plan(source: &WvfSource, probes: &Probes, options: &ExportOptions) -> Plan {
+    let info = &source.info;
+    let goals = select_goals(&info.goal_set, &info.regions, options.goals);
+    let mut graphs = vec![networks::q_graph(&source.q, &info.normaliser)];
+    if let Some((behaviour, _)) = &source.behaviour {
+        graphs.push(networks::behaviour_graph(behaviour, &info.normaliser));
+    }
+    let cases = |probes: &[Probe]| -> Vec<Cases> {
+        let q = probes
+            .iter()
+            .flat_map(|p| {
+                let own = [p.goal];
+                let goals = if goals.is_empty() {
+                    &own[..]
+                } else {
+                    &goals[..]
+                };
+                goals
+                    .iter()
+                    .map(|g| vec![q_input(p.observation(), g)])
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        let behaviour = probes
+            .iter()
+            .map(|p| vec![p.observation().to_vec()])
+            .collect();
+        vec![q, behaviour]
+    };
+    let what = format!("wvf {}", info.algo);
+    Plan {
+        calibration: cases(&probes.calibration),
+        held_out: cases(&probes.held_out),
+        graphs,
+        metadata: metadata(source.gamma, &source.dataset_digest, what),
+        schedule: Vec::new(),
+        actions: info.action_table.clone(),
+        goals,
+        regions: info.regions.clone(),
+        controller: ControllerPlan::Wvf {
+            heads: info.heads.clone(),
+            tau: source.behaviour.as_ref().map(|(_, tau)| *tau),
+        },
+    }
+}
+
+/// Inputs of the three DVF networks along f32 sampler trajectories: for each
+/// probe's condition, one seeded sample through every step of `schedule`.
+fn dvf_cases(graphs: &[Graph], schedule: &[DdimStep], probes: &[Probe], seed: u64) -> Vec<Cases> {
+    let [condition, timestep, denoiser] = graphs else {
+        return vec![Vec::new(); graphs.len()];
+    };
+    let timesteps: Cases = schedule
+        .iter()
+        .map(|s| vec![vec![s.timestep as f32]])
+        .collect();
+    let ht: Vec<Vec<f32>> = timesteps
+        .iter()
+        .map(|t| timestep.forward(&[&t[0]], |_| ()).remove(0))
+        .collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (mut conditions, mut passes) = (Vec::new(), Vec::new());
+    for probe in probes {
+        let c = networks::raw_condition(&probe.history, &probe.action);
+        let hc = condition.forward(&[&c], |_| ()).remove(0);
+        conditions.push(vec![c]);
+        let mut x: [f32; GOAL_DIM] = std::array::from_fn(|_| StandardNormal.sample(&mut rng));
+        for (step, ht) in schedule.iter().zip(&ht) {
+            let inputs = vec![x.to_vec(), hc.clone(), ht.clone()];
+            let e = denoiser
+                .forward(&[&inputs[0], &inputs[1], &inputs[2]], |_| ())
+                .remove(0);
+            passes.push(inputs);
+            x = ddim_step(x, [e[0], e[1], e[2]], step.abar, step.abar_prev);
+        }
+    }
+    vec![conditions, timesteps, passes]
+}
+
+fn dvf_plan(
+    source: &DvfSource,
+    probes: &Probes,
+    regions: Vec<Region>,
+    options: &ExportOptions,
+) -> Result<Plan> {
+    let model = &source.model;
+    let schedule = model
+        .schedule()
+        .ddim(options.sampler_steps)
+        .map_err(|e| ExportError::BadOption(e.to_string()))?
+        .steps()
+        .to_vec();
+    let graphs = vec![
+        networks::condition_graph(model),
+        networks::timestep_graph(model),
+        networks::denoiser_graph(model),
+    ];
+    if options.samples == 0 {
+        return Err(ExportError::BadOption(
+            "--samples must be at least 1".into(),
+        ));
+    }
+    Ok(Plan {
+        calibration: dvf_cases(&graphs, &schedule, &probes.calibration, 1),
+        held_out: dvf_cases(&graphs, &schedule, &probes.held_out, 2),
+        graphs,
+        metadata: metadata(model.gamma, &source.dataset_digest, "dvf".into()),
+        schedule,
+        actions: table_actions(),
+        goals: Vec::new(),
+        regions,
+        controller: ControllerPlan::Dvf {
+            samples: options.samples,
+            position_low: model.normaliser.low,
+            position_high: model.normaliser.high,
+            explore: options.explore,
+        },
+    })
+}
+
+/// Activation ranges of every graph on its calibration cases.
+fn calibrate(graphs: &[Graph], cases: &[Cases]) -> Vec<Ranges> {
+    graphs
+        .iter()
+        .zip(cases)
+        .map(|(graph, cases)| {
+            let mut ranges = Ranges::default();
+            for case in cases {
+                let inputs: Vec<&[f32]> = case.iter().map(Vec::as_slice).collect();
+                graph.forward(&inputs, |tap| {
+                    ranges.observe(tap.layer, tap.input, tap.output)
+                });
+            }
+            ranges
+        })
+        .collect()
+}
+
+fn blob_region(region: &Region) -> Result<BlobRegion> {
+    let name = u8::try_from(region.name)
+        .ok()
+        .filter(u8::is_ascii_alphabetic)
+        .ok_or_else(|| {
+            ExportError::BadOption(format!(
+                "region name {:?} is not an ASCII letter",
+                region.name
+            ))
+        })?;
+    Ok(BlobRegion {
+        name,
+        centre: region.centre,
+        radius: region.radius,
+    })
+}
+
+fn blob_head(head: &Head) -> Result<BlobHead> {
+    Ok(match *head {
+        Head::Reach => BlobHead::Reach,
+        Head::Sup => BlobHead::Sup,
+        Head::Inf => BlobHead::Inf,
+        Head::Region(name) => BlobHead::Region(
+            u8::try_from(name)
+                .ok()
+                .filter(u8::is_ascii_uppercase)
+                .ok_or_else(|| {
+                    ExportError::BadOption(format!("head region {name:?} is not A-Z"))
+                })?,
+        ),
+    })
+}
+
+impl Plan {
+    /// The blob's controller section.
+    fn controller_spec(&self) -> Result<ControllerSpec> {
+        Ok(match &self.controller {
+            ControllerPlan::Wvf { heads, tau } => ControllerSpec::Wvf(WvfSpec {
+                q: networks::Q.into(),
+                heads: heads.iter().map(blob_head).collect::<Result<_>>()?,
+                behaviour: tau.map(|tau| (networks::BEHAVIOUR.to_string(), tau)),
+            }),
+            ControllerPlan::Dvf {
+                samples,
+                position_low,
+                position_high,
+                explore,
+            } => ControllerSpec::Dvf(DvfSpec {
+                condition: networks::CONDITION.into(),
+                timestep: networks::TIMESTEP.into(),
+                denoiser: networks::DENOISER.into(),
+                reward: None,
+                samples: *samples,
+                context: CONTEXT_STATES as u8,
+                position_low: *position_low,
+                position_high: *position_high,
+                explore: *explore,
+            }),
+        })
+    }
+
+    /// The blob in `mode`.
+    pub(crate) fn build(&self, mode: Mode, ranges: Option<&[Ranges]>) -> Result<Vec<u8>> {
+        let mut builder = BlobBuilder::new(self.metadata.clone());
+        for (i, graph) in self.graphs.iter().enumerate() {
+            let network = lower(graph, mode, ranges.and_then(|r| r.get(i)))?;
+            builder = builder.network(network);
+        }
+        let schedule: Vec<SchedulePair> = self
+            .schedule
+            .iter()
+            .map(|s| SchedulePair {
+                timestep: s.timestep as u16,
+                abar_t: s.abar,
+                abar_prev: s.abar_prev,
+            })
+            .collect();
+        let regions = self
+            .regions
+            .iter()
+            .map(blob_region)
+            .collect::<Result<Vec<_>>>()?;
+        let actions: Vec<f32> = self.actions.iter().flatten().copied().collect();
+        let goals: Vec<f32> = self.goals.iter().flatten().copied().collect();
+        Ok(builder
+            .controller(self.controller_spec()?)
+            .schedule(&schedule)
+            .actions(&actions)
+            .goals(&goals)
+            .regions(&regions)
+            .build()?)
+    }
+}
+
+/// Exports `source` as `options` say. `dataset` (the training data) gives the
+/// calibration and held-out states, and a DVF's regions; without it, `w8a8` is
+/// refused and the report uses states drawn from the checkpoint's normaliser.
+pub fn export(
+    source: &Source,
+    dataset: Option<&Dataset>,
+    options: &ExportOptions,
+) -> Result<Exported> {
+    if options.mode == Mode::W8A8 && dataset.is_none() {
+        return Err(ExportError::NoCalibration);
+    }
+    let probes = match (dataset, source) {
+        (Some(data), _) => Probes::from_dataset(data, options.probes),
+        (None, Source::Wvf(wvf)) => {
+            let n = &wvf.info.normaliser;
+            Probes::synthetic(&n.mean, &n.std, &wvf.info.action_table, options.probes, 3)
+        }
+        (None, Source::Dvf(dvf)) => {
+            let n = &dvf.model.normaliser;
+            Probes::synthetic(&n.obs_mean, &n.obs_std, &table_actions(), options.probes, 3)
+        }
+    };
+    let plan = match source {
+        Source::Wvf(wvf) => wvf_plan(wvf, &probes, options),
+        Source::Dvf(dvf) => {
+            let regions = dataset.map(|d| d.meta.regions.clone()).unwrap_or_default();
+            dvf_plan(dvf, &probes, regions, options)?
+        }
+    };
+    let ranges = (options.mode == Mode::W8A8).then(|| calibrate(&plan.graphs, &plan.calibration));
+    let blob = plan.build(options.mode, ranges.as_deref())?;
+    let reference = plan.build(Mode::F32, None)?;
+    let (networks, golden, scratch_bytes, agreement) = {
+        let model = Model::from_bytes(&blob)?;
+        let reference_model = Model::from_bytes(&reference)?;
+        let networks = compare_networks(&plan, &model, &reference_model)?;
+        let golden = GoldenVectors::record(&blob, &model, &plan.held_out, options.golden_cases)?;
+        let states = spread(probes.held_out.clone(), options.agreement_states);
+        let agreement = (options.agreement_states > 0)
+            .then(|| agreement(&model, &reference_model, &states, DvfReward::Dense))
+            .transpose()?;
+        (networks, golden, required_scratch(&model)?, agreement)
+    };
+    let report = ExportReport {
+        kind: source.kind().into(),
+        mode: options.mode,
+        blob_bytes: blob.len(),
+        scratch_bytes,
+        goals: plan.goals.len(),
+        sampler_steps: plan.schedule.len(),
+        held_out: probes.origin.clone(),
+        calibration: ranges
+            .is_some()
+            .then(|| "even-numbered episodes of the dataset".to_string()),
+        networks,
+        agreement,
+    };
+    Ok(Exported {
+        blob,
+        reference,
+        report,
+        golden,
+    })
+}

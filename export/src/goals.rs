@@ -1,0 +1,71 @@
+//! Choosing the goal set a blob carries.
+//!
+//! The runtime's WVF controller evaluates the Q network once per goal of the blob
+//! at every control step, so the goal set's size sets the cost: with the 64-64
+//! network, 8 goals are about 120 k multiply-accumulates, inside the Cortex-M4
+//! budget of the contract (1.0 M instructions per step at ~6 instructions per
+//! MAC), where the trainer's 16 would not be. The subset is chosen per region, an
+//! equal share each, by farthest-point selection from the region's goals in the
+//! checkpoint's goal set (which the trainer itself picked from the data's terminal
+//! states), so every region keeps goals spread over its extent.
+use microvalue_trainer::dataset::{Region, GOAL_DIM};
+use microvalue_trainer::wvf::data::{distance, farthest_points};
+
+/// Default goal-set size: 2 goals for each of 4 regions (see the module docs).
+pub const DEFAULT_GOALS: usize = 8;
+
+/// At most `size` goals of `goals`: `size / regions` per region (the first
+/// `size % regions` regions get one more), each region's share by farthest-point
+/// selection among the goals inside it; goals outside every region are used only
+/// without regions.
+pub fn select_goals(
+    goals: &[[f32; GOAL_DIM]],
+    regions: &[Region],
+    size: usize,
+) -> Vec<[f32; GOAL_DIM]> {
+    if regions.is_empty() {
+        return farthest_points(goals, size);
+    }
+    let (share, extra) = (size / regions.len(), size % regions.len());
+    regions
+        .iter()
+        .enumerate()
+        .flat_map(|(i, region)| {
+            let inside: Vec<[f32; GOAL_DIM]> = goals
+                .iter()
+                .filter(|g| distance(g, &region.centre) < region.radius)
+                .copied()
+                .collect();
+            farthest_points(&inside, share + usize::from(i < extra))
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_region_gets_its_share_of_spread_out_goals() {
+        let region = |name, x| Region {
+            name,
+            centre: [x, 0.0, 0.0],
+            radius: 0.1,
+        };
+        let regions = [region('A', 0.0), region('B', 1.0)];
+        let goals = [
+            [0.0, 0.0, 0.0],
+            [0.01, 0.0, 0.0],
+            [0.05, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.02, 0.0, 0.0],
+            [0.5, 0.0, 0.0],
+        ];
+        let chosen = select_goals(&goals, &regions, 3);
+        assert_eq!(chosen, [[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [1.0, 0.0, 0.0]]);
+        assert_eq!(
+            select_goals(&goals, &[], 2),
+            [[0.0, 0.0, 0.0], [1.02, 0.0, 0.0]]
+        );
+    }
+}

@@ -1,0 +1,229 @@
+//! A network as the exporter sees it: f32 tensors and layers that update them,
+//! one description for two readers. [`Graph::forward`] evaluates it in f32 on
+//! the host (calibration taps activations there), and [`crate::lower`] turns it
+//! into runtime ops in each quantisation mode.
+//!
+//! Layers update tensors in place, as the runtime's ops do, so a graph maps to a
+//! few scratch buffers; a [`Layer::Copy`] keeps a value that an in-place layer
+//! would destroy (the residual input of a pre-norm block).
+
+use microvalue_trainer::dvf::dense::Affine;
+
+/// Index of a tensor of a [`Graph`].
+pub type TensorId = usize;
+
+/// One step of a graph.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Layer {
+    /// `output = W input + b`, then `max(., 0)` when `relu`.
+    Dense {
+        /// Tensor read.
+        input: TensorId,
+        /// Tensor written (distinct from `input`).
+        output: TensorId,
+        /// Weights `[outputs][inputs]` and bias.
+        affine: Affine,
+        /// A ReLU follows (fused into the output clamp in `w8a8`).
+        relu: bool,
+    },
+    /// Mish in place.
+    Mish(TensorId),
+    /// Layer normalisation in place.
+    LayerNorm {
+        /// The tensor.
+        tensor: TensorId,
+        /// Gain per element.
+        gain: Vec<f32>,
+        /// Bias per element.
+        bias: Vec<f32>,
+        /// Added to the variance.
+        epsilon: f32,
+    },
+    /// `output += input`.
+    Add {
+        /// Tensor read.
+        input: TensorId,
+        /// Tensor updated.
+        output: TensorId,
+    },
+    /// The sinusoidal embedding of the scalar in `input` (length 1).
+    TimestepEmbedding {
+        /// Tensor of length 1.
+        input: TensorId,
+        /// Tensor of even length.
+        output: TensorId,
+        /// Longest period.
+        max_period: f32,
+    },
+    /// `to = from`.
+    Copy {
+        /// Tensor read.
+        from: TensorId,
+        /// Tensor written.
+        to: TensorId,
+    },
+}
+
+/// A network input: a tensor the caller writes through `(raw - offset) * scale`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GraphInput {
+    /// The tensor.
+    pub tensor: TensorId,
+    /// `(offset, scale)` per element, or none.
+    pub normalisation: Option<(Vec<f32>, Vec<f32>)>,
+}
+
+/// A network: named tensors and the layers that compute them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Graph {
+    /// The network's name in the blob.
+    pub name: String,
+    /// Length of every tensor.
+    pub lens: Vec<usize>,
+    /// Inputs, in port order.
+    pub inputs: Vec<GraphInput>,
+    /// Outputs, in port order.
+    pub outputs: Vec<TensorId>,
+    /// Layers, in execution order.
+    pub layers: Vec<Layer>,
+}
+
+/// What a Dense layer saw during [`Graph::forward`].
+pub struct DenseTap<'a> {
+    /// Position of the layer in [`Graph::layers`].
+    pub layer: usize,
+    /// Its input.
+    pub input: &'a [f32],
+    /// Its output (after the ReLU, if any).
+    pub output: &'a [f32],
+}
+
+impl Graph {
+    /// An empty graph called `name`.
+    pub fn new(name: &str) -> Self {
+        Graph {
+            name: name.to_owned(),
+            lens: Vec::new(),
+            inputs: Vec::new(),
+            outputs: Vec::new(),
+            layers: Vec::new(),
+        }
+    }
+
+    /// Adds a tensor of `len` elements.
+    pub fn tensor(&mut self, len: usize) -> TensorId {
+        self.lens.push(len);
+        self.lens.len() - 1
+    }
+
+    /// Adds an input tensor of `len` elements with its normalisation.
+    pub fn input(&mut self, len: usize, normalisation: Option<(Vec<f32>, Vec<f32>)>) -> TensorId {
+        let tensor = self.tensor(len);
+        self.inputs.push(GraphInput {
+            tensor,
+            normalisation,
+        });
+        tensor
+    }
+
+    /// Adds a Dense layer writing a new tensor, which it returns.
+    pub fn dense(&mut self, input: TensorId, affine: &Affine, relu: bool) -> TensorId {
+        let output = self.tensor(affine.outputs);
+        self.layers.push(Layer::Dense {
+            input,
+            output,
+            affine: affine.clone(),
+            relu,
+        });
+        output
+    }
+
+    /// Whether `tensor` is an output of the graph.
+    pub fn is_output(&self, tensor: TensorId) -> bool {
+        self.outputs.contains(&tensor)
+    }
+
+    /// Multiply-accumulates of one pass.
+    pub fn macs(&self) -> usize {
+        let dense = |layer: &Layer| match layer {
+            Layer::Dense { affine, .. } => affine.macs(),
+            _ => 0,
+        };
+        self.layers.iter().map(dense).sum()
+    }
+
+    /// Runs the graph in f32 on raw `inputs` (one slice per input, before
+    /// normalisation), calling `tap` after every Dense layer, and returns the outputs.
+    ///
+    /// # Panics
+    /// If an input has the wrong length (the exporter builds every input itself).
+    pub fn forward(&self, inputs: &[&[f32]], mut tap: impl FnMut(DenseTap<'_>)) -> Vec<Vec<f32>> {
+        let mut values: Vec<Vec<f32>> = self.lens.iter().map(|&len| vec![0.0; len]).collect();
+        for (port, raw) in self.inputs.iter().zip(inputs) {
+            assert_eq!(raw.len(), self.lens[port.tensor], "input of {}", self.name);
+            values[port.tensor] = match &port.normalisation {
+                Some((offset, scale)) => raw
+                    .iter()
+                    .zip(offset.iter().zip(scale))
+                    .map(|(x, (o, s))| (x - o) * s)
+                    .collect(),
+                None => raw.to_vec(),
+            };
+        }
+        for (index, layer) in self.layers.iter().enumerate() {
+            match layer {
+                Layer::Dense {
+                    input,
+                    output,
+                    affine,
+                    relu,
+                } => {
+                    let mut y = affine.apply(&values[*input]);
+                    if *relu {
+                        y.iter_mut().for_each(|v| *v = v.max(0.0));
+                    }
+                    tap(DenseTap {
+                        layer: index,
+                        input: &values[*input],
+                        output: &y,
+                    });
+                    values[*output] = y;
+                }
+                Layer::Mish(t) => values[*t]
+                    .iter_mut()
+                    .for_each(|v| *v = microvalue_trainer::dvf::dense::mish(*v)),
+                Layer::LayerNorm {
+                    tensor,
+                    gain,
+                    bias,
+                    epsilon,
+                } => {
+                    let norm = microvalue_trainer::dvf::dense::Norm {
+                        gamma: gain.clone(),
+                        beta: bias.clone(),
+                        epsilon: *epsilon,
+                    };
+                    norm.apply(&mut values[*tensor]);
+                }
+                Layer::Add { input, output } => {
+                    let x = values[*input].clone();
+                    values[*output].iter_mut().zip(x).for_each(|(y, x)| *y += x);
+                }
+                Layer::TimestepEmbedding {
+                    input,
+                    output,
+                    max_period,
+                } => {
+                    let t = values[*input][0];
+                    let half = self.lens[*output] / 2;
+                    let freq = |i: usize| (-max_period.ln() * i as f32 / half as f32).exp();
+                    let sin = (0..half).map(|i| (t * freq(i)).sin());
+                    let cos = (0..half).map(|i| (t * freq(i)).cos());
+                    values[*output] = sin.chain(cos).collect();
+                }
+                Layer::Copy { from, to } => values[*to] = values[*from].clone(),
+            }
+        }
+        self.outputs.iter().map(|&t| values[t].clone()).collect()
+    }
+}

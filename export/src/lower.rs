@@ -1,0 +1,327 @@
+//! Lowering a [`Graph`] to runtime ops in one quantisation [`Mode`].
+//!
+//! * `f32`: every tensor an f32 buffer, every Dense an f32 layer.
+//! * `w8`: the same buffers, int8 weights per output channel (METHOD.md section 5).
+//! * `w8a8`: every Dense that does not produce a network output runs integer-only
+//!   between int8 buffers whose scale and zero point come from calibration; a ReLU
+//!   after it is fused into the output clamp, and consecutive integer layers pass
+//!   int8 buffers straight on. The float ops (LayerNorm, Mish, Add, the timestep
+//!   embedding) read f32, so the lowering inserts `Quantize` / `Dequantize` where
+//!   a tensor changes domain. A network's output layers keep int8 weights on
+//!   dequantised input (`W8`): one int8 scale over all Q heads (or noise
+//!   components) would leave about 255 levels for values whose action-to-action
+//!   differences are a small fraction of their range.
+
+use std::collections::BTreeMap;
+
+use microvalue_runtime::format::Activation;
+use microvalue_trainer::dvf::dense::Affine;
+
+use crate::blob::NetworkBuilder;
+use crate::graph::{Graph, Layer, TensorId};
+use crate::quantise::{quantise_dense_w8a8, quantise_weights, ActivationQuant};
+use crate::ExportError;
+
+/// How dense layers are stored and computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// f32 weights and activations: the reference.
+    F32,
+    /// int8 weights per output channel, f32 activations.
+    W8,
+    /// int8 weights and activations (integer-only hidden layers).
+    W8A8,
+}
+
+impl Mode {
+    /// The mode's name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::F32 => "f32",
+            Mode::W8 => "w8",
+            Mode::W8A8 => "w8a8",
+        }
+    }
+}
+
+impl std::str::FromStr for Mode {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, String> {
+        match text {
+            "f32" => Ok(Mode::F32),
+            "w8" => Ok(Mode::W8),
+            "w8a8" => Ok(Mode::W8A8),
+            other => Err(format!("unknown mode {other:?}: use f32, w8 or w8a8")),
+        }
+    }
+}
+
+/// Observed value ranges `(min, max)`, per Dense layer (by position in the graph's
+/// layers): of its input and of its output after any ReLU.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Ranges {
+    dense: BTreeMap<usize, [(f32, f32); 2]>,
+}
+
+impl Ranges {
+    /// Widens the ranges of layer `layer` to include `input` and `output`.
+    pub fn observe(&mut self, layer: usize, input: &[f32], output: &[f32]) {
+        let entry = self
+            .dense
+            .entry(layer)
+            .or_insert([(f32::INFINITY, f32::NEG_INFINITY); 2]);
+        for (range, values) in entry.iter_mut().zip([input, output]) {
+            for &v in values {
+                range.0 = range.0.min(v);
+                range.1 = range.1.max(v);
+            }
+        }
+    }
+
+    fn quant(&self, layer: usize, which: usize) -> Option<ActivationQuant> {
+        let (min, max) = self.dense.get(&layer)?[which];
+        (min <= max).then(|| ActivationQuant::from_range(min, max))
+    }
+}
+
+/// Where a tensor's current value lives during lowering.
+#[derive(Debug, Clone, Copy, Default)]
+struct Place {
+    /// Its f32 buffer, if it has one.
+    f32_buffer: Option<u8>,
+    /// Whether the f32 buffer holds the current value.
+    f32_current: bool,
+    /// An int8 buffer holding the current value, with its quantisation.
+    int8_buffer: Option<(u8, ActivationQuant)>,
+}
+
+struct Lowering<'g> {
+    graph: &'g Graph,
+    network: NetworkBuilder,
+    places: Vec<Place>,
+}
+
+/// The graph as a network of runtime ops in `mode`; `w8a8` needs `ranges`
+/// observed on calibration inputs.
+pub fn lower(
+    graph: &Graph,
+    mode: Mode,
+    ranges: Option<&Ranges>,
+) -> Result<NetworkBuilder, ExportError> {
+    let mut lowering = Lowering {
+        graph,
+        network: NetworkBuilder::new(&graph.name),
+        places: vec![Place::default(); graph.lens.len()],
+    };
+    for port in &graph.inputs {
+        let buffer = lowering.f32_buffer(port.tensor)?;
+        lowering.places[port.tensor].f32_current = true;
+        let normalisation = port
+            .normalisation
+            .as_ref()
+            .map(|(offset, scale)| (offset.as_slice(), scale.as_slice()));
+        lowering.network.input(buffer, normalisation);
+    }
+    for (index, layer) in graph.layers.iter().enumerate() {
+        match (mode, layer) {
+            (Mode::W8A8, Layer::Dense { output, .. }) if !graph.is_output(*output) => {
+                let ranges = ranges.ok_or(ExportError::NoCalibration)?;
+                lowering.integer_dense(index, layer, ranges)?;
+            }
+            _ => lowering.float_layer(mode, layer)?,
+        }
+    }
+    for &tensor in &graph.outputs {
+        let buffer = lowering.current_f32(tensor)?;
+        lowering.network.output(buffer);
+    }
+    Ok(lowering.network)
+}
+
+fn len16(len: usize) -> Result<u16, ExportError> {
+    u16::try_from(len).map_err(|_| ExportError::TooLarge {
+        what: "tensor length",
+        value: len,
+    })
+}
+
+impl Lowering<'_> {
+    /// The tensor's f32 buffer, created on first use.
+    fn f32_buffer(&mut self, tensor: TensorId) -> Result<u8, ExportError> {
+        if let Some(buffer) = self.places[tensor].f32_buffer {
+            return Ok(buffer);
+        }
+        let buffer = self.network.f32_buffer(len16(self.graph.lens[tensor])?)?;
+        self.places[tensor].f32_buffer = Some(buffer);
+        Ok(buffer)
+    }
+
+    /// The tensor's f32 buffer holding its current value (dequantised if it lives in int8).
+    fn current_f32(&mut self, tensor: TensorId) -> Result<u8, ExportError> {
+        let buffer = self.f32_buffer(tensor)?;
+        let place = self.places[tensor];
+        if !place.f32_current {
+            let (int8, _) = place.int8_buffer.ok_or(ExportError::Internal(
+                "a tensor is read before it is written",
+            ))?;
+            self.network
+                .op(&microvalue_runtime::format::Op::Dequantize {
+                    input: int8,
+                    output: buffer,
+                })?;
+            self.places[tensor].f32_current = true;
+        }
+        Ok(buffer)
+    }
+
+    /// The tensor's f32 buffer, about to be written in float: the int8 copy goes stale.
+    fn written_f32(&mut self, tensor: TensorId) -> Result<u8, ExportError> {
+        let buffer = self.f32_buffer(tensor)?;
+        self.places[tensor] = Place {
+            f32_buffer: Some(buffer),
+            f32_current: true,
+            int8_buffer: None,
+        };
+        Ok(buffer)
+    }
+
+    /// The updated-in-place f32 buffer of a tensor.
+    fn updated_f32(&mut self, tensor: TensorId) -> Result<u8, ExportError> {
+        self.current_f32(tensor)?;
+        self.written_f32(tensor)
+    }
+
+    fn float_layer(&mut self, mode: Mode, layer: &Layer) -> Result<(), ExportError> {
+        match layer {
+            Layer::Dense {
+                input,
+                output,
+                affine,
+                relu,
+            } => {
+                let x = self.current_f32(*input)?;
+                let y = self.written_f32(*output)?;
+                self.float_dense(mode, x, y, affine)?;
+                if *relu {
+                    self.network.activation(y, Activation::Relu)?;
+                }
+            }
+            Layer::Mish(tensor) => {
+                let buffer = self.updated_f32(*tensor)?;
+                self.network.activation(buffer, Activation::Mish)?;
+            }
+            Layer::LayerNorm {
+                tensor,
+                gain,
+                bias,
+                epsilon,
+            } => {
+                let buffer = self.updated_f32(*tensor)?;
+                self.network.layer_norm(buffer, gain, bias, *epsilon)?;
+            }
+            Layer::Add { input, output } => {
+                let x = self.current_f32(*input)?;
+                let y = self.updated_f32(*output)?;
+                self.network.op(&microvalue_runtime::format::Op::Add {
+                    input: x,
+                    output: y,
+                })?;
+            }
+            Layer::TimestepEmbedding {
+                input,
+                output,
+                max_period,
+            } => {
+                let x = self.current_f32(*input)?;
+                let y = self.written_f32(*output)?;
+                self.network
+                    .op(&microvalue_runtime::format::Op::TimestepEmbedding {
+                        input: x,
+                        output: y,
+                        max_period: *max_period,
+                    })?;
+            }
+            Layer::Copy { from, to } => self.copy(*from, *to)?,
+        }
+        Ok(())
+    }
+
+    fn float_dense(
+        &mut self,
+        mode: Mode,
+        x: u8,
+        y: u8,
+        affine: &Affine,
+    ) -> Result<(), ExportError> {
+        match mode {
+            Mode::F32 => self.network.dense_f32(x, y, &affine.weight, &affine.bias)?,
+            Mode::W8 | Mode::W8A8 => {
+                let (weights, scales) = quantise_weights(&affine.weight, affine.inputs);
+                self.network
+                    .dense_w8(x, y, &weights, &scales, &affine.bias)?
+            }
+        };
+        Ok(())
+    }
+
+    /// `to = from`, in f32.
+    fn copy(&mut self, from: TensorId, to: TensorId) -> Result<(), ExportError> {
+        let input = self.current_f32(from)?;
+        let output = self.written_f32(to)?;
+        self.network
+            .op(&microvalue_runtime::format::Op::Copy { input, output })?;
+        Ok(())
+    }
+
+    fn integer_dense(
+        &mut self,
+        index: usize,
+        layer: &Layer,
+        ranges: &Ranges,
+    ) -> Result<(), ExportError> {
+        let Layer::Dense {
+            input,
+            output,
+            affine,
+            relu,
+        } = layer
+        else {
+            return Err(ExportError::Internal("integer_dense of a non-Dense layer"));
+        };
+        let uncalibrated = || ExportError::Uncalibrated {
+            network: self.graph.name.clone(),
+            layer: index,
+        };
+        let (x_quant, x) = match self.places[*input].int8_buffer {
+            Some((buffer, quant)) => (quant, buffer),
+            None => {
+                let quant = ranges.quant(index, 0).ok_or_else(uncalibrated)?;
+                let source = self.current_f32(*input)?;
+                let len = len16(self.graph.lens[*input])?;
+                let buffer = self.network.i8_buffer(len, quant.scale, quant.zero_point)?;
+                self.network.op(&microvalue_runtime::format::Op::Quantize {
+                    input: source,
+                    output: buffer,
+                })?;
+                self.places[*input].int8_buffer = Some((buffer, quant));
+                (quant, buffer)
+            }
+        };
+        let y_quant = ranges.quant(index, 1).ok_or_else(uncalibrated)?;
+        let y = self.network.i8_buffer(
+            len16(self.graph.lens[*output])?,
+            y_quant.scale,
+            y_quant.zero_point,
+        )?;
+        let quantised = quantise_dense_w8a8(&affine.weight, &affine.bias, x_quant, y_quant, *relu);
+        self.network.dense_w8a8(x, y, &quantised)?;
+        self.places[*output] = Place {
+            f32_buffer: self.places[*output].f32_buffer,
+            f32_current: false,
+            int8_buffer: Some((y, y_quant)),
+        };
+        Ok(())
+    }
+}

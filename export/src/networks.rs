@@ -1,0 +1,198 @@
+//! The trained networks as [`Graph`]s, laid out as the runtime controllers
+//! expect them (the contract of the blob's controller section):
+//!
+//! * WVF `q`: input 0 = the raw 12-vector `[observation (6), goal (3), goal - tcp (3)]`,
+//!   which the blob's input normalisation maps to the trainer's input
+//!   (`(o - mean) / std`, `(g - mean) / std`, `(g - tcp) / std`); output 0 = heads x actions.
+//! * WVF `behaviour`: input 0 = the raw observation; output 0 = logits over the action table.
+//! * DVF `condition`: input 0 = the raw condition `[s, a, s_{t-1}, .., s_{t-L}]`, normalised
+//!   in the blob; output 0 = `W_c c + b` (the first layer's bias travels here).
+//! * DVF `timestep`: input 0 = `[t]`; output 0 = `W_t temb(t)`.
+//! * DVF `denoiser`: inputs `x_t` (3), `hc`, `ht`; output 0 = the predicted noise.
+
+use microvalue_trainer::dataset::{ACTION_DIM, GOAL_DIM, OBS_DIM};
+use microvalue_trainer::dvf::data::{Normaliser as DvfNormaliser, CONTEXT_STATES};
+use microvalue_trainer::dvf::dense::Affine;
+use microvalue_trainer::dvf::model::DvfModel;
+use microvalue_trainer::mlp::DenseNetwork;
+use microvalue_trainer::wvf::data::Normaliser as WvfNormaliser;
+
+use crate::graph::{Graph, Layer};
+
+/// Name of the WVF Q network.
+pub const Q: &str = "q";
+/// Name of the discrete-BCQ behaviour network.
+pub const BEHAVIOUR: &str = "behaviour";
+/// Name of the DVF condition projection.
+pub const CONDITION: &str = "condition";
+/// Name of the DVF timestep projection.
+pub const TIMESTEP: &str = "timestep";
+/// Name of the DVF denoiser.
+pub const DENOISER: &str = "denoiser";
+/// Longest period of the timestep embedding (the trainer's).
+pub const MAX_PERIOD: f32 = 10_000.0;
+
+/// Width of the WVF Q input.
+pub const Q_INPUT: usize = OBS_DIM + 2 * GOAL_DIM;
+/// Width of the DVF condition.
+pub const CONDITION_INPUT: usize = OBS_DIM + ACTION_DIM + CONTEXT_STATES * OBS_DIM;
+
+fn affine(layer: &microvalue_trainer::mlp::DenseLayer) -> Affine {
+    Affine {
+        inputs: layer.inputs,
+        outputs: layer.outputs,
+        weight: layer.weight.clone(),
+        bias: layer.bias.clone(),
+    }
+}
+
+/// A ReLU MLP (ReLU between layers, none after the last) reading one normalised input.
+fn mlp_graph(name: &str, network: &DenseNetwork, normalisation: (Vec<f32>, Vec<f32>)) -> Graph {
+    let mut graph = Graph::new(name);
+    let mut x = graph.input(network.inputs(), Some(normalisation));
+    let last = network.layers.len() - 1;
+    for (i, layer) in network.layers.iter().enumerate() {
+        x = graph.dense(x, &affine(layer), i < last);
+    }
+    graph.outputs.push(x);
+    graph
+}
+
+/// `(offset, scale)` of a standardised observation: `(o - mean) * (1 / std)`.
+fn standardise(mean: &[f32], std: &[f32]) -> (Vec<f32>, Vec<f32>) {
+    (mean.to_vec(), std.iter().map(|s| 1.0 / s).collect())
+}
+
+/// The WVF Q network.
+pub fn q_graph(network: &DenseNetwork, normaliser: &WvfNormaliser) -> Graph {
+    let (mut offset, mut scale) = standardise(&normaliser.mean, &normaliser.std);
+    let (position_offset, position_scale) =
+        standardise(&normaliser.mean[..GOAL_DIM], &normaliser.std[..GOAL_DIM]);
+    offset.extend(&position_offset);
+    scale.extend(&position_scale);
+    // goal - tcp is a difference of positions: no offset.
+    offset.extend([0.0; GOAL_DIM]);
+    scale.extend(&position_scale);
+    mlp_graph(Q, network, (offset, scale))
+}
+
+/// The discrete-BCQ behaviour network.
+pub fn behaviour_graph(network: &DenseNetwork, normaliser: &WvfNormaliser) -> Graph {
+    mlp_graph(
+        BEHAVIOUR,
+        network,
+        standardise(&normaliser.mean, &normaliser.std),
+    )
+}
+
+/// The raw DVF condition `[s, a, s_{t-1}, .., s_{t-L}]` of `history` (oldest first,
+/// current last; padded with its oldest state, as the trainer does) and `action`.
+pub fn raw_condition(history: &[[f32; OBS_DIM]], action: &[f32; ACTION_DIM]) -> Vec<f32> {
+    let current = history.len().saturating_sub(1);
+    let mut c = Vec::with_capacity(CONDITION_INPUT);
+    c.extend_from_slice(&history[current]);
+    c.extend_from_slice(action);
+    for back in 1..=CONTEXT_STATES {
+        c.extend_from_slice(&history[current.saturating_sub(back)]);
+    }
+    c
+}
+
+/// The normalisation of the raw condition: observations standardised, the action as is.
+fn condition_normalisation(normaliser: &DvfNormaliser) -> (Vec<f32>, Vec<f32>) {
+    let (mean, inverse) = standardise(&normaliser.obs_mean, &normaliser.obs_std);
+    let mut offset = mean.clone();
+    let mut scale = inverse.clone();
+    offset.extend([0.0; ACTION_DIM]);
+    scale.extend([1.0; ACTION_DIM]);
+    for _ in 0..CONTEXT_STATES {
+        offset.extend(&mean);
+        scale.extend(&inverse);
+    }
+    (offset, scale)
+}
+
+/// The DVF condition projection `W_c c + b`.
+pub fn condition_graph(model: &DvfModel) -> Graph {
+    let denoiser = &model.denoiser;
+    let mut graph = Graph::new(CONDITION);
+    let c = graph.input(
+        CONDITION_INPUT,
+        Some(condition_normalisation(&model.normaliser)),
+    );
+    let projection = Affine {
+        bias: denoiser.x_in.bias.clone(),
+        ..denoiser.c_in.clone()
+    };
+    let hc = graph.dense(c, &projection, false);
+    graph.outputs.push(hc);
+    graph
+}
+
+/// The DVF timestep projection `W_t temb(t)`.
+pub fn timestep_graph(model: &DvfModel) -> Graph {
+    let denoiser = &model.denoiser;
+    let mut graph = Graph::new(TIMESTEP);
+    let t = graph.input(1, None);
+    let embedding = graph.tensor(denoiser.shape.time_embedding);
+    graph.layers.push(Layer::TimestepEmbedding {
+        input: t,
+        output: embedding,
+        max_period: MAX_PERIOD,
+    });
+    let ht = graph.dense(embedding, &denoiser.t_in, false);
+    graph.outputs.push(ht);
+    graph
+}
+
+/// The DVF denoiser from the cached projections: `h = W_x x_t + hc + ht`, the
+/// residual blocks, then `W_o mish(LayerNorm(h)) + b_o`.
+pub fn denoiser_graph(model: &DvfModel) -> Graph {
+    let denoiser = &model.denoiser;
+    let hidden = denoiser.shape.hidden;
+    let mut graph = Graph::new(DENOISER);
+    let x = graph.input(GOAL_DIM, None);
+    let hc = graph.input(hidden, None);
+    let ht = graph.input(hidden, None);
+    let position = Affine {
+        bias: vec![0.0; hidden],
+        ..denoiser.x_in.clone()
+    };
+    let h = graph.dense(x, &position, false);
+    graph.layers.push(Layer::Add {
+        input: hc,
+        output: h,
+    });
+    graph.layers.push(Layer::Add {
+        input: ht,
+        output: h,
+    });
+    let inner = graph.tensor(hidden);
+    for block in &denoiser.blocks {
+        graph.layers.push(Layer::Copy { from: h, to: inner });
+        graph.layers.push(Layer::LayerNorm {
+            tensor: inner,
+            gain: block.norm.gamma.clone(),
+            bias: block.norm.beta.clone(),
+            epsilon: block.norm.epsilon,
+        });
+        graph.layers.push(Layer::Mish(inner));
+        let first = graph.dense(inner, &block.first, false);
+        graph.layers.push(Layer::Mish(first));
+        let second = graph.dense(first, &block.second, false);
+        graph.layers.push(Layer::Add {
+            input: second,
+            output: h,
+        });
+    }
+    graph.layers.push(Layer::LayerNorm {
+        tensor: h,
+        gain: denoiser.out_norm.gamma.clone(),
+        bias: denoiser.out_norm.beta.clone(),
+        epsilon: denoiser.out_norm.epsilon,
+    });
+    graph.layers.push(Layer::Mish(h));
+    let eps = graph.dense(h, &denoiser.out, false);
+    graph.outputs.push(eps);
+    graph
+}

@@ -1,0 +1,191 @@
+//! Exporting WVF and DVF models: the f32 blob reproduces the trainer's f32
+//! networks, the quantised blobs stay close to it, w8a8 refuses to run without
+//! calibration data, and the golden vectors check against the blob they belong to.
+use microvalue_export::probes::Probes;
+use microvalue_export::report::run_network;
+use microvalue_export::samples::{dataset, dvf_source, wvf_source};
+use microvalue_export::source::Source;
+use microvalue_export::{export, ExportError, ExportOptions, Mode};
+use microvalue_runtime::Model;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Small enough for a debug build: the DVF's controller runs 27 x N x K passes per decision.
+fn options(mode: Mode) -> ExportOptions {
+    ExportOptions {
+        mode,
+        goals: 4,
+        probes: 200,
+        samples: 2,
+        sampler_steps: 2,
+        agreement_states: 10,
+        ..ExportOptions::default()
+    }
+}
+
+fn relative_close(got: f32, want: f32, tolerance: f32) -> bool {
+    (got - want).abs() <= tolerance * want.abs().max(1.0)
+}
+
+#[test]
+fn an_f32_wvf_blob_computes_the_trainers_q_values() {
+    let source = wvf_source(true);
+    let data = dataset(20);
+    let exported = export(
+        &Source::Wvf(source.clone()),
+        Some(&data),
+        &options(Mode::F32),
+    )
+    .unwrap();
+    let model = Model::from_bytes(&exported.blob).unwrap();
+    assert_eq!(model.goals().len(), 4, "2 goals for each of 2 regions");
+    let norm = &source.info.normaliser;
+    for probe in Probes::from_dataset(&data, 50).held_out {
+        let obs = *probe.observation();
+        let goal = probe.goal;
+        let mut trainer_input = Vec::new();
+        norm.push_state_goal(&obs, &goal, &mut trainer_input);
+        let want = source.q.forward(&trainer_input);
+        let mut raw = obs.to_vec();
+        raw.extend(goal);
+        raw.extend((0..3).map(|d| goal[d] - obs[d]));
+        let got = run_network(&model, "q", &[raw]).unwrap().remove(0);
+        for (g, w) in got.iter().zip(&want) {
+            // The blob normalises as (x - mean) * (1 / std), the trainer as (x - mean) / std:
+            // an ulp apart before the first layer.
+            assert!(relative_close(*g, *w, 1e-5), "{g} vs {w}");
+        }
+        let logits = run_network(&model, "behaviour", &[obs.to_vec()])
+            .unwrap()
+            .remove(0);
+        let want = source
+            .behaviour
+            .as_ref()
+            .unwrap()
+            .0
+            .forward(&norm.observation(&obs));
+        for (g, w) in logits.iter().zip(&want) {
+            assert!(relative_close(*g, *w, 1e-5), "{g} vs {w}");
+        }
+    }
+    let f32_report = &exported.report.networks[0];
+    assert_eq!(
+        f32_report.max_abs_diff, 0.0,
+        "the f32 blob is its own reference"
+    );
+}
+
+#[test]
+fn quantised_wvf_blobs_stay_close_to_f32() {
+    let source = Source::Wvf(wvf_source(false));
+    let data = dataset(40);
+    for mode in [Mode::W8, Mode::W8A8] {
+        let report = export(&source, Some(&data), &options(mode)).unwrap().report;
+        let q = &report.networks[0];
+        assert!(q.cases > 100);
+        // Outputs are O(1) here; int8 weights (and activations) keep them within a few percent.
+        assert!(q.max_abs_diff < 0.1, "{mode:?}: {q:?}");
+        assert!(q.mean_abs_diff < 0.02, "{mode:?}: {q:?}");
+        assert!(q.argmax_agreement.unwrap() > 0.8, "{mode:?}: {q:?}");
+    }
+}
+
+#[test]
+fn w8a8_without_calibration_data_is_refused_and_w8_uses_synthetic_states() {
+    let source = Source::Wvf(wvf_source(false));
+    assert!(matches!(
+        export(&source, None, &options(Mode::W8A8)),
+        Err(ExportError::NoCalibration)
+    ));
+    let report = export(&source, None, &options(Mode::W8)).unwrap().report;
+    assert!(
+        report.held_out.contains("normaliser"),
+        "{}",
+        report.held_out
+    );
+    assert!(report.networks[0].cases > 0);
+}
+
+#[test]
+fn an_f32_dvf_blob_predicts_the_trainers_noise() {
+    let source = dvf_source();
+    let data = dataset(10);
+    let exported = export(
+        &Source::Dvf(source.clone()),
+        Some(&data),
+        &options(Mode::F32),
+    )
+    .unwrap();
+    let model = Model::from_bytes(&exported.blob).unwrap();
+    assert_eq!(model.schedule().len(), 2);
+    assert_eq!(model.regions().len(), 2, "regions come from the dataset");
+    let dense = &source.model.denoiser;
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    for probe in Probes::from_dataset(&data, 20).held_out {
+        let raw = microvalue_export::networks::raw_condition(&probe.history, &probe.action);
+        let history: Vec<[f32; 6]> = probe.history.clone();
+        let c = source.model.normaliser.condition(&history, &probe.action);
+        let hc_want = dense.condition_projection(&c);
+        let hc = run_network(&model, "condition", &[raw]).unwrap().remove(0);
+        for (g, w) in hc.iter().zip(&hc_want) {
+            assert!(relative_close(*g, *w, 1e-5), "condition {g} vs {w}");
+        }
+        for t in [99usize, 49] {
+            let ht_want = dense.timestep_projection(t);
+            let ht = run_network(&model, "timestep", &[vec![t as f32]])
+                .unwrap()
+                .remove(0);
+            for (g, w) in ht.iter().zip(&ht_want) {
+                // f32 sines of t f_i on the runtime against f64 ones in the trainer.
+                assert!((g - w).abs() < 1e-4, "timestep {t}: {g} vs {w}");
+            }
+            let x: [f32; 3] = std::array::from_fn(|_| rng.random_range(-1.5..1.5));
+            let want = dense.predict_noise(x, &ht_want, &hc_want);
+            let got = run_network(
+                &model,
+                "denoiser",
+                &[x.to_vec(), hc_want.clone(), ht_want.clone()],
+            )
+            .unwrap()
+            .remove(0);
+            for (g, w) in got.iter().zip(&want) {
+                assert!(relative_close(*g, *w, 1e-5), "denoiser {g} vs {w}");
+            }
+        }
+    }
+}
+
+#[test]
+fn quantised_dvf_blobs_stay_close_to_f32() {
+    let source = Source::Dvf(dvf_source());
+    let data = dataset(20);
+    for mode in [Mode::W8, Mode::W8A8] {
+        let report = export(&source, Some(&data), &options(mode)).unwrap().report;
+        for network in &report.networks {
+            assert!(network.cases > 0, "{network:?}");
+            assert!(network.max_abs_diff < 0.15, "{mode:?}: {network:?}");
+            assert!(network.mean_abs_diff < 0.03, "{mode:?}: {network:?}");
+        }
+    }
+}
+
+#[test]
+fn golden_vectors_check_against_their_own_blob_only() {
+    let data = dataset(10);
+    let a = export(
+        &Source::Wvf(wvf_source(true)),
+        Some(&data),
+        &options(Mode::W8A8),
+    )
+    .unwrap();
+    let b = export(&Source::Dvf(dvf_source()), Some(&data), &options(Mode::W8)).unwrap();
+    let model = Model::from_bytes(&a.blob).unwrap();
+    assert_eq!(a.golden.check(&a.blob, &model).unwrap(), 0.0);
+    assert_eq!(a.golden.networks.len(), 2);
+    assert_eq!(a.golden.networks[0].cases.len(), 3);
+    let other = Model::from_bytes(&b.blob).unwrap();
+    assert!(a.golden.check(&b.blob, &other).is_err());
+    let text = a.golden.to_json();
+    let back: microvalue_export::vectors::GoldenVectors = serde_json::from_str(&text).unwrap();
+    assert_eq!(back, a.golden, "JSON keeps every f32 exactly");
+}

@@ -1,0 +1,81 @@
+//! `microvalue export`: a trained checkpoint as a model blob, with its report and
+//! golden vectors.
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Args;
+use microvalue_export::goals::DEFAULT_GOALS;
+use microvalue_export::source::Source;
+use microvalue_export::vectors::vectors_path;
+use microvalue_export::{export, ExportOptions, Mode};
+use microvalue_trainer::checkpoint::write_atomic;
+use microvalue_trainer::dataset::Dataset;
+
+/// Options of `microvalue export`.
+#[derive(Args, Debug)]
+pub struct ExportArgs {
+    /// Checkpoint directory of `microvalue train wvf` (dqn, bcq) or `train dvf`.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// f32 (reference), w8 (int8 weights) or w8a8 (int8 weights and activations).
+    #[arg(long, value_parser = clap::value_parser!(Mode))]
+    mode: Mode,
+    /// The training dataset: even-numbered episodes calibrate w8a8 activations (required for
+    /// w8a8), odd-numbered ones are the report's held-out states, and a DVF takes its regions
+    /// from it. Without it the report uses states drawn from the checkpoint's normaliser.
+    #[arg(long)]
+    calibration: Option<PathBuf>,
+    /// Blob file to write (and BLOB.golden.json beside it).
+    #[arg(long)]
+    out: PathBuf,
+    /// WVF regions models: goals in the blob's goal set (2 per region by default, for the
+    /// Cortex-M4 budget of 1 M instructions per step).
+    #[arg(long, default_value_t = DEFAULT_GOALS)]
+    goals: usize,
+    /// DVF: samples per action N.
+    #[arg(long, default_value_t = 8)]
+    samples: u8,
+    /// DVF: fixed DDIM sampler steps K (1 to 8).
+    #[arg(long, default_value_t = 4)]
+    sampler_steps: usize,
+    /// DVF: weight of the exploration bonus (0: off).
+    #[arg(long, default_value_t = 0.0)]
+    explore: f32,
+    /// Most states for calibration, and most for the report.
+    #[arg(long, default_value_t = 2000)]
+    probes: usize,
+    /// Print the report as one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `microvalue export`.
+pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
+    let source = Source::load(&args.checkpoint)?;
+    let dataset = match &args.calibration {
+        Some(path) => {
+            Some(Dataset::read(path).with_context(|| format!("reading {}", path.display()))?)
+        }
+        None => None,
+    };
+    let options = ExportOptions {
+        mode: args.mode,
+        goals: args.goals,
+        samples: args.samples,
+        sampler_steps: args.sampler_steps,
+        explore: args.explore,
+        probes: args.probes,
+        ..ExportOptions::default()
+    };
+    let exported = export(&source, dataset.as_ref(), &options)?;
+    write_atomic(&args.out, &exported.blob)?;
+    let vectors = vectors_path(&args.out);
+    write_atomic(&vectors, exported.golden.to_json().as_bytes())?;
+    if args.json {
+        println!("{}", serde_json::to_string(&exported.report)?);
+    } else {
+        println!("{}", exported.report);
+        println!("wrote {} and {}", args.out.display(), vectors.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,122 @@
+//! A model blob as a [`Controller`] of the evaluator: the runtime's own WVF or DVF
+//! controller (the code that runs on the microcontroller) chooses every action.
+use microvalue_export::acting::with_controller;
+use microvalue_runtime::control::{Controller as RuntimeController, DvfReward, Objective};
+use microvalue_runtime::Model;
+
+use crate::controller::{Controller, TaskSpec};
+use crate::env::{Action, EnvConfig, Observation, ReachEnv};
+use crate::evaluate::{run_episode, EpisodeOutcome};
+use crate::scenario::Scenario;
+
+/// The objective of `task` at `obs`: the episode's goal (reach) or the task expression.
+pub fn objective<'t>(obs: &Observation, task: &'t TaskSpec) -> Objective<'t> {
+    match task {
+        TaskSpec::Reach => Objective::Goal(obs.desired_goal),
+        TaskSpec::Regions { task, .. } => Objective::Task(task),
+    }
+}
+
+/// The seed of control step `step` of an episode seeded `seed` (the trainer's DVF
+/// controller mixes the step in the same way).
+pub fn step_seed(seed: u64, step: u64) -> u64 {
+    seed ^ step.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+}
+
+/// A runtime controller driving the simulation.
+pub struct BlobController<'c> {
+    inner: &'c mut dyn RuntimeController,
+    seed: u64,
+    step: u64,
+    /// The first error the runtime reported, if any (the action was "stay" then).
+    pub first_error: Option<String>,
+}
+
+impl<'c> BlobController<'c> {
+    /// Wraps a runtime controller.
+    pub fn new(inner: &'c mut dyn RuntimeController) -> Self {
+        BlobController {
+            inner,
+            seed: 0,
+            step: 0,
+            first_error: None,
+        }
+    }
+}
+
+impl Controller for BlobController<'_> {
+    fn reset(&mut self, seed: u64) {
+        self.inner.reset();
+        self.seed = seed;
+        self.step = 0;
+    }
+
+    fn act(&mut self, obs: &Observation, task: &TaskSpec) -> Action {
+        let seed = step_seed(self.seed, self.step);
+        self.step += 1;
+        match self.inner.act(&obs.observation, objective(obs, task), seed) {
+            Ok(action) => action.vector,
+            Err(e) => {
+                self.first_error.get_or_insert_with(|| e.to_string());
+                [0.0; 3]
+            }
+        }
+    }
+}
+
+/// Evaluates `blob` for `episodes` episodes from `seed`, split over the available
+/// cores, each thread with its own runtime controller; episode `i` depends on
+/// `(seed, i)` only, so the outcomes do not depend on the thread count. Fails if the
+/// blob does not load or any control step fails.
+pub fn evaluate_blob(
+    blob: &[u8],
+    reward: DvfReward,
+    config: &EnvConfig,
+    scenario: &Scenario,
+    task: &TaskSpec,
+    episodes: u64,
+    seed: u64,
+) -> anyhow::Result<Vec<EpisodeOutcome>> {
+    let model = Model::from_bytes(blob)?;
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get() as u64);
+    let chunk = episodes.div_ceil(threads.max(1)).max(1);
+    let env_task = match task {
+        TaskSpec::Reach => None,
+        TaskSpec::Regions { task, .. } => Some((**task).clone()),
+    };
+    let results = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..episodes)
+            .step_by(chunk as usize)
+            .map(|start| {
+                let (model, env_task) = (&model, env_task.clone());
+                scope.spawn(move || {
+                    with_controller(model, reward, |inner| {
+                        let mut env = ReachEnv::new(config.clone(), scenario.clone());
+                        env.set_task(env_task);
+                        let mut controller = BlobController::new(inner);
+                        let outcomes: Vec<EpisodeOutcome> = (start..(start + chunk).min(episodes))
+                            .map(|i| run_episode(&mut env, &mut controller, task, seed, i))
+                            .collect();
+                        Ok((outcomes, controller.first_error))
+                    })
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .map_err(|_| anyhow::anyhow!("an evaluation thread panicked"))
+            })
+            .collect::<Vec<_>>()
+    });
+    let mut outcomes = Vec::new();
+    for result in results {
+        let (part, error) = result??;
+        if let Some(error) = error {
+            anyhow::bail!("the runtime controller failed during the evaluation: {error}");
+        }
+        outcomes.extend(part);
+    }
+    Ok(outcomes)
+}
