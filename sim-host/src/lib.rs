@@ -8,6 +8,7 @@
 //! * [`collect`]: datasets from behaviour policies, parallel and thread-count independent;
 //! * [`evaluate`]: success rates with confidence intervals;
 //! * [`wvf_controller`]: a trained World Value Function as a controller;
+//! * [`model_controller`]: a model blob as a controller, through the runtime's controllers;
 //! * [`train_wvf`]: `microvalue train wvf`;
 //! * [`sweep`]: `microvalue sweep`, success against dataset size per offline learner;
 //! * [`dvf`]: the Diffusion Value Function's commands, controller and measurements.
@@ -19,6 +20,7 @@ pub mod controller;
 pub mod dvf;
 pub mod env;
 pub mod evaluate;
+pub mod model_controller;
 pub mod panda;
 pub mod plot;
 pub mod scenario;

@@ -29,6 +29,12 @@ enum Command {
     /// Measure and evaluate a trained Diffusion Value Function.
     #[command(subcommand)]
     Dvf(Dvf),
+    /// Export a trained checkpoint as a model blob (f32, w8 or w8a8) with a report.
+    Export(cli::export::ExportArgs),
+    /// Describe a model blob: header, networks, sizes, scratch, sampler, controller.
+    Inspect(cli::inspect::InspectArgs),
+    /// Act with a model blob: one JSON observation per stdin line, one JSON action per line.
+    Act(cli::act::ActArgs),
 }
 
 /// The offline learners.
@@ -59,5 +65,8 @@ fn main() -> anyhow::Result<()> {
         Command::Sweep(args) => microvalue_sim::sweep::run(&args),
         Command::Dvf(Dvf::Measure(args)) => dvf::measure::run(&args),
         Command::Dvf(Dvf::Eval(args)) => dvf::eval_cmd::run(&args).map(|_| ()),
+        Command::Export(args) => cli::export::run(&args),
+        Command::Inspect(args) => cli::inspect::run(&args),
+        Command::Act(args) => cli::act::run(&args),
     }
 }

@@ -474,7 +474,9 @@ fn medoid(points: &[[f32; GOAL_DIM]]) -> usize {
         .unwrap_or(0)
 }
 
-fn farthest_points(points: &[[f32; GOAL_DIM]], k: usize) -> Vec<[f32; GOAL_DIM]> {
+/// Up to `k` of `points`, each the farthest from those chosen before, starting with the
+/// medoid (deterministic).
+pub fn farthest_points(points: &[[f32; GOAL_DIM]], k: usize) -> Vec<[f32; GOAL_DIM]> {
     let mut chosen: Vec<[f32; GOAL_DIM]> = Vec::new();
     let mut nearest = vec![f32::INFINITY; points.len()];
     while chosen.len() < k.min(points.len()) {
