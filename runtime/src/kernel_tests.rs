@@ -60,6 +60,37 @@ proptest! {
         }
     }
 
+    /// FORMAT.md: each f32 sum runs in index order from the bias, so the
+    /// kernel (four rows at a time or one) equals the plain loop bit for bit.
+    #[test]
+    fn dense_f32_sums_in_index_order((n_in, n_out, w, b, x) in dense_case()) {
+        let mut y = vec![0u8; n_out * 4];
+        kernels::dense_f32(&bytes_of(&x), &mut y, &bytes_of(&w), &bytes_of(&b));
+        for (j, got) in floats(&y).into_iter().enumerate() {
+            let row = &w[j * n_in..(j + 1) * n_in];
+            let expected = row.iter().zip(&x).fold(b[j], |acc, (&w, &x)| acc + w * x);
+            prop_assert_eq!(got.to_bits(), expected.to_bits());
+        }
+    }
+
+    /// The weight-only sum runs in index order from 0, then scale and bias.
+    #[test]
+    fn dense_w8_sums_in_index_order(
+        (n_in, n_out, w, b, x) in dense_case(),
+        scale_seed in 0.001f32..0.05,
+    ) {
+        let q: Vec<i8> = w.iter().map(|&w| (w * 127.0).round() as i8).collect();
+        let scales: Vec<f32> = (0..n_out).map(|j| scale_seed * (j as f32 + 1.0)).collect();
+        let q_bytes: Vec<u8> = q.iter().map(|&q| q as u8).collect();
+        let mut y = vec![0u8; n_out * 4];
+        kernels::dense_w8(&bytes_of(&x), &mut y, &q_bytes, &bytes_of(&scales), &bytes_of(&b));
+        for (j, got) in floats(&y).into_iter().enumerate() {
+            let row = &q[j * n_in..(j + 1) * n_in];
+            let sum = row.iter().zip(&x).fold(0.0f32, |acc, (&q, &x)| acc + f32::from(q) * x);
+            prop_assert_eq!(got.to_bits(), (scales[j] * sum + b[j]).to_bits());
+        }
+    }
+
     #[test]
     fn dense_w8_matches_f64(
         (n_in, n_out, w, b, x) in dense_case(),

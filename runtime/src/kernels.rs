@@ -84,27 +84,198 @@ fn dot_i8(bias: i32, w: &[u8], x: &[u8], zero: i32) -> i32 {
     tails.0.iter().zip(tails.1).fold(acc, term)
 }
 
-/// f32 dense layer: `y_j = b_j + sum_i w_ji x_i`.
+/// The four rows of a block of `4 row_len` matrix bytes.
+fn four_rows(block: &[u8], row_len: usize) -> Option<[&[u8]; 4]> {
+    let mut rows = block.chunks_exact(row_len);
+    Some([rows.next()?, rows.next()?, rows.next()?, rows.next()?])
+}
+
+/// How one dense mode reads and accumulates: `x` elements of `X_BYTES`
+/// bytes, weights of `W_BYTES` bytes, into an accumulator.
+trait Dot {
+    const X_BYTES: usize;
+    const W_BYTES: usize;
+    type Acc: Copy;
+    type X: Copy;
+    fn x(&self, bytes: &[u8]) -> Self::X;
+    fn mac(acc: Self::Acc, w: &[u8], x: Self::X) -> Self::Acc;
+}
+
+/// Four dot products with the same `x`: each `x_i` is read once for four
+/// rows, and the loop runs over blocks of four elements. Every row's terms
+/// are added in index order, so the sums equal four plain loops bit for bit.
+fn dot4<D: Dot>(dot: &D, start: [D::Acc; 4], rows: [&[u8]; 4], x: &[u8]) -> [D::Acc; 4] {
+    let [r0, r1, r2, r3] = rows.map(|row| row.chunks_exact(4 * D::W_BYTES));
+    let mut x_blocks = x.chunks_exact(4 * D::X_BYTES);
+    let tails = [
+        r0.remainder(),
+        r1.remainder(),
+        r2.remainder(),
+        r3.remainder(),
+    ];
+    let mut acc = start;
+    let blocks = x_blocks.by_ref().zip(r0).zip(r1).zip(r2).zip(r3);
+    for ((((x, a), b), c), d) in blocks {
+        acc = dot4_block(dot, acc, [a, b, c, d], x);
+    }
+    dot4_block(dot, acc, tails, x_blocks.remainder())
+}
+
+/// [`dot4`] over one block (or the tail) of up to four elements.
+fn dot4_block<D: Dot>(dot: &D, start: [D::Acc; 4], rows: [&[u8]; 4], x: &[u8]) -> [D::Acc; 4] {
+    let [r0, r1, r2, r3] = rows.map(|row| row.chunks_exact(D::W_BYTES));
+    let terms = x.chunks_exact(D::X_BYTES).zip(r0).zip(r1).zip(r2).zip(r3);
+    let mut acc = start;
+    for ((((x, a), b), c), d) in terms {
+        let x = dot.x(x);
+        acc = [
+            D::mac(acc[0], a, x),
+            D::mac(acc[1], b, x),
+            D::mac(acc[2], c, x),
+            D::mac(acc[3], d, x),
+        ];
+    }
+    acc
+}
+
+/// The first word of a slice (zero if shorter).
+fn word(bytes: &[u8]) -> [u8; 4] {
+    words(bytes).next().unwrap_or_default()
+}
+
+/// f32 weights, f32 inputs.
+struct F32Dot;
+
+impl Dot for F32Dot {
+    const X_BYTES: usize = 4;
+    const W_BYTES: usize = 4;
+    type Acc = f32;
+    type X = f32;
+    fn x(&self, bytes: &[u8]) -> f32 {
+        f32::from_le_bytes(word(bytes))
+    }
+    fn mac(acc: f32, w: &[u8], x: f32) -> f32 {
+        acc + f32::from_le_bytes(word(w)) * x
+    }
+}
+
+/// int8 weights, f32 inputs.
+struct W8Dot;
+
+impl Dot for W8Dot {
+    const X_BYTES: usize = 4;
+    const W_BYTES: usize = 1;
+    type Acc = f32;
+    type X = f32;
+    fn x(&self, bytes: &[u8]) -> f32 {
+        f32::from_le_bytes(word(bytes))
+    }
+    fn mac(acc: f32, w: &[u8], x: f32) -> f32 {
+        acc + f32::from(w.first().copied().unwrap_or(0) as i8) * x
+    }
+}
+
+/// int8 weights, int8 inputs less their zero point (formed once per `x_i`).
+struct W8A8Dot {
+    zero: i32,
+}
+
+impl Dot for W8A8Dot {
+    const X_BYTES: usize = 1;
+    const W_BYTES: usize = 1;
+    type Acc = i32;
+    type X = i32;
+    fn x(&self, bytes: &[u8]) -> i32 {
+        i32::from(bytes.first().copied().unwrap_or(0) as i8) - self.zero
+    }
+    fn mac(acc: i32, w: &[u8], x: i32) -> i32 {
+        acc.wrapping_add(i32::from(w.first().copied().unwrap_or(0) as i8) * x)
+    }
+}
+
+/// The four f32 values of a 16-byte block.
+fn four_f32s(block: &[u8]) -> [f32; 4] {
+    let mut values = [0.0f32; 4];
+    for (value, x) in values.iter_mut().zip(f32s(block)) {
+        *value = x;
+    }
+    values
+}
+
+/// The four i32 values of a 16-byte block.
+fn four_i32s(block: &[u8]) -> [i32; 4] {
+    let mut values = [0i32; 4];
+    for (value, x) in values.iter_mut().zip(i32s(block)) {
+        *value = x;
+    }
+    values
+}
+
+/// How many outputs a dense layer computes four at a time: whole blocks of
+/// four rows that have their four outputs and per-output parameters.
+/// `bytes_per_output` lists (slice length, bytes per output) pairs.
+fn outputs_in_blocks(rows: usize, bytes_per_output: &[(usize, usize)]) -> usize {
+    let outputs = bytes_per_output
+        .iter()
+        .map(|&(len, per)| len / per)
+        .fold(rows, usize::min);
+    outputs - outputs % 4
+}
+
+/// The part of `bytes` from output `first` on, `per` bytes per output.
+fn from_output(bytes: &[u8], first: usize, per: usize) -> &[u8] {
+    bytes.get(first * per..).unwrap_or_default()
+}
+
+/// f32 dense layer: `y_j = b_j + sum_i w_ji x_i`, each sum in index order.
 pub(crate) fn dense_f32(x: &[u8], y: &mut [u8], weights: &[u8], bias: &[u8]) {
-    if x.is_empty() {
+    let row_len = x.len();
+    if row_len == 0 {
         return;
     }
-    let rows = weights.chunks_exact(x.len());
-    let outputs = rows.zip(f32s(bias)).map(|(row, b)| dot_f32(b, row, x));
-    write_f32s(y, outputs);
+    let blocked = outputs_in_blocks(weights.len() / row_len, &[(y.len(), 4), (bias.len(), 4)]);
+    let (y_blocks, y_rest) = y.split_at_mut_checked(blocked * 4).unwrap_or_default();
+    let blocks = weights.chunks_exact(4 * row_len).zip(bias.chunks_exact(16));
+    for (out, (block, b)) in y_blocks.chunks_exact_mut(16).zip(blocks) {
+        if let Some(rows) = four_rows(block, row_len) {
+            let sums = dot4(&F32Dot, four_f32s(b), rows, x);
+            write_f32s(out, sums.into_iter());
+        }
+    }
+    let rows = from_output(weights, blocked, row_len).chunks_exact(row_len);
+    let outputs = rows
+        .zip(f32s(from_output(bias, blocked, 4)))
+        .map(|(row, b)| dot_f32(b, row, x));
+    write_f32s(y_rest, outputs);
 }
 
 /// Weight-only int8 dense layer: `y_j = scale_j * sum_i q_ji x_i + b_j`.
 pub(crate) fn dense_w8(x: &[u8], y: &mut [u8], weights: &[u8], scales: &[u8], bias: &[u8]) {
-    let in_len = x.len() / 4;
-    if in_len == 0 {
+    let row_len = x.len() / 4;
+    if row_len == 0 {
         return;
     }
-    let outputs = weights
-        .chunks_exact(in_len)
-        .zip(f32s(scales).zip(f32s(bias)))
+    let per_output = [(y.len(), 4), (scales.len(), 4), (bias.len(), 4)];
+    let blocked = outputs_in_blocks(weights.len() / row_len, &per_output);
+    let (y_blocks, y_rest) = y.split_at_mut_checked(blocked * 4).unwrap_or_default();
+    let parameters = scales.chunks_exact(16).zip(bias.chunks_exact(16));
+    let blocks = weights.chunks_exact(4 * row_len).zip(parameters);
+    for (out, (block, (s, b))) in y_blocks.chunks_exact_mut(16).zip(blocks) {
+        if let Some(rows) = four_rows(block, row_len) {
+            let sums = dot4(&W8Dot, [0.0; 4], rows, x);
+            let outputs = sums
+                .into_iter()
+                .zip(f32s(s).zip(f32s(b)))
+                .map(|(sum, (scale, b))| scale * sum + b);
+            write_f32s(out, outputs);
+        }
+    }
+    let rows = from_output(weights, blocked, row_len).chunks_exact(row_len);
+    let parameters = f32s(from_output(scales, blocked, 4)).zip(f32s(from_output(bias, blocked, 4)));
+    let outputs = rows
+        .zip(parameters)
         .map(|(row, (scale, b))| scale * dot_i8_f32(row, x) + b);
-    write_f32s(y, outputs);
+    write_f32s(y_rest, outputs);
 }
 
 /// The parameters of an integer-only dense layer besides its byte slices.
@@ -125,35 +296,71 @@ pub(crate) struct W8A8Weights<'a> {
     pub shifts: &'a [u8],
 }
 
-/// Integer-only dense layer, TFLite-Micro's per-channel fully connected kernel.
-pub(crate) fn dense_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params: W8A8Params) {
-    if x.is_empty() {
-        return;
-    }
-    let zero_in = i32::from(params.input_zero_point);
-    let channels = layer
-        .weights
-        .chunks_exact(x.len())
-        .zip(i32s(layer.bias))
-        .zip(i32s(layer.multipliers).zip(layer.shifts.iter()));
-    for (out, ((row, bias), (multiplier, &shift))) in y.iter_mut().zip(channels) {
-        let acc = dot_i8(bias, row, x, zero_in);
+impl W8A8Params {
+    /// The int8 output of accumulator `acc` of a channel.
+    fn requantize(&self, acc: i32, multiplier: i32, shift: u8) -> u8 {
         let scaled = multiply_by_quantized_multiplier(acc, multiplier, i32::from(shift as i8));
-        let shifted = scaled.saturating_add(i32::from(params.output_zero_point));
+        let shifted = scaled.saturating_add(i32::from(self.output_zero_point));
         let clamped = shifted.clamp(
-            i32::from(params.activation_min),
-            i32::from(params.activation_max),
+            i32::from(self.activation_min),
+            i32::from(self.activation_max),
         );
-        *out = clamped as i8 as u8;
+        clamped as i8 as u8
     }
 }
 
-/// `softplus(x) = ln(1 + e^x)`, taken as `x` above 20 where they agree in f32.
-fn softplus(x: f32) -> f32 {
+/// Integer-only dense layer, TFLite-Micro's per-channel fully connected kernel.
+pub(crate) fn dense_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params: W8A8Params) {
+    let row_len = x.len();
+    if row_len == 0 {
+        return;
+    }
+    let zero_in = i32::from(params.input_zero_point);
+    let per_output = [
+        (y.len(), 1),
+        (layer.bias.len(), 4),
+        (layer.multipliers.len(), 4),
+        (layer.shifts.len(), 1),
+    ];
+    let blocked = outputs_in_blocks(layer.weights.len() / row_len, &per_output);
+    let (y_blocks, y_rest) = y.split_at_mut_checked(blocked).unwrap_or_default();
+    let channels = layer.bias.chunks_exact(16).zip(
+        layer
+            .multipliers
+            .chunks_exact(16)
+            .zip(layer.shifts.chunks_exact(4)),
+    );
+    let blocks = layer.weights.chunks_exact(4 * row_len).zip(channels);
+    for (out, (block, (bias, (multipliers, shifts)))) in y_blocks.chunks_exact_mut(4).zip(blocks) {
+        if let Some(rows) = four_rows(block, row_len) {
+            let sums = dot4(&W8A8Dot { zero: zero_in }, four_i32s(bias), rows, x);
+            let channels = i32s(multipliers).zip(shifts);
+            for ((out, acc), (multiplier, &shift)) in out.iter_mut().zip(sums).zip(channels) {
+                *out = params.requantize(acc, multiplier, shift);
+            }
+        }
+    }
+    let channels = i32s(from_output(layer.bias, blocked, 4)).zip(
+        i32s(from_output(layer.multipliers, blocked, 4))
+            .zip(from_output(layer.shifts, blocked, 1).iter()),
+    );
+    let rows = from_output(layer.weights, blocked, row_len).chunks_exact(row_len);
+    for (out, (row, (bias, (multiplier, &shift)))) in y_rest.iter_mut().zip(rows.zip(channels)) {
+        let acc = dot_i8(bias, row, x, zero_in);
+        *out = params.requantize(acc, multiplier, shift);
+    }
+}
+
+/// `x tanh(softplus(x))` with one exponential: with `n = e^x (e^x + 2)`,
+/// `tanh(ln(1 + e^x)) = n / (n + 2)` exactly; taken as `x` above 20, where
+/// `tanh(softplus(x))` is 1 in f32 (and `n` would overflow above 44).
+fn mish(x: f32) -> f32 {
     if x > 20.0 {
         x
     } else {
-        libm::log1pf(libm::expf(x))
+        let e = libm::expf(x);
+        let n = e * (e + 2.0);
+        x * n / (n + 2.0)
     }
 }
 
@@ -168,7 +375,7 @@ pub(crate) fn activation(function: Activation, x: f32) -> f32 {
             }
         }
         Activation::Silu => x / (1.0 + libm::expf(-x)),
-        Activation::Mish => x * libm::tanhf(softplus(x)),
+        Activation::Mish => mish(x),
         Activation::Tanh => libm::tanhf(x),
     }
 }
