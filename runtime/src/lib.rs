@@ -50,6 +50,7 @@ mod model;
 mod network;
 pub mod task;
 mod validate;
+pub mod wire;
 
 pub use crc32::crc32;
 pub use error::{Error, Invalid, Result, Section};
