@@ -18,15 +18,12 @@
 #![no_std]
 #![no_main]
 
-mod stack;
-
 use core::fmt::Write;
 
-use cortex_m::peripheral::syst::SystClkSource;
-use cortex_m::peripheral::SYST;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 use heapless::String;
+use microvalue_firmware::{stack, Ticks};
 use microvalue_runtime::{Error, Executor, Model};
 
 /// Why a check failed.
@@ -82,27 +79,6 @@ const GOLDEN: [Golden; 2] = [
 const SCRATCH_LEN: usize = 4096;
 /// Longest network input.
 const MAX_INPUT: usize = 128;
-
-/// SysTick as an instruction counter: a 24-bit down-counter on the core clock.
-struct Ticks(SYST);
-
-impl Ticks {
-    fn start(mut syst: SYST) -> Self {
-        syst.set_clock_source(SystClkSource::Core);
-        syst.set_reload(0x00FF_FFFF);
-        syst.clear_current();
-        syst.enable_counter();
-        Ticks(syst)
-    }
-
-    /// Ticks `f` takes (less than 2^24, about 670 million instructions).
-    fn count<T>(&self, f: impl FnOnce() -> T) -> (T, u32) {
-        let start = SYST::get_current();
-        let value = f();
-        let end = SYST::get_current();
-        (value, start.wrapping_sub(end) & 0x00FF_FFFF)
-    }
-}
 
 #[entry]
 fn main() -> ! {

@@ -1,0 +1,72 @@
+//! Counts instructions op by op: for every network of the embedded blob
+//! (`MICROVALUE_BLOB`, see `build.rs`), its inputs set to a fixed ramp, the
+//! SysTick ticks (40 instructions each under `qemu -icount shift=0`) of
+//! each op alone and of the whole run. `measure.sh` turns the lines into
+//! instructions per multiply-accumulate.
+//!
+//! Output lines: `blob <bytes> scratch <bytes>`, then per network
+//! `op <network> <index> <ticks>` and `run <network> <ticks>`, then
+//! `overhead <ticks>` (an empty measurement) and `done`.
+#![no_std]
+#![no_main]
+
+use cortex_m_rt::entry;
+use cortex_m_semihosting::{debug, hprintln};
+use microvalue_firmware::{Ticks, CONTROLLER_BLOB};
+use microvalue_runtime::{Error, Model};
+
+const SCRATCH_LEN: usize = 256 * 1024;
+const MAX_INPUT: usize = 1024;
+
+#[entry]
+fn main() -> ! {
+    let status = match run() {
+        Ok(()) => debug::EXIT_SUCCESS,
+        Err(error) => {
+            hprintln!("error {}", error);
+            debug::EXIT_FAILURE
+        }
+    };
+    debug::exit(status);
+    loop {}
+}
+
+fn run() -> Result<(), Error> {
+    let peripherals = cortex_m::Peripherals::take().ok_or(Error::NoSuchNetwork)?;
+    let ticks = Ticks::start(peripherals.SYST);
+    let scratch =
+        cortex_m::singleton!(: [u8; SCRATCH_LEN] = [0; SCRATCH_LEN]).ok_or(Error::NoSuchNetwork)?;
+    let model = Model::from_bytes(CONTROLLER_BLOB)?;
+    hprintln!(
+        "blob {} scratch {}",
+        CONTROLLER_BLOB.len(),
+        model.scratch_len()
+    );
+    let ramp: [f32; MAX_INPUT] = core::array::from_fn(|i| ((i % 17) as f32 - 8.0) / 16.0);
+    for network in model.networks() {
+        let mut executor = network.executor(scratch)?;
+        for port in 0..network.input_count() {
+            let len = network.input_len(port)?;
+            executor.set_input(port, ramp.get(..len).unwrap_or_default())?;
+        }
+        for op in 0..network.op_count() {
+            let (result, op_ticks) = ticks.count(|| executor.run_ops(op..op + 1));
+            result?;
+            hprintln!("op {} {} {}", network.name(), op, op_ticks);
+        }
+        let (result, run_ticks) = ticks.count(|| executor.run());
+        result?;
+        hprintln!("run {} {}", network.name(), run_ticks);
+    }
+    let ((), overhead) = ticks.count(|| ());
+    hprintln!("overhead {}", overhead);
+    hprintln!("done");
+    Ok(())
+}
+
+#[panic_handler]
+fn panic(info: &core::panic::PanicInfo) -> ! {
+    hprintln!("panic {}", info);
+    debug::exit(debug::EXIT_FAILURE);
+    loop {}
+}

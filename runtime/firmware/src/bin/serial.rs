@@ -1,0 +1,72 @@
+//! The serial controller (processor in the loop): reads request frames on
+//! UART0, runs one control step of the embedded blob's controller per
+//! request and answers with the action and the instructions the step took
+//! (SysTick under `qemu -icount shift=0`). Protocol: `runtime/src/WIRE.md`.
+//! The blob is chosen at build time (`MICROVALUE_BLOB`, see `build.rs`).
+//!
+//! It never prints over semihosting (that would share qemu's stdout with
+//! UART0); on an unloadable blob or a panic it exits with failure.
+#![no_std]
+#![no_main]
+
+use cortex_m_rt::entry;
+use cortex_m_semihosting::debug;
+use microvalue_firmware::uart::Uart;
+use microvalue_firmware::{Ticks, CONTROLLER_BLOB, INSTRUCTIONS_PER_TICK};
+use microvalue_runtime::wire::{encode_response, FrameReader, Response, Server, Status, MAX_FRAME};
+use microvalue_runtime::Model;
+
+/// Scratch arena for the controller; a blob that needs more fails to start.
+const SCRATCH_LEN: usize = 256 * 1024;
+
+#[entry]
+fn main() -> ! {
+    serve();
+    debug::exit(debug::EXIT_FAILURE);
+    loop {}
+}
+
+/// Answers requests until a start-up check fails.
+fn serve() {
+    let Some(peripherals) = cortex_m::Peripherals::take() else {
+        return;
+    };
+    let ticks = Ticks::start(peripherals.SYST);
+    let Some(scratch) = cortex_m::singleton!(: [u8; SCRATCH_LEN] = [0; SCRATCH_LEN]) else {
+        return;
+    };
+    let Ok(model) = Model::from_bytes(CONTROLLER_BLOB) else {
+        return;
+    };
+    if model.scratch_len() > scratch.len() {
+        return;
+    }
+    let mut server = Server::new(&model, scratch);
+    let mut uart = Uart::enable();
+    let mut reader = FrameReader::new();
+    let mut out = [0u8; MAX_FRAME];
+    let measure = |step: &mut dyn FnMut() -> Response| {
+        let (response, step_ticks) = ticks.count(step);
+        (response, step_ticks.saturating_mul(INSTRUCTIONS_PER_TICK))
+    };
+    loop {
+        let byte = uart.read_byte();
+        let encoded = match reader.push(byte) {
+            None => continue,
+            Some(Ok(frame)) => server.answer(frame, &mut out, measure),
+            Some(Err(error)) => {
+                let failure = Response::failure(0, Status::BadFrame, error.code());
+                encode_response(&failure, &mut out)
+            }
+        };
+        if let Some(frame) = encoded.ok().and_then(|len| out.get(..len)) {
+            uart.write_all(frame);
+        }
+    }
+}
+
+#[panic_handler]
+fn panic(_: &core::panic::PanicInfo) -> ! {
+    debug::exit(debug::EXIT_FAILURE);
+    loop {}
+}
