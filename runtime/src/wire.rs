@@ -56,6 +56,24 @@ pub struct Request<'a> {
     pub target: Target<'a>,
 }
 
+impl<'a> Request<'a> {
+    /// A request; fails with [`WireError::TooLong`] for more than
+    /// [`MAX_OBSERVATION`] observation values.
+    pub fn new(
+        sequence: u32,
+        seed: u64,
+        observation: &[f32],
+        target: Target<'a>,
+    ) -> Result<Self, WireError> {
+        Ok(Request {
+            sequence,
+            seed,
+            observation: Vec::from_slice(observation).map_err(|_| WireError::TooLong)?,
+            target,
+        })
+    }
+}
+
 /// How a step went on the device.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Status {

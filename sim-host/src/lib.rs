@@ -10,6 +10,7 @@
 //! * [`wvf_controller`]: a trained World Value Function as a controller;
 //! * [`train_wvf`]: `microvalue train wvf`;
 //! * [`dvf`]: the Diffusion Value Function's commands, controller and measurements.
+//! * [`pil`]: processor in the loop, the controller as Cortex-M4 firmware in qemu.
 #![deny(missing_docs)]
 
 pub mod arm;
@@ -19,6 +20,7 @@ pub mod dvf;
 pub mod env;
 pub mod evaluate;
 pub mod panda;
+pub mod pil;
 pub mod scenario;
 pub mod train_wvf;
 pub mod wvf_controller;

@@ -1,0 +1,81 @@
+//! Processor-in-the-loop fixtures: the stand-in reacher blob, the serial
+//! firmware built around it (once per test binary) and links to it.
+use std::path::PathBuf;
+use std::sync::OnceLock;
+use std::time::Duration;
+
+use microvalue_export::blob::{default_action_table, BlobBuilder, BlobMetadata, NetworkBuilder};
+use microvalue_runtime::format::Activation;
+use microvalue_sim::pil::faults::FaultyTransport;
+use microvalue_sim::pil::firmware::{build_serial_firmware, firmware_dir, start_qemu};
+use microvalue_sim::pil::link::{Link, LinkSettings, QemuTransport};
+
+/// A reacher as a two-layer network over `[observation (6), goal (3)]`:
+/// the hidden layer is `relu(goal - tcp)` and `relu(tcp - goal)`, and
+/// `q_a = 20 a . (goal - tcp) - 0.5 |a|^2`, so the arg-max moves each axis
+/// toward the goal while it is more than 2.5 cm away.
+pub fn reacher_blob() -> Vec<u8> {
+    let mut net = NetworkBuilder::new("reacher");
+    let (x, h, q) = (
+        net.f32_buffer(9).unwrap(),
+        net.f32_buffer(6).unwrap(),
+        net.f32_buffer(27).unwrap(),
+    );
+    net.input(x, None).output(q);
+    let mut first = vec![0.0f32; 6 * 9];
+    for k in 0..3 {
+        first[k * 9 + 6 + k] = 1.0;
+        first[k * 9 + k] = -1.0;
+        first[(k + 3) * 9 + 6 + k] = -1.0;
+        first[(k + 3) * 9 + k] = 1.0;
+    }
+    net.dense_f32(x, h, &first, &[0.0; 6]).unwrap();
+    net.activation(h, Activation::Relu).unwrap();
+    let table = default_action_table();
+    let mut second = Vec::new();
+    let mut bias = Vec::new();
+    for a in table.chunks(3) {
+        second.extend(a.iter().map(|&c| 20.0 * c));
+        second.extend(a.iter().map(|&c| -20.0 * c));
+        bias.push(-0.5 * a.iter().map(|c| c * c).sum::<f32>());
+    }
+    net.dense_f32(h, q, &second, &bias).unwrap();
+    BlobBuilder::new(BlobMetadata {
+        gamma: 0.95,
+        observation_dim: 6,
+        action_dim: 3,
+        goal_dim: 3,
+        producer: "microvalue-tests pil reacher".to_owned(),
+        dataset_digest: [0; 32],
+    })
+    .network(net)
+    .build()
+    .unwrap()
+}
+
+/// The serial firmware embedding [`reacher_blob`], built once.
+pub fn reacher_firmware() -> &'static PathBuf {
+    static ELF: OnceLock<PathBuf> = OnceLock::new();
+    ELF.get_or_init(|| {
+        let path = firmware_dir().join("target/pil-reacher.mvb");
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(&path, reacher_blob()).unwrap();
+        build_serial_firmware(&path).expect("the serial firmware builds")
+    })
+}
+
+/// Short timeouts, so that the fault tests stay fast: a stand-in step
+/// answers in milliseconds.
+pub fn test_settings() -> LinkSettings {
+    LinkSettings {
+        timeout: Duration::from_millis(1500),
+        tries: 4,
+    }
+}
+
+/// A link to a fresh qemu running the reacher firmware, through a fault
+/// injector that starts with no faults planned.
+pub fn faulty_reacher_link() -> Link<FaultyTransport<QemuTransport>> {
+    let transport = start_qemu(reacher_firmware()).expect("qemu starts");
+    Link::new(FaultyTransport::new(transport), test_settings())
+}
