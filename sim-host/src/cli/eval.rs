@@ -1,5 +1,5 @@
 //! `microvalue eval`: success rate, return and length of a controller.
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
 use clap::Args;
@@ -7,6 +7,9 @@ use microvalue_runtime::task::TaskExpr;
 use microvalue_sim::controller::{ControllerKind, TaskSpec};
 use microvalue_sim::env::{EnvConfig, ReachEnv};
 use microvalue_sim::evaluate::{evaluate, EvalReport};
+use microvalue_sim::pil::controller::{InProcessController, PilController};
+use microvalue_sim::pil::firmware::{build_serial_firmware, start_qemu};
+use microvalue_sim::pil::link::{Link, LinkSettings, LinkStats};
 use microvalue_sim::scenario::Scenario;
 use microvalue_sim::wvf_controller::WvfController;
 
@@ -21,6 +24,13 @@ pub struct EvalArgs {
     /// Evaluate a trained WVF checkpoint directory (`microvalue train wvf --out DIR`) instead.
     #[arg(long, conflicts_with = "controller")]
     checkpoint: Option<PathBuf>,
+    /// Evaluate the controller of a model blob (the runtime's wire server, in process).
+    #[arg(long, conflicts_with_all = ["controller", "checkpoint"])]
+    model: Option<PathBuf>,
+    /// Processor in the loop: run the --model blob as Cortex-M4 firmware in qemu over
+    /// the serial link (builds the firmware once per blob; needs qemu-system-arm).
+    #[arg(long, requires = "model")]
+    pil: bool,
     #[command(flatten)]
     scenario: ScenarioArgs,
     /// Task over region names for multi-goal scenarios, e.g. "A", "A|B", "!(A&B)", "{A,B}&{B,C}".
@@ -73,8 +83,41 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     let scenario = args.scenario.scenario()?;
     let task = task_spec(&scenario, args.task.as_ref())?;
     let config = EnvConfig::default();
-    let (name, outcomes) = match &args.checkpoint {
-        Some(dir) => {
+    let mut pil_summary = None;
+    let (name, outcomes) = match (&args.checkpoint, &args.model) {
+        (_, Some(blob)) if args.pil => {
+            let pil = pil_controller(blob)?;
+            let outcomes = evaluate(
+                &config,
+                &scenario,
+                &task,
+                || pil.clone(),
+                args.episodes,
+                args.seed,
+            );
+            let record = pil.record();
+            if let Some(error) = &record.error {
+                bail!("processor in the loop failed: {error}");
+            }
+            pil_summary = Some(PilSummary::new(&record.instructions, pil.link_stats()));
+            (format!("pil:{}", blob.display()), outcomes)
+        }
+        (_, Some(blob)) => {
+            let bytes = std::fs::read(blob)
+                .with_context(|| format!("cannot read blob {}", blob.display()))?;
+            let controller = InProcessController::new(bytes)
+                .with_context(|| format!("{} is not a valid blob", blob.display()))?;
+            let outcomes = evaluate(
+                &config,
+                &scenario,
+                &task,
+                || controller.clone(),
+                args.episodes,
+                args.seed,
+            );
+            (format!("model:{}", blob.display()), outcomes)
+        }
+        (Some(dir), None) => {
             let mut wvf = WvfController::load(dir)
                 .with_context(|| format!("cannot load WVF checkpoint {}", dir.display()))?;
             let mut probe_env = ReachEnv::new(config.clone(), scenario.clone());
@@ -92,7 +135,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
             );
             (format!("wvf:{}", dir.display()), outcomes)
         }
-        None => {
+        (None, None) => {
             let kind = args.controller;
             let outcomes = evaluate(
                 &config,
@@ -107,9 +150,59 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     };
     let report = EvalReport::new(&name, &scenario, &task, args.seed, &outcomes);
     if args.json {
-        println!("{}", serde_json::to_string(&report)?);
+        let mut json = serde_json::to_value(&report)?;
+        if let (Some(summary), Some(object)) = (&pil_summary, json.as_object_mut()) {
+            object.insert("pil".to_owned(), serde_json::to_value(summary)?);
+        }
+        println!("{json}");
     } else {
         println!("{report}");
+        if let Some(summary) = &pil_summary {
+            println!("{summary}");
+        }
     }
     Ok(())
+}
+
+/// The serial firmware around `blob`, in qemu, as a controller.
+fn pil_controller(blob: &Path) -> anyhow::Result<PilController> {
+    let elf = build_serial_firmware(blob)?;
+    let transport = start_qemu(&elf)?;
+    Ok(PilController::new(Link::new(
+        Box::new(transport),
+        LinkSettings::default(),
+    )))
+}
+
+/// Instructions per step on the device and the link's recoveries.
+#[derive(Debug, serde::Serialize)]
+struct PilSummary {
+    steps: usize,
+    mean_instructions: f64,
+    max_instructions: u32,
+    retries: u64,
+    rejected_frames: u64,
+}
+
+impl PilSummary {
+    fn new(instructions: &[u32], stats: LinkStats) -> Self {
+        let total: f64 = instructions.iter().map(|&i| f64::from(i)).sum();
+        PilSummary {
+            steps: instructions.len(),
+            mean_instructions: total / instructions.len().max(1) as f64,
+            max_instructions: instructions.iter().copied().max().unwrap_or(0),
+            retries: stats.retries,
+            rejected_frames: stats.rejected_frames,
+        }
+    }
+}
+
+impl std::fmt::Display for PilSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "Cortex-M4 (qemu -icount): {} steps, {:.0} instructions per step on average, {} at most; link: {} retries, {} rejected frames",
+            self.steps, self.mean_instructions, self.max_instructions, self.retries, self.rejected_frames
+        )
+    }
 }
