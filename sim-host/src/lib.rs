@@ -21,6 +21,7 @@ pub mod env;
 pub mod evaluate;
 pub mod panda;
 pub mod pil;
+pub mod plot;
 pub mod scenario;
 pub mod train_wvf;
 pub mod wvf_controller;
