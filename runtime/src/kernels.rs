@@ -104,6 +104,7 @@ trait Dot {
 /// Four dot products with the same `x`: each `x_i` is read once for four
 /// rows, and the loop runs over blocks of four elements. Every row's terms
 /// are added in index order, so the sums equal four plain loops bit for bit.
+#[inline(always)]
 fn dot4<D: Dot>(dot: &D, start: [D::Acc; 4], rows: [&[u8]; 4], x: &[u8]) -> [D::Acc; 4] {
     let [r0, r1, r2, r3] = rows.map(|row| row.chunks_exact(4 * D::W_BYTES));
     let mut x_blocks = x.chunks_exact(4 * D::X_BYTES);
@@ -122,6 +123,7 @@ fn dot4<D: Dot>(dot: &D, start: [D::Acc; 4], rows: [&[u8]; 4], x: &[u8]) -> [D::
 }
 
 /// [`dot4`] over one block (or the tail) of up to four elements.
+#[inline(always)]
 fn dot4_block<D: Dot>(dot: &D, start: [D::Acc; 4], rows: [&[u8]; 4], x: &[u8]) -> [D::Acc; 4] {
     let [r0, r1, r2, r3] = rows.map(|row| row.chunks_exact(D::W_BYTES));
     let terms = x.chunks_exact(D::X_BYTES).zip(r0).zip(r1).zip(r2).zip(r3);
