@@ -65,6 +65,9 @@ fn dense(
     }
 }
 
+/// A dense op of a network: (op index, in, out).
+type DenseShape = (usize, usize, usize);
+
 /// A chain of dense layers through `dims` (ReLU between them where `relu`);
 /// returns the network and, per dense op, (op index, in, out).
 fn chain(
@@ -73,7 +76,7 @@ fn chain(
     dims: &[usize],
     relu: bool,
     numbers: &mut Numbers,
-) -> Result<(NetworkBuilder, Vec<(usize, usize, usize)>), BlobError> {
+) -> Result<(NetworkBuilder, Vec<DenseShape>), BlobError> {
     let mut net = NetworkBuilder::new(name);
     let mut layers = Vec::new();
     let input = net.f32_buffer(dims[0] as u16)?;

@@ -48,6 +48,13 @@ struct Steps {
 }
 
 impl Steps {
+    fn starting(episode_seed: u64) -> Self {
+        Steps {
+            episode_seed,
+            step: 0,
+        }
+    }
+
     fn next_seed(&mut self) -> u64 {
         let seed = step_seed(self.episode_seed, self.step);
         self.step += 1;
@@ -110,10 +117,7 @@ impl PilController {
 
 impl Controller for PilController {
     fn reset(&mut self, seed: u64) {
-        self.steps = Steps {
-            episode_seed: seed,
-            step: 0,
-        };
+        self.steps = Steps::starting(seed);
     }
 
     fn act(&mut self, obs: &Observation, task: &TaskSpec) -> Action {
@@ -186,10 +190,7 @@ impl InProcessController {
 
 impl Controller for InProcessController {
     fn reset(&mut self, seed: u64) {
-        self.steps = Steps {
-            episode_seed: seed,
-            step: 0,
-        };
+        self.steps = Steps::starting(seed);
     }
 
     fn act(&mut self, obs: &Observation, task: &TaskSpec) -> Action {
