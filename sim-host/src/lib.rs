@@ -12,6 +12,7 @@
 //! * [`train_wvf`]: `microvalue train wvf`;
 //! * [`sweep`]: `microvalue sweep`, success against dataset size per offline learner;
 //! * [`dvf`]: the Diffusion Value Function's commands, controller and measurements.
+//! * [`pil`]: processor in the loop, the controller as Cortex-M4 firmware in qemu.
 #![deny(missing_docs)]
 
 pub mod arm;
@@ -22,6 +23,7 @@ pub mod env;
 pub mod evaluate;
 pub mod model_controller;
 pub mod panda;
+pub mod pil;
 pub mod plot;
 pub mod scenario;
 pub mod sweep;

@@ -4,3 +4,4 @@
 
 pub mod controller_blobs;
 pub mod firmware;
+pub mod pil;
