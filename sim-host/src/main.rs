@@ -23,6 +23,10 @@ enum Command {
     #[command(subcommand)]
     Train(Train),
     /// Success rate against dataset size for each offline WVF learner (table and plot).
+    ///
+    /// The defaults (reach, 5 sizes x 4 learners x 3 seeds = 60 runs of 4,000 steps, 200
+    /// evaluation episodes each) took 48.7 minutes on a loaded 2-core machine (README). A sweep
+    /// started again with the same options skips finished runs and resumes a half-trained one.
     Sweep(microvalue_sim::sweep::SweepArgs),
     /// Measure and evaluate a trained Diffusion Value Function.
     #[command(subcommand)]

@@ -24,9 +24,6 @@ use crate::scenario::Scenario;
 use crate::train_wvf::{self, TrainWvfArgs};
 
 /// Options of `microvalue sweep`.
-///
-/// With the defaults (reach, 5 sizes x 4 learners x 3 seeds = 60 runs of 4,000 steps, 200
-/// evaluation episodes each) it took the time README states on this 2-core machine.
 #[derive(Args, Debug, Clone)]
 pub struct SweepArgs {
     /// Output directory: data, one directory per run, sweep.md, sweep.json, sweep.png.
@@ -234,20 +231,25 @@ fn sweep_data(args: &SweepArgs) -> anyhow::Result<Dataset> {
     if args.data.is_some() {
         bail!("{} does not exist", path.display());
     }
-    let kind = ControllerKind::Noisy;
-    let dataset = collect(
-        &EnvConfig::default(),
-        &Scenario::Reach,
-        kind.name(),
-        || kind.build(),
-        args.episodes,
-        args.data_seed,
-        &|| {},
-    );
+    let dataset = noisy_reach_data(args.episodes, args.data_seed);
     dataset
         .write(&path)
         .with_context(|| format!("writing {}", path.display()))?;
     Ok(dataset)
+}
+
+/// `episodes` reach episodes of the noisy behaviour, collection seed `seed`.
+pub fn noisy_reach_data(episodes: u64, seed: u64) -> Dataset {
+    let kind = ControllerKind::Noisy;
+    collect(
+        &EnvConfig::default(),
+        &Scenario::Reach,
+        kind.name(),
+        || kind.build(),
+        episodes,
+        seed,
+        &|| {},
+    )
 }
 
 /// The longest prefix of whole episodes of `dataset` with at most `size` transitions.

@@ -4,10 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use microvalue_sim::collect::collect;
-use microvalue_sim::controller::ControllerKind;
-use microvalue_sim::env::EnvConfig;
-use microvalue_sim::scenario::Scenario;
+use microvalue_sim::sweep::noisy_reach_data;
 use microvalue_trainer::checkpoint::Checkpoint;
 
 const STEPS: u64 = 1200;
@@ -36,16 +33,7 @@ fn a_killed_training_process_resumed_gives_the_uninterrupted_weights() {
         std::env::temp_dir().join(format!("microvalue-kill-resume-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
     std::fs::create_dir_all(&root).unwrap();
-    let kind = ControllerKind::Noisy;
-    let dataset = collect(
-        &EnvConfig::default(),
-        &Scenario::Reach,
-        kind.name(),
-        || kind.build(),
-        40,
-        7,
-        &|| {},
-    );
+    let dataset = noisy_reach_data(40, 7);
     let data = root.join("reach.mvd");
     dataset.write(&data).unwrap();
 

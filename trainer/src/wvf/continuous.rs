@@ -83,6 +83,15 @@ impl ContinuousLearner {
             q1: Mlp::new(&shape(STATE_GOAL_DIM + ACTION_DIM, heads), &device),
             q2: Mlp::new(&shape(STATE_GOAL_DIM + ACTION_DIM, heads), &device),
         };
+        // In the order the networks were first used before (targets, then the generator), so
+        // the same seed keeps giving the weights measured in README.
+        super::nets::initialise(&[
+            &actor,
+            &critics.q1,
+            &critics.q2,
+            &generator.encoder,
+            &generator.decoder,
+        ]);
         ContinuousLearner {
             actor_target: actor.valid(),
             critics_target: critics.valid(),

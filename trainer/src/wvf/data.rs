@@ -84,12 +84,13 @@ impl Rewards {
     /// The range every value lies in: at best R_MAX (no reward exceeds it), at worst wandering
     /// until an undesired end, R_MIN + R_bar_MIN.
     ///
-    /// Learning targets are clamped to it. Measured on regions4 (92,316 noisy transitions,
-    /// offline DQN, 10k steps) without the clamp: `max_a Q_bar(s, g, a)` reached +30 to +39 at
-    /// start states although no return exceeds 0, and the greedy policy wandered (task `A`
-    /// succeeded 2 of 100 episodes, mean length 45.9 of 50). The max over 27 noisy action values
-    /// in the target, next to the R_bar_MIN cliff, biases every target copy upwards; the clamp
-    /// is a projection onto values the true `Q_bar` satisfies, so it leaves the fixed point alone.
+    /// Learning targets are clamped to it: a projection onto values the true `Q_bar` satisfies,
+    /// so it leaves the fixed point alone. Measured on regions4 (92,316 noisy transitions,
+    /// offline DQN, 10k steps) without it: `max_a Q_bar(s, g, a)` reached +30 to +39 at start
+    /// states, although no return exceeds 0. The clamp bounds that drift but does not make
+    /// offline DQN work there (README): the values of actions the data never took next to the
+    /// R_bar_MIN cliff are extrapolated, and the max over 27 of them picks the worst errors.
+    /// Discrete BCQ's support constraint is what fixes it.
     pub fn value_range(&self) -> (f32, f32) {
         (self.r_min + self.r_bar_min, self.r_max)
     }

@@ -35,7 +35,7 @@ use crate::training::{step_rng, Learner};
 use crate::Result;
 
 use super::nets::{
-    load_module, load_optimiser, module_bytes, optimiser_bytes, state_blob, tensor2,
+    initialise, load_module, load_optimiser, module_bytes, optimiser_bytes, state_blob, tensor2,
 };
 
 /// Offline DQN (`behaviour` absent) or discrete BCQ (`behaviour` present).
@@ -66,6 +66,7 @@ impl DiscreteLearner {
             output: data.heads.len() * data.actions,
         };
         let q = Mlp::new(&q_shape, &device);
+        initialise(&[&q]);
         let target = q.valid();
         let behaviour = (config.algo == Algo::Bcq).then(|| {
             let shape = MlpShape {
@@ -73,7 +74,9 @@ impl DiscreteLearner {
                 hidden: config.hidden.clone(),
                 output: data.actions,
             };
-            (Mlp::new(&shape, &device), AdamConfig::new().init())
+            let model = Mlp::new(&shape, &device);
+            initialise(&[&model]);
+            (model, AdamConfig::new().init())
         });
         DiscreteLearner {
             data,

@@ -12,6 +12,14 @@ use crate::{Result, TrainerError};
 /// parallel threads) would otherwise interleave their draws and break "same seed, same weights".
 pub(crate) static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
+/// Draws the initial weights of `nets` now. burn initialises parameters lazily, on first use,
+/// which would be outside [`INIT_LOCK`].
+pub(crate) fn initialise(nets: &[&crate::mlp::Mlp]) {
+    for net in nets {
+        let _ = net.to_dense();
+    }
+}
+
 /// A `[rows, cols]` tensor from row-major host values.
 pub(crate) fn tensor2(values: Vec<f32>, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
     Tensor::from_data(TensorData::new(values, [rows, cols]), device)
