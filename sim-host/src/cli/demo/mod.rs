@@ -38,28 +38,52 @@ pub struct Plan {
     pub wvf_steps: u64,
     /// Training steps of the Diffusion Value Function.
     pub dvf_steps: u64,
-    /// Evaluation episodes per controller and task.
+    /// Evaluation episodes per controller and task, in process.
     pub eval_episodes: u64,
+    /// Evaluation episodes of each blob with the firmware in the loop (first task only).
+    pub pil_episodes: u64,
+    /// Dataset sizes (transitions) of the data-size sweep on reach.
+    pub sweep_sizes: Vec<usize>,
+    /// Training steps of each sweep run.
+    pub sweep_steps: u64,
+    /// Evaluation episodes of each sweep run.
+    pub sweep_eval_episodes: u64,
     /// First evaluation seed.
     pub eval_seed: u64,
 }
 
 impl Plan {
     fn new(args: &DemoArgs) -> Self {
-        let (collect_episodes, wvf_steps, dvf_steps, eval_episodes) = if args.quick {
-            (400, 1_500, 600, 60)
+        if args.quick {
+            Plan {
+                collect_episodes: 400,
+                wvf_steps: 1_500,
+                dvf_steps: 600,
+                eval_episodes: 60,
+                pil_episodes: 3,
+                sweep_sizes: vec![300, 1_000, 3_000],
+                sweep_steps: 500,
+                sweep_eval_episodes: 30,
+                eval_seed: args.eval_seed,
+            }
         } else {
-            (4_000, 10_000, 4_000, 500)
-        };
-        Plan {
-            collect_episodes,
-            wvf_steps,
-            dvf_steps,
-            eval_episodes,
-            eval_seed: args.eval_seed,
+            Plan {
+                collect_episodes: 4_000,
+                wvf_steps: 10_000,
+                dvf_steps: 4_000,
+                eval_episodes: 500,
+                pil_episodes: 30,
+                sweep_sizes: vec![1_000, 3_000, 10_000, 30_000],
+                sweep_steps: 4_000,
+                sweep_eval_episodes: 100,
+                eval_seed: args.eval_seed,
+            }
         }
     }
 }
+
+/// Quantisation modes every model is exported in.
+const MODES: [&str; 3] = ["f32", "w8", "w8a8"];
 
 /// The regions4 tasks every controller is evaluated on: the base tasks and the compositions.
 pub const REGION_TASKS: [&str; 8] = ["A", "B", "C", "D", "A|B", "{A,B}&{B,C}", "!A", "(A|B)&!C"];
@@ -102,11 +126,20 @@ impl ControllerUnderTest {
 pub struct Evaluation {
     /// Controller name in the report.
     pub controller: String,
+    /// File holding `microvalue eval --json`'s output.
+    pub file: PathBuf,
+}
+
+/// One exported blob and its report.
+#[derive(Clone, Debug, Serialize)]
+pub struct Export {
+    /// Model name in the report.
+    pub model: String,
     /// Scenario name.
     pub scenario: String,
-    /// Task text (`None` for reach).
-    pub task: Option<String>,
-    /// File holding `microvalue eval --json`'s output.
+    /// Quantisation mode.
+    pub mode: String,
+    /// File holding `microvalue export --json`'s report.
     pub file: PathBuf,
 }
 
@@ -114,14 +147,47 @@ fn path_arg(path: &Path) -> String {
     path.display().to_string()
 }
 
-/// The jobs of a demo run, in order, and the evaluations among them.
-fn plan_jobs(out: &Path, plan: &Plan) -> (Vec<Job>, Vec<Evaluation>) {
-    let mut jobs = Vec::new();
-    let mut evaluations = Vec::new();
-    let n = |v: u64| v.to_string();
-    for (scenario, tasks) in scenarios() {
-        let data = out.join(format!("{scenario}.mvd"));
-        jobs.push(Job::writes(
+/// A trained model of one scenario: its name, checkpoint and how `export` takes it.
+struct Trained {
+    label: &'static str,
+    name: &'static str,
+    checkpoint: PathBuf,
+    export_options: &'static [&'static str],
+}
+
+/// The demo's jobs, built scenario by scenario.
+struct JobPlan<'a> {
+    out: &'a Path,
+    plan: &'a Plan,
+    jobs: Vec<Job>,
+    evaluations: Vec<Evaluation>,
+    exports: Vec<Export>,
+}
+
+impl<'a> JobPlan<'a> {
+    fn new(out: &'a Path, plan: &'a Plan) -> Self {
+        let mut this = JobPlan {
+            out,
+            plan,
+            jobs: Vec::new(),
+            evaluations: Vec::new(),
+            exports: Vec::new(),
+        };
+        for (scenario, tasks) in scenarios() {
+            this.scenario(scenario, &tasks);
+        }
+        this.sweep();
+        this
+    }
+
+    fn writes(&mut self, name: String, args: &[&str]) {
+        self.jobs.push(Job::writes(name, args));
+    }
+
+    fn scenario(&mut self, scenario: &str, tasks: &[Option<&str>]) {
+        let n = |v: u64| v.to_string();
+        let data = path_arg(&self.out.join(format!("{scenario}.mvd")));
+        self.writes(
             format!("collect-{scenario}"),
             &[
                 "collect",
@@ -130,20 +196,82 @@ fn plan_jobs(out: &Path, plan: &Plan) -> (Vec<Job>, Vec<Evaluation>) {
                 "--policy",
                 "noisy",
                 "--episodes",
-                &n(plan.collect_episodes),
+                &n(self.plan.collect_episodes),
                 "--seed",
                 "1",
                 "--out",
-                &path_arg(&data),
+                &data,
             ],
-        ));
+        );
         let mut controllers = vec![
             ControllerUnderTest::eval("oracle", scenario, ["--controller", "oracle"]),
             ControllerUnderTest::eval("noisy behaviour", scenario, ["--controller", "noisy"]),
         ];
+        let trained = self.train(scenario, &data);
+        for model in &trained {
+            let checkpoint = path_arg(&model.checkpoint);
+            controllers.push(if model.name == "dvf" {
+                ControllerUnderTest {
+                    label: format!("{} (f32 checkpoint)", model.label),
+                    args: [
+                        "dvf",
+                        "eval",
+                        "--device",
+                        "--checkpoint",
+                        &checkpoint,
+                        "--data",
+                        &data,
+                    ]
+                    .map(String::from)
+                    .to_vec(),
+                    task_flag: "--tasks",
+                }
+            } else {
+                ControllerUnderTest::eval(
+                    &format!("{} (f32 checkpoint)", model.label),
+                    scenario,
+                    ["--checkpoint", &checkpoint],
+                )
+            });
+        }
+        let mut in_the_loop = Vec::new();
+        for model in &trained {
+            for mode in MODES {
+                let blob = self.export(scenario, &data, model, mode);
+                let label = format!("{} {mode} blob", model.label);
+                controllers.push(ControllerUnderTest::eval(
+                    &label,
+                    scenario,
+                    ["--model", &blob],
+                ));
+                let mut pil = ControllerUnderTest::eval(
+                    &format!("{label}, Cortex-M4 in the loop"),
+                    scenario,
+                    ["--model", &blob],
+                );
+                pil.args.push("--pil".into());
+                in_the_loop.push(pil);
+            }
+        }
+        for (t, task) in tasks.iter().enumerate() {
+            for (c, controller) in controllers.iter().enumerate() {
+                let name = format!("eval-{scenario}-task{t}-controller{c}");
+                self.evaluate(&name, controller, *task, self.plan.eval_episodes);
+            }
+        }
+        for (c, controller) in in_the_loop.iter().enumerate() {
+            let name = format!("pil-{scenario}-task0-controller{c}");
+            self.evaluate(&name, controller, tasks[0], self.plan.pil_episodes);
+        }
+    }
+
+    /// Jobs training the World Value Functions and the DVF on `data`.
+    fn train(&mut self, scenario: &str, data: &str) -> Vec<Trained> {
+        let steps = |s: u64| s.to_string();
+        let mut trained = Vec::new();
         for (algo, label) in [("dqn", "WVF-DQN"), ("bcq", "WVF-BCQ")] {
-            let dir = out.join(format!("wvf-{algo}-{scenario}"));
-            jobs.push(Job::writes(
+            let checkpoint = self.out.join(format!("wvf-{algo}-{scenario}"));
+            self.writes(
                 format!("train-wvf-{algo}-{scenario}"),
                 &[
                     "train",
@@ -151,90 +279,145 @@ fn plan_jobs(out: &Path, plan: &Plan) -> (Vec<Job>, Vec<Evaluation>) {
                     "--algo",
                     algo,
                     "--data",
-                    &path_arg(&data),
+                    data,
                     "--out",
-                    &path_arg(&dir),
+                    &path_arg(&checkpoint),
                     "--steps",
-                    &n(plan.wvf_steps),
+                    &steps(self.plan.wvf_steps),
                     "--seed",
                     "1",
                     "--resume",
                 ],
-            ));
-            controllers.push(ControllerUnderTest::eval(
-                &format!("{label} (f32 checkpoint)"),
-                scenario,
-                ["--checkpoint", &path_arg(&dir)],
-            ));
+            );
+            trained.push(Trained {
+                label,
+                name: algo,
+                checkpoint,
+                export_options: &[],
+            });
         }
-        // The DVF in its Cortex-M4 configuration (`dvf::device::DEVICE`), the one the
-        // firmware runs.
-        let dvf = path_arg(&out.join(format!("dvf-{scenario}")));
-        jobs.push(Job::writes(
+        // The DVF in its Cortex-M4 configuration (`dvf::device::DEVICE`: N = 2, K = 2).
+        let checkpoint = self.out.join(format!("dvf-{scenario}"));
+        self.writes(
             format!("train-dvf-{scenario}"),
             &[
                 "train",
                 "dvf",
                 "--device",
                 "--data",
-                &path_arg(&data),
+                data,
                 "--out",
-                &dvf,
+                &path_arg(&checkpoint),
                 "--steps",
-                &n(plan.dvf_steps),
+                &steps(self.plan.dvf_steps),
                 "--seed",
                 "1",
                 "--resume",
             ],
-        ));
-        controllers.push(ControllerUnderTest {
-            label: "DVF (f32 checkpoint)".into(),
-            args: [
-                "dvf",
-                "eval",
-                "--device",
-                "--checkpoint",
-                &dvf,
-                "--data",
-                &path_arg(&data),
-            ]
-            .map(String::from)
-            .to_vec(),
-            task_flag: "--tasks",
+        );
+        trained.push(Trained {
+            label: "DVF",
+            name: "dvf",
+            checkpoint,
+            export_options: &["--samples", "2", "--sampler-steps", "2"],
         });
-        for (t, task) in tasks.iter().enumerate() {
-            for (c, controller) in controllers.iter().enumerate() {
-                let name = format!("eval-{scenario}-task{t}-controller{c}");
-                let file = out.join("evaluations").join(format!("{name}.json"));
-                let mut args = controller.args.clone();
-                args.push("--json".into());
-                args.extend(["--episodes".into(), n(plan.eval_episodes)]);
-                args.extend(["--seed".into(), n(plan.eval_seed)]);
-                if let Some(task) = task {
-                    args.extend([controller.task_flag.into(), task.to_string()]);
-                }
-                let args: Vec<&str> = args.iter().map(String::as_str).collect();
-                jobs.push(Job::prints(name, &args, file.clone()));
-                evaluations.push(Evaluation {
-                    controller: controller.label.clone(),
-                    scenario: scenario.into(),
-                    task: task.map(str::to_string),
-                    file,
-                });
-            }
-        }
+        trained
     }
-    (jobs, evaluations)
+
+    /// A job exporting `model` in `mode`; returns the blob's path.
+    fn export(&mut self, scenario: &str, data: &str, model: &Trained, mode: &str) -> String {
+        let name = format!("export-{}-{scenario}-{mode}", model.name);
+        let blob = path_arg(
+            &self
+                .out
+                .join("blobs")
+                .join(format!("{}-{scenario}-{mode}.mvb", model.name)),
+        );
+        let file = self.out.join("exports").join(format!("{name}.json"));
+        let mut args: Vec<&str> = vec!["export", "--json", "--mode", mode, "--calibration", data];
+        let checkpoint = path_arg(&model.checkpoint);
+        args.extend(["--checkpoint", &checkpoint, "--out", &blob]);
+        args.extend(model.export_options);
+        self.jobs.push(Job::prints(name, &args, file.clone()));
+        self.exports.push(Export {
+            model: model.label.into(),
+            scenario: scenario.into(),
+            mode: mode.into(),
+            file,
+        });
+        blob
+    }
+
+    fn evaluate(
+        &mut self,
+        name: &str,
+        controller: &ControllerUnderTest,
+        task: Option<&str>,
+        episodes: u64,
+    ) {
+        let file = self.out.join("evaluations").join(format!("{name}.json"));
+        let mut args = controller.args.clone();
+        args.push("--json".into());
+        args.extend(["--episodes".into(), episodes.to_string()]);
+        args.extend(["--seed".into(), self.plan.eval_seed.to_string()]);
+        if let Some(task) = task {
+            args.extend([controller.task_flag.into(), task.to_string()]);
+        }
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        self.jobs.push(Job::prints(name, &args, file.clone()));
+        self.evaluations.push(Evaluation {
+            controller: controller.label.clone(),
+            file,
+        });
+    }
+
+    /// Success against dataset size on reach (`microvalue sweep`, reduced to DQN and BCQ with
+    /// one training seed; the full sweep is in sim-host/docs).
+    fn sweep(&mut self) {
+        let sizes: Vec<String> = self
+            .plan
+            .sweep_sizes
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        self.writes(
+            "sweep-reach".into(),
+            &[
+                "sweep",
+                "--out",
+                &path_arg(&self.out.join("sweep")),
+                "--data",
+                &path_arg(&self.out.join("reach.mvd")),
+                "--sizes",
+                &sizes.join(","),
+                "--learners",
+                "dqn,bcq-0.3",
+                "--seeds",
+                "1",
+                "--steps",
+                &self.plan.sweep_steps.to_string(),
+                "--eval-episodes",
+                &self.plan.sweep_eval_episodes.to_string(),
+            ],
+        );
+    }
 }
 
 /// Runs `microvalue demo`.
 pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let plan = Plan::new(args);
     let exe = std::env::current_exe().context("locating the microvalue executable")?;
-    std::fs::create_dir_all(args.out.join("evaluations"))
-        .with_context(|| format!("creating {}", args.out.display()))?;
+    for dir in ["evaluations", "exports", "blobs"] {
+        let dir = args.out.join(dir);
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
     let runner = Runner::new(exe, args.out.join("jobs"))?;
-    let (jobs, evaluations) = plan_jobs(&args.out, &plan);
+    let JobPlan {
+        jobs,
+        evaluations,
+        exports,
+        ..
+    } = JobPlan::new(&args.out, &plan);
     let mut timings = Vec::with_capacity(jobs.len());
     for (i, job) in jobs.iter().enumerate() {
         let seconds = runner.run(job, i + 1, jobs.len())?;
@@ -244,7 +427,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
             seconds,
         });
     }
-    let report = report::Report::gather(&plan, &evaluations, timings)?;
+    let report = report::Report::gather(&plan, &evaluations, &exports, timings)?;
     report.write(&args.out)?;
     println!("report written to {}", args.out.join("report.md").display());
     Ok(())

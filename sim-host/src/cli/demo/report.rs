@@ -9,8 +9,14 @@ use microvalue_sim::evaluate::EvalReport;
 use microvalue_sim::plot::{success_bars, Bar, Panel};
 use serde::Serialize;
 
+use serde_json::Value;
+
 use super::jobs::write_atomically;
-use super::{Evaluation, Plan};
+use super::{Evaluation, Export, Plan};
+
+/// Clock of the Cortex-M4 the instruction counts are converted at (one instruction per cycle,
+/// no wait states: a lower bound on time).
+const M4_HZ: f64 = 168e6;
 
 /// Wall-clock time of one job.
 #[derive(Clone, Debug, Serialize)]
@@ -30,6 +36,21 @@ pub struct Row {
     pub controller: String,
     /// What `microvalue eval --json` printed.
     pub result: EvalReport,
+    /// With the firmware in the loop: instructions per step and link statistics.
+    pub pil: Option<Value>,
+}
+
+/// One exported blob.
+#[derive(Clone, Debug, Serialize)]
+pub struct ExportRow {
+    /// Model name.
+    pub model: String,
+    /// Scenario name.
+    pub scenario: String,
+    /// Quantisation mode.
+    pub mode: String,
+    /// What `microvalue export --json` printed.
+    pub report: Value,
 }
 
 /// Everything the demo measured.
@@ -39,6 +60,8 @@ pub struct Report {
     pub plan: Plan,
     /// Success per controller, scenario and task.
     pub evaluations: Vec<Row>,
+    /// Every exported blob: sizes, scratch, agreement with f32.
+    pub exports: Vec<ExportRow>,
     /// Wall-clock time of every job.
     pub timings: Vec<Timing>,
 }
@@ -48,24 +71,37 @@ impl Report {
     pub fn gather(
         plan: &Plan,
         evaluations: &[Evaluation],
+        exports: &[Export],
         timings: Vec<Timing>,
     ) -> anyhow::Result<Self> {
         let evaluations = evaluations
             .iter()
             .map(|e| {
-                let text = std::fs::read_to_string(&e.file)
-                    .with_context(|| format!("reading {}", e.file.display()))?;
-                let result = serde_json::from_str(text.trim())
+                let value = read_json(&e.file)?;
+                let result = serde_json::from_value(value.clone())
                     .with_context(|| format!("parsing {}", e.file.display()))?;
                 Ok(Row {
                     controller: e.controller.clone(),
                     result,
+                    pil: value.get("pil").cloned(),
+                })
+            })
+            .collect::<anyhow::Result<_>>()?;
+        let exports = exports
+            .iter()
+            .map(|e| {
+                Ok(ExportRow {
+                    model: e.model.clone(),
+                    scenario: e.scenario.clone(),
+                    mode: e.mode.clone(),
+                    report: read_json(&e.file)?,
                 })
             })
             .collect::<anyhow::Result<_>>()?;
         Ok(Report {
             plan: plan.clone(),
             evaluations,
+            exports,
             timings,
         })
     }
@@ -76,7 +112,7 @@ impl Report {
         write_atomically(&dir.join("report.json"), json.as_bytes())?;
         let png = dir.join("success.png");
         success_bars(&png, "success rate, 95% interval", &self.panels())?;
-        write_atomically(&dir.join("report.md"), self.markdown().as_bytes())
+        write_atomically(&dir.join("report.md"), self.markdown(dir).as_bytes())
     }
 
     /// One panel per scenario and task.
@@ -107,7 +143,7 @@ impl Report {
             .collect()
     }
 
-    fn markdown(&self) -> String {
+    fn markdown(&self, dir: &Path) -> String {
         let p = &self.plan;
         let mut md = String::new();
         let _ = writeln!(md, "# microvalue demo report\n");
@@ -128,6 +164,12 @@ impl Report {
         for scenario in scenarios {
             self.success_table(&mut md, scenario);
         }
+        self.cost_table(&mut md);
+        let sweep = std::fs::read_to_string(dir.join("sweep").join("sweep.md")).unwrap_or_default();
+        let _ = writeln!(
+            md,
+            "## Success against dataset size (reach)\n\n![success against dataset size](sweep/sweep.png)\n\n{sweep}"
+        );
         let _ = writeln!(md, "## Jobs\n\n| job | seconds | command |\n|---|---:|---|");
         for t in &self.timings {
             let _ = writeln!(
@@ -189,12 +231,69 @@ impl Report {
     }
 }
 
+impl Report {
+    /// Blob bytes, scratch, agreement with f32 and Cortex-M4 instructions per blob.
+    fn cost_table(&self, md: &mut String) {
+        let _ = writeln!(
+            md,
+            "## Blobs: size, memory, agreement, Cortex-M4 cost\n\n\
+             Instructions per control step are counted by the firmware in qemu (`-icount \
+             shift=0`) over the in-the-loop episodes; time assumes one instruction per cycle at \
+             168 MHz (a lower bound). Agreement: how often the blob's controller chooses the f32 \
+             blob's action on held-out dataset states.\n\n\
+             | model | scenario | mode | blob bytes | scratch bytes | agreement | M4 instructions \
+             per step (mean / max) | M4 ms per step | success in the loop |\n\
+             |---|---|---|---:|---:|---:|---:|---:|---:|"
+        );
+        for e in &self.exports {
+            let r = &e.report;
+            let agreement = match (
+                r["agreement"]["agreed"].as_f64(),
+                r["agreement"]["decisions"].as_f64(),
+            ) {
+                (Some(a), Some(d)) if d > 0.0 => format!("{:.1}%", 100.0 * a / d),
+                _ => "-".into(),
+            };
+            let label = format!("{} {} blob, Cortex-M4 in the loop", e.model, e.mode);
+            let pil = self
+                .evaluations
+                .iter()
+                .find(|row| row.controller == label && row.result.scenario == e.scenario);
+            let (instructions, ms, success) =
+                match pil.and_then(|row| row.pil.as_ref().map(|p| (row, p))) {
+                    Some((row, p)) => {
+                        let mean = p["mean_instructions"].as_f64().unwrap_or(f64::NAN);
+                        let max = p["max_instructions"].as_f64().unwrap_or(f64::NAN);
+                        (
+                            format!("{mean:.0} / {max:.0}"),
+                            format!("{:.2}", 1e3 * mean / M4_HZ),
+                            format!("{}/{}", row.result.successes, row.result.episodes),
+                        )
+                    }
+                    None => ("-".into(), "-".into(), "-".into()),
+                };
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {} | {agreement} | {instructions} | {ms} | {success} |",
+                e.model, e.scenario, e.mode, r["blob_bytes"], r["scratch_bytes"]
+            );
+        }
+        let _ = writeln!(md);
+    }
+}
+
 fn task_name(report: &EvalReport) -> String {
     report
         .task
         .clone()
         .map(|t| t.to_string())
         .unwrap_or_else(|| "reach".into())
+}
+
+fn read_json(path: &Path) -> anyhow::Result<Value> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_str(text.trim()).with_context(|| format!("parsing {}", path.display()))
 }
 
 /// `text` as inline code in a markdown table cell (a bare `|` would end the cell).
