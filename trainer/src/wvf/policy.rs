@@ -81,13 +81,27 @@ impl WvfPolicy {
             })?;
         let w = &checkpoint.weights;
         let networks = match info.algo {
-            Algo::Dqn | Algo::Bcq => Networks::Discrete {
-                q: w.network("q")?,
-                behaviour: match info.bcq_tau {
+            Algo::Dqn | Algo::Bcq => {
+                let q = w.network("q")?;
+                let behaviour = match info.bcq_tau {
                     Some(tau) => Some((w.network("behaviour")?, tau)),
                     None => None,
-                },
-            },
+                };
+                if let Some((model, _)) = &behaviour {
+                    if model.inputs() != q.inputs() {
+                        return Err(TrainerError::BadCheckpoint {
+                            path: dir.to_path_buf(),
+                            reason: format!(
+                                "its behaviour model takes {} inputs, not the {} state-goal inputs \
+                                 (trained before BCQ's behaviour model was goal-conditioned: retrain)",
+                                model.inputs(),
+                                q.inputs()
+                            ),
+                        });
+                    }
+                }
+                Networks::Discrete { q, behaviour }
+            }
             Algo::Cbcq => Networks::Continuous {
                 critic: w.network("critic")?,
                 actor: w.network("actor")?,
