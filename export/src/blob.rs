@@ -8,8 +8,8 @@
 
 use microvalue_runtime::format::{
     Activation, BufferDesc, ControllerDesc, DenseLayer, DvfDesc, Element, Head, InputDesc,
-    Metadata, NetworkDesc, Op, Payload, Region, SchedulePair, WvfDesc, FORMAT_VERSION, HEADER_LEN,
-    MAGIC,
+    Metadata, NetworkDesc, Op, Payload, Prediction, Region, SchedulePair, WvfDesc, FORMAT_VERSION,
+    HEADER_LEN, MAGIC,
 };
 use microvalue_runtime::Model;
 
@@ -307,6 +307,10 @@ pub struct DvfSpec {
     pub timestep: String,
     /// Name of the denoiser network.
     pub denoiser: String,
+    /// What the denoiser's output predicts.
+    pub prediction: Prediction,
+    /// Whether the condition carries the behaviour's goal.
+    pub uses_goal: bool,
     /// Name of the learned reward network, if any.
     pub reward: Option<String>,
     /// Samples per action (N).
@@ -359,6 +363,8 @@ impl ControllerSpec {
                 condition: &dvf.condition,
                 timestep: &dvf.timestep,
                 denoiser: &dvf.denoiser,
+                prediction: dvf.prediction,
+                uses_goal: dvf.uses_goal,
                 reward: dvf.reward.as_deref().unwrap_or(""),
                 samples: dvf.samples,
                 context: dvf.context,

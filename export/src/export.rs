@@ -2,11 +2,14 @@
 //! calibration and for the report, the blob in the chosen mode and its f32 twin,
 //! and the comparison of the two on held-out inputs.
 use microvalue_runtime::control::{required_scratch, DvfReward};
-use microvalue_runtime::format::{Head as BlobHead, Region as BlobRegion, SchedulePair};
+use microvalue_runtime::format::{
+    Head as BlobHead, Prediction as BlobPrediction, Region as BlobRegion, SchedulePair,
+};
 use microvalue_runtime::Model;
 use microvalue_trainer::dataset::{Dataset, Region, ACTION_DIM, GOAL_DIM, OBS_DIM};
 use microvalue_trainer::dvf::data::CONTEXT_STATES;
-use microvalue_trainer::dvf::sampler::ddim_step;
+use microvalue_trainer::dvf::model::DvfModel;
+use microvalue_trainer::dvf::sampler::{ddim_step, Prediction};
 use microvalue_trainer::dvf::schedule::DdimStep;
 use microvalue_trainer::wvf::Head;
 use rand::SeedableRng;
@@ -102,6 +105,10 @@ pub enum ControllerPlan {
     },
     /// A DVF.
     Dvf {
+        /// What the denoiser's output predicts.
+        prediction: Prediction,
+        /// Whether the condition carries the behaviour's goal.
+        uses_goal: bool,
         /// Samples per action.
         samples: u8,
         /// World position of the unit cube's corner (-1, -1, -1).
@@ -111,6 +118,14 @@ pub enum ControllerPlan {
         /// Weight of the exploration bonus.
         explore: f32,
     },
+}
+
+/// The blob's name for what a denoiser predicts.
+pub fn blob_prediction(prediction: Prediction) -> BlobPrediction {
+    match prediction {
+        Prediction::Noise => BlobPrediction::Noise,
+        Prediction::Velocity => BlobPrediction::Velocity,
+    }
 }
 
 /// The 27-entry action table of the DVF controller (the exporter's default table).
@@ -154,7 +169,7 @@ fn wvf_plan(source: &WvfSource, probes: &Probes, options: &ExportOptions) -> Pla
         graphs.push(networks::behaviour_graph(behaviour, &info.normaliser));
     }
     let cases = |probes: &[Probe]| -> Vec<Cases> {
-        let q = probes
+        let q: Cases = probes
             .iter()
             .flat_map(|p| {
                 let own = [p.goal];
@@ -169,11 +184,8 @@ fn wvf_plan(source: &WvfSource, probes: &Probes, options: &ExportOptions) -> Pla
                     .collect::<Vec<_>>()
             })
             .collect();
-        let behaviour = probes
-            .iter()
-            .map(|p| vec![p.observation().to_vec()])
-            .collect();
-        vec![q, behaviour]
+        // The behaviour network reads the same state-goal input as `q`.
+        vec![q.clone(), q]
     };
     let what = format!("wvf {}", info.algo);
     Plan {
@@ -194,7 +206,14 @@ fn wvf_plan(source: &WvfSource, probes: &Probes, options: &ExportOptions) -> Pla
 
 /// Inputs of the three DVF networks along f32 sampler trajectories: for each
 /// probe's condition, one seeded sample through every step of `schedule`.
-fn dvf_cases(graphs: &[Graph], schedule: &[DdimStep], probes: &[Probe], seed: u64) -> Vec<Cases> {
+/// The behaviour goal is the probe's goal (hidden for a model without `uses_goal`).
+fn dvf_cases(
+    model: &DvfModel,
+    graphs: &[Graph],
+    schedule: &[DdimStep],
+    probes: &[Probe],
+    seed: u64,
+) -> Vec<Cases> {
     let [condition, timestep, denoiser] = graphs else {
         return vec![Vec::new(); graphs.len()];
     };
@@ -209,7 +228,8 @@ fn dvf_cases(graphs: &[Graph], schedule: &[DdimStep], probes: &[Probe], seed: u6
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (mut conditions, mut passes) = (Vec::new(), Vec::new());
     for probe in probes {
-        let c = networks::raw_condition(&probe.history, &probe.action);
+        let goal = Some(probe.goal).filter(|_| model.uses_goal);
+        let c = networks::raw_condition(&model.normaliser, &probe.history, &probe.action, goal);
         let hc = condition.forward(&[&c], |_| ()).remove(0);
         conditions.push(vec![c]);
         let mut x: [f32; GOAL_DIM] = std::array::from_fn(|_| StandardNormal.sample(&mut rng));
@@ -219,7 +239,8 @@ fn dvf_cases(graphs: &[Graph], schedule: &[DdimStep], probes: &[Probe], seed: u6
                 .forward(&[&inputs[0], &inputs[1], &inputs[2]], |_| ())
                 .remove(0);
             passes.push(inputs);
-            x = ddim_step(x, [e[0], e[1], e[2]], step.abar, step.abar_prev);
+            let (x0, e) = model.prediction.split(x, [e[0], e[1], e[2]], step.abar);
+            x = ddim_step(x0, e, step.abar_prev);
         }
     }
     vec![conditions, timesteps, passes]
@@ -249,8 +270,8 @@ fn dvf_plan(
         ));
     }
     Ok(Plan {
-        calibration: dvf_cases(&graphs, &schedule, &probes.calibration, 1),
-        held_out: dvf_cases(&graphs, &schedule, &probes.held_out, 2),
+        calibration: dvf_cases(model, &graphs, &schedule, &probes.calibration, 1),
+        held_out: dvf_cases(model, &graphs, &schedule, &probes.held_out, 2),
         graphs,
         metadata: metadata(model.gamma, &source.dataset_digest, "dvf".into()),
         schedule,
@@ -258,6 +279,8 @@ fn dvf_plan(
         goals: Vec::new(),
         regions,
         controller: ControllerPlan::Dvf {
+            prediction: model.prediction,
+            uses_goal: model.uses_goal,
             samples: options.samples,
             position_low: model.normaliser.low,
             position_high: model.normaliser.high,
@@ -327,6 +350,8 @@ impl Plan {
                 behaviour: tau.map(|tau| (networks::BEHAVIOUR.to_string(), tau)),
             }),
             ControllerPlan::Dvf {
+                prediction,
+                uses_goal,
                 samples,
                 position_low,
                 position_high,
@@ -335,6 +360,8 @@ impl Plan {
                 condition: networks::CONDITION.into(),
                 timestep: networks::TIMESTEP.into(),
                 denoiser: networks::DENOISER.into(),
+                prediction: blob_prediction(*prediction),
+                uses_goal: *uses_goal,
                 reward: None,
                 samples: *samples,
                 context: CONTEXT_STATES as u8,

@@ -62,7 +62,10 @@ mod tests {
             [0.5, 0.0, 0.0],
         ];
         let chosen = select_goals(&goals, &regions, 3);
-        assert_eq!(chosen, [[0.01, 0.0, 0.0], [0.05, 0.0, 0.0], [1.0, 0.0, 0.0]]);
+        assert_eq!(
+            chosen,
+            [[0.01, 0.0, 0.0], [0.05, 0.0, 0.0], [1.0, 0.0, 0.0]]
+        );
         assert_eq!(
             select_goals(&goals, &[], 2),
             [[0.5, 0.0, 0.0], [1.02, 0.0, 0.0]]

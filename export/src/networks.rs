@@ -4,14 +4,17 @@
 //! * WVF `q`: input 0 = the raw 12-vector `[observation (6), goal (3), goal - tcp (3)]`,
 //!   which the blob's input normalisation maps to the trainer's input
 //!   (`(o - mean) / std`, `(g - mean) / std`, `(g - tcp) / std`); output 0 = heads x actions.
-//! * WVF `behaviour`: input 0 = the raw observation; output 0 = logits over the action table.
-//! * DVF `condition`: input 0 = the raw condition `[s, a, s_{t-1}, .., s_{t-L}]`, normalised
+//! * WVF `behaviour`: input 0 = the same raw 12-vector as `q` (BCQ's behaviour model is
+//!   goal-conditioned); output 0 = logits over the action table.
+//! * DVF `condition`: input 0 = the raw condition `[s, a, s_{t-1}, .., s_{t-L}, goal, flag]`
+//!   (the goal already in network units, 0 and flag 0 when hidden), the states normalised
 //!   in the blob; output 0 = `W_c c + b` (the first layer's bias travels here).
 //! * DVF `timestep`: input 0 = `[t]`; output 0 = `W_t temb(t)`.
-//! * DVF `denoiser`: inputs `x_t` (3), `hc`, `ht`; output 0 = the predicted noise.
+//! * DVF `denoiser`: inputs `x_t` (3), `hc`, `ht`; output 0 = the predicted noise or
+//!   velocity (the model's `prediction`).
 
 use microvalue_trainer::dataset::{ACTION_DIM, GOAL_DIM, OBS_DIM};
-use microvalue_trainer::dvf::data::{Normaliser as DvfNormaliser, CONTEXT_STATES};
+use microvalue_trainer::dvf::data::{Normaliser as DvfNormaliser, COND_DIM, CONTEXT_STATES};
 use microvalue_trainer::dvf::dense::Affine;
 use microvalue_trainer::dvf::model::DvfModel;
 use microvalue_trainer::mlp::DenseNetwork;
@@ -34,8 +37,8 @@ pub const MAX_PERIOD: f32 = 10_000.0;
 
 /// Width of the WVF Q input.
 pub const Q_INPUT: usize = OBS_DIM + 2 * GOAL_DIM;
-/// Width of the DVF condition.
-pub const CONDITION_INPUT: usize = OBS_DIM + ACTION_DIM + CONTEXT_STATES * OBS_DIM;
+/// Width of the DVF condition (the trainer's, goal and flag included).
+pub const CONDITION_INPUT: usize = COND_DIM;
 
 fn affine(layer: &microvalue_trainer::mlp::DenseLayer) -> Affine {
     Affine {
@@ -65,6 +68,11 @@ fn standardise(mean: &[f32], std: &[f32]) -> (Vec<f32>, Vec<f32>) {
 
 /// The WVF Q network.
 pub fn q_graph(network: &DenseNetwork, normaliser: &WvfNormaliser) -> Graph {
+    mlp_graph(Q, network, state_goal_normalisation(normaliser))
+}
+
+/// The WVF state-goal normalisation of the raw 12-vector (shared by `q` and `behaviour`).
+fn state_goal_normalisation(normaliser: &WvfNormaliser) -> (Vec<f32>, Vec<f32>) {
     let (mut offset, mut scale) = standardise(&normaliser.mean, &normaliser.std);
     let (position_offset, position_scale) =
         standardise(&normaliser.mean[..GOAL_DIM], &normaliser.std[..GOAL_DIM]);
@@ -73,21 +81,23 @@ pub fn q_graph(network: &DenseNetwork, normaliser: &WvfNormaliser) -> Graph {
     // goal - tcp is a difference of positions: no offset.
     offset.extend([0.0; GOAL_DIM]);
     scale.extend(&position_scale);
-    mlp_graph(Q, network, (offset, scale))
+    (offset, scale)
 }
 
-/// The discrete-BCQ behaviour network.
+/// The discrete-BCQ behaviour network, reading the same input as `q`.
 pub fn behaviour_graph(network: &DenseNetwork, normaliser: &WvfNormaliser) -> Graph {
-    mlp_graph(
-        BEHAVIOUR,
-        network,
-        standardise(&normaliser.mean, &normaliser.std),
-    )
+    mlp_graph(BEHAVIOUR, network, state_goal_normalisation(normaliser))
 }
 
-/// The raw DVF condition `[s, a, s_{t-1}, .., s_{t-L}]` of `history` (oldest first,
-/// current last; padded with its oldest state, as the trainer does) and `action`.
-pub fn raw_condition(history: &[[f32; OBS_DIM]], action: &[f32; ACTION_DIM]) -> Vec<f32> {
+/// The raw DVF condition `[s, a, s_{t-1}, .., s_{t-L}, goal, flag]` of `history` (oldest
+/// first, current last; padded with its oldest state, as the trainer does), `action` and the
+/// behaviour's `goal` (world frame, mapped to network units; `None`: hidden, zeros).
+pub fn raw_condition(
+    normaliser: &DvfNormaliser,
+    history: &[[f32; OBS_DIM]],
+    action: &[f32; ACTION_DIM],
+    goal: Option<[f32; GOAL_DIM]>,
+) -> Vec<f32> {
     let current = history.len().saturating_sub(1);
     let mut c = Vec::with_capacity(CONDITION_INPUT);
     c.extend_from_slice(&history[current]);
@@ -95,10 +105,18 @@ pub fn raw_condition(history: &[[f32; OBS_DIM]], action: &[f32; ACTION_DIM]) -> 
     for back in 1..=CONTEXT_STATES {
         c.extend_from_slice(&history[current.saturating_sub(back)]);
     }
+    match goal {
+        Some(goal) => {
+            c.extend_from_slice(&normaliser.position_to_unit(goal));
+            c.push(1.0);
+        }
+        None => c.extend([0.0; GOAL_DIM + 1]),
+    }
     c
 }
 
-/// The normalisation of the raw condition: observations standardised, the action as is.
+/// The normalisation of the raw condition: observations standardised, the action, the goal
+/// (already in network units) and its flag as they are.
 fn condition_normalisation(normaliser: &DvfNormaliser) -> (Vec<f32>, Vec<f32>) {
     let (mean, inverse) = standardise(&normaliser.obs_mean, &normaliser.obs_std);
     let mut offset = mean.clone();
@@ -109,6 +127,8 @@ fn condition_normalisation(normaliser: &DvfNormaliser) -> (Vec<f32>, Vec<f32>) {
         offset.extend(&mean);
         scale.extend(&inverse);
     }
+    offset.extend([0.0; GOAL_DIM + 1]);
+    scale.extend([1.0; GOAL_DIM + 1]);
     (offset, scale)
 }
 

@@ -2,12 +2,13 @@
 //! examples of the exporter, the runtime controllers and the command line: the
 //! shapes and tables of real checkpoints, none of the training time.
 use microvalue_trainer::dataset::{Dataset, DatasetMeta, Episode, Region, Step};
-use microvalue_trainer::dvf::data::Normaliser as DvfNormaliser;
+use microvalue_trainer::dvf::data::{Normaliser as DvfNormaliser, COND_DIM};
 use microvalue_trainer::dvf::denoiser::{
     DenoiserShape, DenseBlock, DenseDenoiser, DenseRewardModel,
 };
 use microvalue_trainer::dvf::dense::{Affine, Norm};
 use microvalue_trainer::dvf::model::DvfModel;
+use microvalue_trainer::dvf::sampler::Prediction;
 use microvalue_trainer::mlp::{DenseLayer, DenseNetwork};
 use microvalue_trainer::wvf::data::Normaliser;
 use microvalue_trainer::wvf::{Algo, Head, ModelInfo, Rewards};
@@ -119,7 +120,7 @@ pub fn wvf_source(bcq: bool) -> WvfSource {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let heads = vec![Head::Region('A'), Head::Region('B'), Head::Sup, Head::Inf];
     let q = mlp(&mut rng, &[12, 32, 32, heads.len() * 27]);
-    let behaviour = bcq.then(|| (mlp(&mut rng, &[6, 32, 32, 27]), 0.3));
+    let behaviour = bcq.then(|| (mlp(&mut rng, &[12, 32, 32, 27]), 0.3));
     let normaliser = Normaliser {
         mean: [0.0, 0.0, 0.1, 0.0, 0.0, 0.0],
         std: [0.1, 0.1, 0.1, 0.7, 0.7, 0.7],
@@ -180,7 +181,7 @@ pub fn dvf_source() -> DvfSource {
         shape,
         x_in: affine(&mut rng, 3, 16),
         t_in: no_bias(affine(&mut rng, 8, 16)),
-        c_in: no_bias(affine(&mut rng, 33, 16)),
+        c_in: no_bias(affine(&mut rng, COND_DIM, 16)),
         blocks: vec![DenseBlock {
             norm: norm(&mut rng),
             first: affine(&mut rng, 16, 16),
@@ -199,6 +200,8 @@ pub fn dvf_source() -> DvfSource {
             },
             gamma: 0.95,
             diffusion_steps: 100,
+            uses_goal: true,
+            prediction: Prediction::Velocity,
             denoiser,
             reward: DenseRewardModel { layers: vec![] },
         },

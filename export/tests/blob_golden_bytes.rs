@@ -3,7 +3,7 @@
 use microvalue_export::blob::{
     BlobBuilder, BlobMetadata, ControllerSpec, DvfSpec, NetworkBuilder, WvfSpec,
 };
-use microvalue_runtime::format::{ControllerDesc, Element, Head, Region, SchedulePair};
+use microvalue_runtime::format::{ControllerDesc, Element, Head, Prediction, Region, SchedulePair};
 use microvalue_runtime::Model;
 
 /// The smallest blob that has every section: one network `q` computing
@@ -48,9 +48,9 @@ fn hex(bytes: &[u8]) -> String {
 
 /// The bytes, annotated field by field as FORMAT.md describes them.
 const TINY_BLOB: &[&str] = &[
-    // header: magic, version 2, flags 0, payload length 134, CRC-32
+    // header: magic, version 3, flags 0, payload length 134, CRC-32
     "4d56424c",
-    "0200",
+    "0300",
     "0000",
     "86000000",
     "5b02531c",
@@ -152,6 +152,8 @@ fn controller_bytes_are_pinned() {
         condition: "c".to_owned(),
         timestep: "t".to_owned(),
         denoiser: "d".to_owned(),
+        prediction: Prediction::Velocity,
+        uses_goal: true,
         reward: None,
         samples: 8,
         context: 4,
@@ -163,8 +165,10 @@ fn controller_bytes_are_pinned() {
         "02", // variant 2 = Dvf
         "0163",
         "0174",
-        "0164",
-        "00",                       // names "c", "t", "d", reward ""
+        "0164",                     // names "c", "t", "d"
+        "01",                       // prediction Velocity
+        "01",                       // uses_goal
+        "00",                       // reward ""
         "08",                       // samples 8
         "04",                       // context 4
         "000080bf000000000000003f", // position_low (-1, 0, 0.5)

@@ -49,21 +49,20 @@ fn an_f32_wvf_blob_computes_the_trainers_q_values() {
         let mut raw = obs.to_vec();
         raw.extend(goal);
         raw.extend((0..3).map(|d| goal[d] - obs[d]));
-        let got = run_network(&model, "q", &[raw]).unwrap().remove(0);
+        let got = run_network(&model, "q", &[raw.clone()]).unwrap().remove(0);
         for (g, w) in got.iter().zip(&want) {
             // The blob normalises as (x - mean) * (1 / std), the trainer as (x - mean) / std:
             // an ulp apart before the first layer.
             assert!(relative_close(*g, *w, 1e-5), "{g} vs {w}");
         }
-        let logits = run_network(&model, "behaviour", &[obs.to_vec()])
-            .unwrap()
-            .remove(0);
+        // The goal-conditioned behaviour network reads the same input as `q`.
+        let logits = run_network(&model, "behaviour", &[raw]).unwrap().remove(0);
         let want = source
             .behaviour
             .as_ref()
             .unwrap()
             .0
-            .forward(&norm.observation(&obs));
+            .forward(&trainer_input);
         for (g, w) in logits.iter().zip(&want) {
             assert!(relative_close(*g, *w, 1e-5), "{g} vs {w}");
         }
@@ -122,34 +121,41 @@ fn an_f32_dvf_blob_predicts_the_trainers_noise() {
     let dense = &source.model.denoiser;
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     for probe in Probes::from_dataset(&data, 20).held_out {
-        let raw = microvalue_export::networks::raw_condition(&probe.history, &probe.action);
-        let history: Vec<[f32; 6]> = probe.history.clone();
-        let c = source.model.normaliser.condition(&history, &probe.action);
-        let hc_want = dense.condition_projection(&c);
-        let hc = run_network(&model, "condition", &[raw]).unwrap().remove(0);
-        for (g, w) in hc.iter().zip(&hc_want) {
-            assert!(relative_close(*g, *w, 1e-5), "condition {g} vs {w}");
-        }
-        for t in [99usize, 49] {
-            let ht_want = dense.timestep_projection(t);
-            let ht = run_network(&model, "timestep", &[vec![t as f32]])
+        let norm = &source.model.normaliser;
+        for goal in [Some(probe.goal), None] {
+            let raw = microvalue_export::networks::raw_condition(
+                norm,
+                &probe.history,
+                &probe.action,
+                goal,
+            );
+            let c = norm.condition(&probe.history, &probe.action, goal);
+            let hc_want = dense.condition_projection(&c);
+            let hc = run_network(&model, "condition", &[raw]).unwrap().remove(0);
+            for (g, w) in hc.iter().zip(&hc_want) {
+                assert!(relative_close(*g, *w, 1e-5), "condition {g} vs {w}");
+            }
+            for t in [99usize, 49] {
+                let ht_want = dense.timestep_projection(t);
+                let ht = run_network(&model, "timestep", &[vec![t as f32]])
+                    .unwrap()
+                    .remove(0);
+                for (g, w) in ht.iter().zip(&ht_want) {
+                    // f32 sines of t f_i on the runtime against f64 ones in the trainer.
+                    assert!((g - w).abs() < 1e-4, "timestep {t}: {g} vs {w}");
+                }
+                let x: [f32; 3] = std::array::from_fn(|_| rng.random_range(-1.5..1.5));
+                let want = dense.predict_noise(x, &ht_want, &hc_want);
+                let got = run_network(
+                    &model,
+                    "denoiser",
+                    &[x.to_vec(), hc_want.clone(), ht_want.clone()],
+                )
                 .unwrap()
                 .remove(0);
-            for (g, w) in ht.iter().zip(&ht_want) {
-                // f32 sines of t f_i on the runtime against f64 ones in the trainer.
-                assert!((g - w).abs() < 1e-4, "timestep {t}: {g} vs {w}");
-            }
-            let x: [f32; 3] = std::array::from_fn(|_| rng.random_range(-1.5..1.5));
-            let want = dense.predict_noise(x, &ht_want, &hc_want);
-            let got = run_network(
-                &model,
-                "denoiser",
-                &[x.to_vec(), hc_want.clone(), ht_want.clone()],
-            )
-            .unwrap()
-            .remove(0);
-            for (g, w) in got.iter().zip(&want) {
-                assert!(relative_close(*g, *w, 1e-5), "denoiser {g} vs {w}");
+                for (g, w) in got.iter().zip(&want) {
+                    assert!(relative_close(*g, *w, 1e-5), "denoiser {g} vs {w}");
+                }
             }
         }
     }

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 /// The first four bytes of every model blob.
 pub const MAGIC: [u8; 4] = *b"MVBL";
 /// The format version this runtime reads and `microvalue-export` writes.
-pub const FORMAT_VERSION: u16 = 2;
+pub const FORMAT_VERSION: u16 = 3;
 /// Bytes before the payload: magic, version, flags, payload length, CRC-32.
 pub const HEADER_LEN: usize = 16;
 
@@ -339,15 +339,22 @@ pub enum Head {
 /// over the denoiser, valued by a reward; the schedule is the payload's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DvfDesc<'a> {
-    /// Network with input 0 the raw condition `[s, a, s_{t-1}, .., s_{t-L}]`
-    /// and output 0 the condition part of the first layer (width `h`).
+    /// Network with input 0 the raw condition `[s, a, s_{t-1}, .., s_{t-L},
+    /// goal (3, network units), goal flag]` and output 0 the condition part of
+    /// the first layer (width `h`).
     pub condition: &'a str,
     /// Network with input 0 `[t]` and output 0 the timestep part of the
     /// first layer (width `h`).
     pub timestep: &'a str,
     /// Network with inputs `x_t` (3), the condition part (`h`) and the
-    /// timestep part (`h`), and output 0 the predicted noise (3).
+    /// timestep part (`h`), and output 0 the prediction (3) that
+    /// `prediction` names.
     pub denoiser: &'a str,
+    /// What the denoiser's output predicts.
+    pub prediction: Prediction,
+    /// Whether the condition carries the behaviour's goal; without it the goal
+    /// slots and the flag are always 0.
+    pub uses_goal: bool,
     /// Learned reward network (input 0 a world position and a world goal,
     /// output 0 one value), or empty for none.
     pub reward: &'a str,
@@ -361,4 +368,14 @@ pub struct DvfDesc<'a> {
     pub position_high: [f32; 3],
     /// Weight of the exploration bonus `mean ||x - position||` (0: off).
     pub explore: f32,
+}
+
+/// What a DVF denoiser's output `o` predicts at noise level `abar` of
+/// `x_t = sqrt(abar) x_0 + sqrt(1 - abar) eps`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Prediction {
+    /// The noise: `o = eps`.
+    Noise,
+    /// The velocity `o = sqrt(abar) eps - sqrt(1 - abar) x_0`.
+    Velocity,
 }

@@ -435,7 +435,11 @@ fn wvf_desc(payload: &Payload<'_>, wvf: &WvfDesc<'_>) -> Check {
     ports(named(payload, wvf.q)?, &[observation + 6], &[values])?;
     if !wvf.behaviour.is_empty() {
         ensure(wvf.behaviour != wvf.q, Invalid::DuplicateName)?;
-        ports(named(payload, wvf.behaviour)?, &[observation], &[actions])?;
+        ports(
+            named(payload, wvf.behaviour)?,
+            &[observation + 6],
+            &[actions],
+        )?;
     }
     ensure((0.0..=1.0).contains(&wvf.tau), Invalid::BadValue)
 }
@@ -460,7 +464,8 @@ fn dvf_desc(payload: &Payload<'_>, dvf: &DvfDesc<'_>) -> Check {
         .and_then(|input| buffer(&denoiser.buffers, input.buffer).ok())
         .map_or(0, |b| usize::from(b.len));
     ports(denoiser, &[3, hidden, hidden], &[3])?;
-    let condition_len = observation * (context + 1) + usize::from(payload.metadata.action_dim);
+    // The goal (3) and its flag follow the states and the action.
+    let condition_len = observation * (context + 1) + usize::from(payload.metadata.action_dim) + 4;
     ports(named(payload, dvf.condition)?, &[condition_len], &[hidden])?;
     ports(named(payload, dvf.timestep)?, &[1], &[hidden])?;
     if !dvf.reward.is_empty() {

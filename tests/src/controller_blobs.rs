@@ -10,6 +10,7 @@
 use microvalue_export::blob::{
     BlobBuilder, BlobMetadata, ControllerSpec, DvfSpec, NetworkBuilder, WvfSpec,
 };
+use microvalue_export::export::blob_prediction;
 use microvalue_export::quantise::{quantise_dense_w8a8, quantise_weights, ActivationQuant};
 use microvalue_runtime::control::NoiseRng;
 use microvalue_runtime::format::{Activation, Head, Op, Region, SchedulePair};
@@ -185,7 +186,8 @@ impl WvfTwin {
         widths.extend(hidden);
         widths.push(heads.len() * ACTIONS);
         let q = w.mlp(&widths);
-        let behaviour = tau.map(|tau| (w.mlp(&[OBS_DIM, 32, ACTIONS]), tau));
+        // Discrete BCQ's behaviour model reads the same state-goal input as `q`.
+        let behaviour = tau.map(|tau| (w.mlp(&[OBS_DIM + 2 * GOAL_DIM, 32, ACTIONS]), tau));
         let normaliser = WvfNormaliser {
             mean: [0.0, 0.0, 0.15, 0.0, 0.0, 0.0],
             std: [0.1, 0.1, 0.08, 0.2, 0.2, 0.2],
@@ -223,13 +225,12 @@ impl WvfTwin {
             .goals(&self.goals.concat())
             .regions(&self.regions);
         if let Some((behaviour, _)) = &self.behaviour {
-            let bound: Vec<f32> = inv.iter().map(|s| 0.6 * s).collect();
             builder = builder.network(mlp_network(
                 "behaviour",
                 behaviour,
                 mode,
-                (&n.mean, &inv),
-                &bound,
+                (&offset, &scale),
+                &input_bound,
             ));
         }
         let spec = WvfSpec {
@@ -393,7 +394,8 @@ fn mlp_network(
     net
 }
 
-/// A random DVF model (trainer f32 twin) of `shape`.
+/// A random DVF model (trainer f32 twin) of `shape`, goal-conditioned and predicting the
+/// noise (set `uses_goal` and `prediction` for the other kinds).
 pub fn random_dvf(seed: u64, shape: DenoiserShape, reward_hidden: usize) -> DvfModel {
     let mut w = Weights::new(seed);
     let h = shape.hidden;
@@ -427,7 +429,7 @@ pub fn random_dvf(seed: u64, shape: DenoiserShape, reward_hidden: usize) -> DvfM
         },
         gamma: 0.95,
         diffusion_steps: 100,
-        uses_goal: false,
+        uses_goal: true,
         prediction: Prediction::Noise,
         denoiser,
         reward,
@@ -460,7 +462,11 @@ pub fn dvf_blob(model: &DvfModel, acting: DvfActing, mode: Mode) -> Vec<u8> {
         offset.extend(n.obs_mean);
         scale.extend(&inv);
     }
-    let condition_bound: Vec<f32> = scale.iter().map(|s| 0.6 * s).collect();
+    let mut condition_bound: Vec<f32> = scale.iter().map(|s| 0.6 * s).collect();
+    // The goal (network units, in the unit cube) and its flag go in as they are.
+    offset.extend([0.0; GOAL_DIM + 1]);
+    scale.extend([1.0; GOAL_DIM + 1]);
+    condition_bound.extend([1.0; GOAL_DIM + 1]);
 
     let mut condition = NetworkBuilder::new("condition");
     let c = condition.f32_buffer(COND_DIM as u16).unwrap();
@@ -628,6 +634,8 @@ pub fn dvf_blob(model: &DvfModel, acting: DvfActing, mode: Mode) -> Vec<u8> {
         condition: "condition".to_owned(),
         timestep: "timestep".to_owned(),
         denoiser: "denoiser".to_owned(),
+        prediction: blob_prediction(model.prediction),
+        uses_goal: model.uses_goal,
         reward: Some("reward".to_owned()),
         samples: acting.samples,
         context: CONTEXT_STATES as u8,

@@ -5,7 +5,9 @@ use microvalue_export::blob::{
     NetworkBuilder, W8A8Layer, WvfSpec,
 };
 use microvalue_export::golden::mixed_model;
-use microvalue_runtime::format::{Head, Op, Region, SchedulePair, FORMAT_VERSION, MAX_NETWORKS};
+use microvalue_runtime::format::{
+    Head, Op, Prediction, Region, SchedulePair, FORMAT_VERSION, MAX_NETWORKS,
+};
 use microvalue_runtime::{Error, Invalid, Model, Section};
 
 fn metadata() -> BlobMetadata {
@@ -274,7 +276,7 @@ fn wvf_spec() -> WvfSpec {
 fn wvf_builder(spec: WvfSpec, q_outputs: u16) -> BlobBuilder {
     BlobBuilder::new(metadata())
         .network(dense_network("q", &[9], q_outputs))
-        .network(dense_network("behaviour", &[3], 27))
+        .network(dense_network("behaviour", &[9], 27))
         .goals(&[0.0, 0.0, 0.0])
         .controller(ControllerSpec::Wvf(spec))
 }
@@ -284,6 +286,8 @@ fn dvf_spec() -> DvfSpec {
         condition: "condition".to_owned(),
         timestep: "timestep".to_owned(),
         denoiser: "denoiser".to_owned(),
+        prediction: Prediction::Velocity,
+        uses_goal: true,
         reward: Some("reward".to_owned()),
         samples: 4,
         context: 1,
@@ -293,7 +297,7 @@ fn dvf_spec() -> DvfSpec {
     }
 }
 
-/// A DVF blob: observation 3, context 1 (condition of 3 x 2 + 3), width 2.
+/// A DVF blob: observation 3, context 1 (condition of 3 x 2 + 3 + 4), width 2.
 fn dvf_builder(spec: DvfSpec, condition_inputs: u16) -> BlobBuilder {
     BlobBuilder::new(metadata())
         .network(dense_network("condition", &[condition_inputs], 2))
@@ -308,7 +312,7 @@ fn dvf_builder(spec: DvfSpec, condition_inputs: u16) -> BlobBuilder {
 fn valid_controllers_load() {
     let wvf = wvf_builder(wvf_spec(), 81).build().unwrap();
     assert!(Model::from_bytes(&wvf).is_ok());
-    let dvf = dvf_builder(dvf_spec(), 9).build().unwrap();
+    let dvf = dvf_builder(dvf_spec(), 13).build().unwrap();
     assert!(Model::from_bytes(&dvf).is_ok());
 }
 
@@ -422,7 +426,7 @@ fn inconsistent_dvf_controllers_are_reported() {
                 found: 8,
             },
         ),
-        (dvf_builder(dvf_spec(), 9).schedule(&[]), Invalid::Empty),
+        (dvf_builder(dvf_spec(), 13).schedule(&[]), Invalid::Empty),
         (
             dvf_builder(
                 DvfSpec {
@@ -495,7 +499,7 @@ fn inconsistent_dvf_controllers_are_reported() {
         ),
         (
             BlobBuilder::new(metadata())
-                .network(dense_network("condition", &[9], 2))
+                .network(dense_network("condition", &[13], 2))
                 .network(dense_network("timestep", &[1], 2))
                 .network(dense_network("denoiser", &[3, 2], 3))
                 .schedule(&[step(99, 0.5, 1.0)])

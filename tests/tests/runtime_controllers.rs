@@ -29,8 +29,8 @@ use microvalue_trainer::dataset::{Region as TrainerRegion, OBS_DIM};
 use microvalue_trainer::dvf::data::CONTEXT_STATES;
 use microvalue_trainer::dvf::denoiser::{timestep_embedding, DenoiserShape};
 use microvalue_trainer::dvf::model::DvfModel;
-use microvalue_trainer::dvf::reward::Reward;
-use microvalue_trainer::dvf::sampler::{ddim_step, predict_clean};
+use microvalue_trainer::dvf::reward::{task_regions, Reward};
+use microvalue_trainer::dvf::sampler::{ddim_step, Prediction, Sampler};
 use microvalue_trainer::dvf::schedule::DdimSchedule;
 use microvalue_trainer::wvf::compose::HeadValues;
 use microvalue_trainer::wvf::data::Head as TrainerHead;
@@ -39,13 +39,14 @@ use microvalue_trainer::wvf::{Algo, ModelInfo, Rewards, WvfPolicy};
 const TOLERANCE: f32 = 1e-5;
 
 /// Fails unless `got` is within [`TOLERANCE`] of `want`, relative to `want`'s
-/// largest magnitude.
+/// largest finite magnitude (an infinite `want`, a masked action, must be met exactly).
 fn assert_close(got: &[f32], want: &[f32], what: &str) {
     assert_eq!(got.len(), want.len(), "{what}: lengths");
-    let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs())).max(1e-6);
+    let finite = want.iter().filter(|v| v.is_finite());
+    let scale = finite.fold(0.0f32, |m, v| m.max(v.abs())).max(1e-6);
     for (i, (g, w)) in got.iter().zip(want).enumerate() {
         assert!(
-            (g - w).abs() <= TOLERANCE * scale,
+            g == w || (g - w).abs() <= TOLERANCE * scale,
             "{what}[{i}]: runtime {g}, trainer {w} (scale {scale})"
         );
     }
@@ -173,7 +174,8 @@ fn trainer_policy(twin: &WvfTwin, name: &str) -> WvfPolicy {
     policy
 }
 
-/// The trainer's task values: compose per goal, max over goals.
+/// The trainer's task values: compose per goal, drop the actions the goal-conditioned
+/// behaviour model does not take towards that goal, max over goals.
 fn trainer_task_values(twin: &WvfTwin, obs: &[f32; OBS_DIM], task: &TaskExpr) -> Vec<f32> {
     let heads = trainer_heads(&twin.heads);
     let mut best = vec![f32::NEG_INFINITY; ACTIONS];
@@ -181,9 +183,18 @@ fn trainer_task_values(twin: &WvfTwin, obs: &[f32; OBS_DIM], task: &TaskExpr) ->
         let mut input = Vec::new();
         twin.normaliser.push_state_goal(obs, goal, &mut input);
         let values = twin.q.forward(&input);
-        let composed = HeadValues::new(&heads, &values, ACTIONS)
+        let mut composed = HeadValues::new(&heads, &values, ACTIONS)
             .compose(task)
             .unwrap();
+        if let Some((behaviour, tau)) = &twin.behaviour {
+            let logits = behaviour.forward(&input);
+            let top = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            for (v, l) in composed.iter_mut().zip(&logits) {
+                if (l - top).exp() < *tau {
+                    *v = f32::NEG_INFINITY;
+                }
+            }
+        }
         best.iter_mut()
             .zip(composed)
             .for_each(|(b, v)| *b = b.max(v));
@@ -220,14 +231,7 @@ fn wvf_regions_blob_reproduces_the_trainers_task_values_and_actions() {
             assert_close(&values, &want, text);
             let action = controller.act(&obs, Objective::Task(&task), 0).unwrap();
             let trainer_action = policy.act_task(&obs, &task).unwrap();
-            let mut allowed = [false; ACTIONS];
-            controller.allowed_actions(&obs, &mut allowed).unwrap();
-            let masked: Vec<f32> = want
-                .iter()
-                .zip(allowed)
-                .map(|(&v, ok)| if ok { v } else { f32::NEG_INFINITY })
-                .collect();
-            if decisive(&masked).is_some() {
+            if decisive(&want).is_some() {
                 assert_eq!(action.vector, trainer_action, "{text}");
                 decided += 1;
             }
@@ -340,69 +344,102 @@ fn history(seed: u64) -> (Vec<[f32; OBS_DIM]>, Vec<f32>) {
     (states, flat)
 }
 
+/// The three kinds of trained DVF: goal-conditioned (noise), goal-free and
+/// goal-conditioned predicting the velocity.
+fn dvf_kinds(seed: u64, reward_hidden: usize) -> Vec<(&'static str, DvfModel)> {
+    let given = random_dvf(seed, small_shape(), reward_hidden);
+    let hidden = DvfModel {
+        uses_goal: false,
+        ..given.clone()
+    };
+    let velocity = DvfModel {
+        prediction: Prediction::Velocity,
+        ..given.clone()
+    };
+    vec![("goal", given), ("no goal", hidden), ("velocity", velocity)]
+}
+
+fn dvf_blob(model: &DvfModel, acting: DvfActing) -> Vec<u8> {
+    microvalue_tests::controller_blobs::dvf_blob(model, acting, Mode::F32)
+}
+
 #[test]
 fn dvf_blob_reproduces_the_trainers_noise_predictions() {
-    let model = random_dvf(10, small_shape(), 16);
-    let blob = microvalue_tests::controller_blobs::dvf_blob(&model, acting(4, 4, 0.0), Mode::F32);
-    let loaded = Model::from_bytes(&blob).unwrap();
-    let net = |name| loaded.network(name).unwrap();
-    let (condition, timestep, denoiser) = (net("condition"), net("timestep"), net("denoiser"));
-    let mut scratch = [vec![0u8; 4096], vec![0u8; 4096], vec![0u8; 4096]];
-    let [s0, s1, s2] = &mut scratch;
-    let mut cond = condition.executor(s0).unwrap();
-    let mut time = timestep.executor(s1).unwrap();
-    let mut den = denoiser.executor(s2).unwrap();
-    let actions = action_table();
-    let mut noise = NoiseRng::new(11);
-    for case in 0..8 {
-        let (states, _) = history(12 + case);
-        let action = actions[(5 * case as usize) % ACTIONS];
-        let c = model.normaliser.condition(&states, &action, None);
-        let mut raw = states[CONTEXT_STATES].to_vec();
-        raw.extend(action);
-        for back in 1..=CONTEXT_STATES {
-            raw.extend(states[CONTEXT_STATES - back]);
+    for (kind, model) in dvf_kinds(10, 16) {
+        let blob = dvf_blob(&model, acting(4, 4, 0.0));
+        let loaded = Model::from_bytes(&blob).unwrap();
+        let net = |name| loaded.network(name).unwrap();
+        let (condition, timestep, denoiser) = (net("condition"), net("timestep"), net("denoiser"));
+        let mut scratch = [vec![0u8; 4096], vec![0u8; 4096], vec![0u8; 4096]];
+        let [s0, s1, s2] = &mut scratch;
+        let mut cond = condition.executor(s0).unwrap();
+        let mut time = timestep.executor(s1).unwrap();
+        let mut den = denoiser.executor(s2).unwrap();
+        let actions = action_table();
+        let mut noise = NoiseRng::new(11);
+        for case in 0..8 {
+            let (states, _) = history(12 + case);
+            let action = actions[(5 * case as usize) % ACTIONS];
+            // Every other case gives the behaviour's goal.
+            let goal = (case % 2 == 0)
+                .then_some(states[0])
+                .map(|s| [s[0], s[1], s[2]]);
+            let c = model.normaliser.condition(&states, &action, goal);
+            let mut raw = states[CONTEXT_STATES].to_vec();
+            raw.extend(action);
+            for back in 1..=CONTEXT_STATES {
+                raw.extend(states[CONTEXT_STATES - back]);
+            }
+            match goal {
+                Some(g) => {
+                    raw.extend(model.normaliser.position_to_unit(g));
+                    raw.push(1.0);
+                }
+                None => raw.extend([0.0; 4]),
+            }
+            let t = [99usize, 74, 49, 24, 12, 0, 66, 32][case as usize];
+            let x = noise.gaussian3();
+            cond.set_input(0, &raw).unwrap();
+            cond.run().unwrap();
+            time.set_input(0, &[t as f32]).unwrap();
+            time.run().unwrap();
+            let (mut hc, mut ht) = (vec![0.0; 16], vec![0.0; 16]);
+            cond.read_output(0, &mut hc).unwrap();
+            time.read_output(0, &mut ht).unwrap();
+            assert_close(
+                &hc,
+                &model.denoiser.condition_projection(&c),
+                &format!("{kind}: condition part"),
+            );
+            assert_close(&ht, &model.denoiser.timestep_projection(t), "timestep part");
+            assert_eq!(timestep_embedding(t, 8).len(), 8);
+            den.set_input(0, &x).unwrap();
+            den.set_input(1, &hc).unwrap();
+            den.set_input(2, &ht).unwrap();
+            den.run().unwrap();
+            let mut e = [0.0f32; 3];
+            den.read_output(0, &mut e).unwrap();
+            let want = model.denoiser.predict_noise(
+                x,
+                &model.denoiser.timestep_projection(t),
+                &model.denoiser.condition_projection(&c),
+            );
+            assert_close(&e, &want, &format!("{kind}: output at t = {t}"));
         }
-        let t = [99usize, 74, 49, 24, 12, 0, 66, 32][case as usize];
-        let x = noise.gaussian3();
-        cond.set_input(0, &raw).unwrap();
-        cond.run().unwrap();
-        time.set_input(0, &[t as f32]).unwrap();
-        time.run().unwrap();
-        let (mut hc, mut ht) = (vec![0.0; 16], vec![0.0; 16]);
-        cond.read_output(0, &mut hc).unwrap();
-        time.read_output(0, &mut ht).unwrap();
-        assert_close(
-            &hc,
-            &model.denoiser.condition_projection(&c),
-            "condition part",
-        );
-        assert_close(&ht, &model.denoiser.timestep_projection(t), "timestep part");
-        assert_eq!(timestep_embedding(t, 8).len(), 8);
-        den.set_input(0, &x).unwrap();
-        den.set_input(1, &hc).unwrap();
-        den.set_input(2, &ht).unwrap();
-        den.run().unwrap();
-        let mut e = [0.0f32; 3];
-        den.read_output(0, &mut e).unwrap();
-        let want = model.denoiser.predict_noise(
-            x,
-            &model.denoiser.timestep_projection(t),
-            &model.denoiser.condition_projection(&c),
-        );
-        assert_close(&e, &want, &format!("noise at t = {t}"));
     }
 }
 
-/// The trainer's K-step DDIM futures (world frame) of `(states, action)` from `noise`.
+/// The trainer's K-step DDIM futures (world frame) of `(states, action)` under the
+/// behaviour heading for `goal` (hidden for a goal-free model) from `noise`.
 fn trainer_futures(
     model: &DvfModel,
     ddim: &DdimSchedule,
-    states: &[[f32; OBS_DIM]],
-    action: &[f32; 3],
+    (states, action, goal): (&[[f32; OBS_DIM]], &[f32; 3], Option<[f32; 3]>),
     noise: &[[f32; 3]],
 ) -> Vec<[f32; 3]> {
-    let c = model.normaliser.condition(states, action, None);
+    let c = model
+        .normaliser
+        .condition(states, action, goal.filter(|_| model.uses_goal));
     let c_proj = model.denoiser.condition_projection(&c);
     noise
         .iter()
@@ -410,55 +447,66 @@ fn trainer_futures(
             let mut x = x_t;
             for step in ddim.steps() {
                 let t_proj = model.denoiser.timestep_projection(step.timestep);
-                let e = model.denoiser.predict_noise(x, &t_proj, &c_proj);
-                x = ddim_step(predict_clean(x, e, step.abar), e, step.abar_prev);
+                let o = model.denoiser.predict_noise(x, &t_proj, &c_proj);
+                let (x0, e) = model.prediction.split(x, o, step.abar);
+                x = ddim_step(x0, e, step.abar_prev);
             }
             model.normaliser.position_from_unit(x)
         })
         .collect()
 }
 
+fn ddim_of(model: &DvfModel, steps: usize) -> DdimSchedule {
+    match model.ddim(steps).unwrap() {
+        Sampler::Ddim(d) => d,
+        Sampler::Ancestral(_) => unreachable!("ddim gives the DDIM sampler"),
+    }
+}
+
 #[test]
 fn dvf_sampled_futures_match_the_trainers_given_the_same_noise() {
-    let model = random_dvf(20, small_shape(), 16);
-    for steps in [1, 4, 8] {
-        let blob =
-            microvalue_tests::controller_blobs::dvf_blob(&model, acting(steps, 4, 0.0), Mode::F32);
-        let loaded = Model::from_bytes(&blob).unwrap();
-        let mut scratch = vec![0u8; DvfController::required_scratch(&loaded).unwrap()];
-        let mut controller = DvfController::new(&loaded, &mut scratch, DvfReward::Dense).unwrap();
-        let ddim = model.ddim(steps).unwrap();
-        let microvalue_trainer::dvf::sampler::Sampler::Ddim(ddim) = ddim else {
-            unreachable!("ddim gives the DDIM sampler")
-        };
-        let mut rng = NoiseRng::new(21);
-        let noise: Vec<[f32; 3]> = (0..16).map(|_| rng.gaussian3()).collect();
-        for (case, action) in [0usize, 13, 26].into_iter().enumerate() {
-            let (states, flat) = history(30 + case as u64);
-            let mut futures = vec![[0.0f32; 3]; noise.len()];
-            controller
-                .sample_futures(&flat, action, &noise, &mut futures)
-                .unwrap();
-            let want = trainer_futures(&model, &ddim, &states, &action_table()[action], &noise);
-            assert_close(&futures.concat(), &want.concat(), &format!("K = {steps}"));
-            // Reuse off computes the same numbers.
-            controller.set_reuse(false);
-            let mut again = vec![[0.0f32; 3]; noise.len()];
-            controller
-                .sample_futures(&flat, action, &noise, &mut again)
-                .unwrap();
-            controller.set_reuse(true);
-            assert_eq!(again, futures);
+    for (kind, model) in dvf_kinds(20, 16) {
+        for steps in [1, 4, 8] {
+            let blob = dvf_blob(&model, acting(steps, 4, 0.0));
+            let loaded = Model::from_bytes(&blob).unwrap();
+            let mut scratch = vec![0u8; DvfController::required_scratch(&loaded).unwrap()];
+            let mut controller =
+                DvfController::new(&loaded, &mut scratch, DvfReward::Dense).unwrap();
+            let ddim = ddim_of(&model, steps);
+            let mut rng = NoiseRng::new(21);
+            let noise: Vec<[f32; 3]> = (0..16).map(|_| rng.gaussian3()).collect();
+            for (case, action) in [0usize, 13, 26].into_iter().enumerate() {
+                let (states, flat) = history(30 + case as u64);
+                for goal in [Some([0.05, -0.1, 0.2]), None] {
+                    let what = format!("{kind}, goal {goal:?}, K = {steps}");
+                    let mut futures = vec![[0.0f32; 3]; noise.len()];
+                    controller
+                        .sample_futures(&flat, action, goal, &noise, &mut futures)
+                        .unwrap();
+                    let condition = (&states[..], &action_table()[action], goal);
+                    let want = trainer_futures(&model, &ddim, condition, &noise);
+                    assert_close(&futures.concat(), &want.concat(), &what);
+                    // Reuse off computes the same numbers.
+                    controller.set_reuse(false);
+                    let mut again = vec![[0.0f32; 3]; noise.len()];
+                    controller
+                        .sample_futures(&flat, action, goal, &noise, &mut again)
+                        .unwrap();
+                    controller.set_reuse(true);
+                    assert_eq!(again, futures, "{what}");
+                }
+            }
         }
     }
 }
 
 /// The trainer's Q of every action with the runtime's noise (`N` gaussian
-/// triples from `seed`, the same for every action) and its exploration bonus.
+/// triples from `seed`, the same for every action and goal) and its exploration
+/// bonus: the maximum over the behaviour `goals`.
 fn trainer_q_values(
     model: &DvfModel,
     ddim: &DdimSchedule,
-    states: &[[f32; OBS_DIM]],
+    (states, goals): (&[[f32; OBS_DIM]], &[Option<[f32; 3]>]),
     reward: &Reward,
     (samples, seed, explore): (usize, u64, f32),
 ) -> Vec<f32> {
@@ -468,35 +516,50 @@ fn trainer_q_values(
     action_table()
         .iter()
         .map(|action| {
-            let futures = trainer_futures(model, ddim, states, action, &noise);
-            let mut q = model.q_from_futures(&futures, reward);
-            if explore != 0.0 {
-                let bonus = futures
-                    .iter()
-                    .map(|x| {
-                        x.iter()
-                            .zip(here)
-                            .map(|(a, b)| (a - b) * (a - b))
-                            .sum::<f32>()
-                            .sqrt()
-                    })
-                    .sum::<f32>()
-                    / futures.len() as f32;
-                q += explore * bonus;
-            }
-            q
+            let value = |goal: &Option<[f32; 3]>| {
+                let futures = trainer_futures(model, ddim, (states, action, *goal), &noise);
+                let mut q = model.q_from_futures(&futures, reward);
+                if explore != 0.0 {
+                    let bonus = futures
+                        .iter()
+                        .map(|x| {
+                            x.iter()
+                                .zip(here)
+                                .map(|(a, b)| (a - b) * (a - b))
+                                .sum::<f32>()
+                                .sqrt()
+                        })
+                        .sum::<f32>()
+                        / futures.len() as f32;
+                    q += explore * bonus;
+                }
+                q
+            };
+            goals.iter().map(value).fold(f32::NEG_INFINITY, f32::max)
         })
         .collect()
 }
 
+/// The behaviour goals the trainer's DVF controller values an objective under: the
+/// goal; a task's region centres; nothing (hidden) for a goal-free model.
+fn behaviour_goals(
+    model: &DvfModel,
+    objective: &Objective<'_>,
+    regions: &[TrainerRegion],
+) -> Vec<Option<[f32; 3]>> {
+    match objective {
+        _ if !model.uses_goal => vec![None],
+        Objective::Goal(goal) => vec![Some(*goal)],
+        Objective::Task(task) => task_regions(task, regions)
+            .iter()
+            .map(|r| Some(r.centre))
+            .collect(),
+    }
+}
+
 #[test]
 fn dvf_q_values_and_actions_match_the_trainers_for_every_reward() {
-    let model = random_dvf(40, small_shape(), 16);
     let (samples, steps) = (4u8, 4);
-    let ddim = match model.ddim(steps).unwrap() {
-        microvalue_trainer::dvf::sampler::Sampler::Ddim(d) => d,
-        microvalue_trainer::dvf::sampler::Sampler::Ancestral(_) => unreachable!(),
-    };
     let regions = trainer_regions();
     let goal = [0.05, -0.08, 0.12];
     let task = TaskExpr::parse("(A | B) & !C").unwrap();
@@ -528,46 +591,48 @@ fn dvf_q_values_and_actions_match_the_trainers_for_every_reward() {
         ),
     ];
     let mut decided = 0;
-    for explore in [0.0, 0.5] {
-        let blob = microvalue_tests::controller_blobs::dvf_blob(
-            &model,
-            acting(steps, samples, explore),
-            Mode::F32,
-        );
-        let loaded = Model::from_bytes(&blob).unwrap();
-        let mut scratch = vec![0u8; DvfController::required_scratch(&loaded).unwrap()];
-        for (i, (kind, objective, reward)) in cases.iter().enumerate() {
-            let mut controller = DvfController::new(&loaded, &mut scratch, *kind).unwrap();
-            let (states, flat) = history(50 + i as u64);
-            let seed = 60 + i as u64;
-            let mut values = [0.0f32; ACTIONS];
-            controller
-                .q_values(&flat, *objective, seed, &mut values)
-                .unwrap();
-            let want = trainer_q_values(
-                &model,
-                &ddim,
-                &states,
-                reward,
-                (usize::from(samples), seed, explore),
-            );
-            assert_close(&values, &want, &format!("{kind:?} explore {explore}"));
-            // `act` with the same history gives the arg-max of the same values.
-            controller.reset();
-            let mut last = None;
-            for state in &states {
-                last = Some(controller.act(state, *objective, seed).unwrap());
-            }
-            let action = last.unwrap();
-            assert_eq!(action.value, values[action.index]);
-            if let Some(best) = decisive(&want) {
-                assert_eq!(action.index, best, "{kind:?} explore {explore}");
-                decided += 1;
+    for (kind, model) in dvf_kinds(40, 16) {
+        let ddim = ddim_of(&model, steps);
+        for explore in [0.0, 0.5] {
+            let blob = dvf_blob(&model, acting(steps, samples, explore));
+            let loaded = Model::from_bytes(&blob).unwrap();
+            let mut scratch = vec![0u8; DvfController::required_scratch(&loaded).unwrap()];
+            for (i, (reward_kind, objective, reward)) in cases.iter().enumerate() {
+                let what = format!("{kind}: {reward_kind:?} {objective:?} explore {explore}");
+                let mut controller =
+                    DvfController::new(&loaded, &mut scratch, *reward_kind).unwrap();
+                let (states, flat) = history(50 + i as u64);
+                let seed = 60 + i as u64;
+                let mut values = [0.0f32; ACTIONS];
+                controller
+                    .q_values(&flat, *objective, seed, &mut values)
+                    .unwrap();
+                let goals = behaviour_goals(&model, objective, &regions);
+                let want = trainer_q_values(
+                    &model,
+                    &ddim,
+                    (&states, &goals),
+                    reward,
+                    (usize::from(samples), seed, explore),
+                );
+                assert_close(&values, &want, &what);
+                // `act` with the same history gives the arg-max of the same values.
+                controller.reset();
+                let mut last = None;
+                for state in &states {
+                    last = Some(controller.act(state, *objective, seed).unwrap());
+                }
+                let action = last.unwrap();
+                assert_eq!(action.value, values[action.index], "{what}");
+                if let Some(best) = decisive(&want) {
+                    assert_eq!(action.index, best, "{what}");
+                    decided += 1;
+                }
             }
         }
     }
     // Sparse rewards of random models tie often; the dense ones must decide.
-    assert!(decided >= 6, "only {decided} of 10 choices were decisive");
+    assert!(decided >= 18, "only {decided} of 30 choices were decisive");
 }
 
 #[test]

@@ -116,7 +116,8 @@ proptest! {
         let _ = controller.q_values(&history, Objective::Goal(goal), seed, &mut values);
         let noise = [goal; 2];
         let mut futures = [[0.0f32; 3]; 2];
-        let _ = controller.sample_futures(&history, (seed % 40) as usize, &noise, &mut futures);
+        let goal = Some(goal).filter(|_| seed % 2 == 0);
+        let _ = controller.sample_futures(&history, (seed % 40) as usize, goal, &noise, &mut futures);
     }
 }
 

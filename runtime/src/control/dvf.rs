@@ -1,12 +1,17 @@
 //! The DVF controller: for every action, N futures of the occupancy model from
 //! the K-step DDIM sampler, `Q(s, a) = mean r(x) / (1 - gamma)` (plus the
 //! exploration bonus), and the first arg-max.
+//!
+//! The condition carries the goal of the behaviour whose occupancy is sampled
+//! (as the trainer's controller acts): for a goal objective that goal; for a
+//! task, every region of the task's set in turn (its centre), keeping the best
+//! Q per action (generalised policy improvement over those behaviours). A
+//! model without `uses_goal` is asked once, with the goal hidden.
 
 use crate::control::noise::NoiseRng;
 use crate::control::sampler::ddim_step;
 use crate::control::{
-    action_at, check_input, corrupt, distance, first_argmax, Action, Controller, Objective,
-    SUCCESS_DISTANCE,
+    action_at, check_input, corrupt, distance, Action, Controller, Objective, SUCCESS_DISTANCE,
 };
 use crate::error::{Error, Result};
 use crate::format::{
@@ -19,8 +24,8 @@ use crate::task::{RegionSet, MAX_REGIONS as TASK_REGIONS};
 
 /// Most values of an observation history (`L + 1` observations).
 const HISTORY: usize = (MAX_CONTEXT + 1) * MAX_OBSERVATION_DIM;
-/// Most values of a raw condition: the history and a 3-D action.
-const CONDITION: usize = HISTORY + 3;
+/// Most values of a raw condition: the history, a 3-D action, the goal and its flag.
+const CONDITION: usize = HISTORY + 3 + 4;
 
 /// Which reward values a sampled future `x` (world frame).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -161,10 +166,12 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
     }
 
     /// `Q(s, a)` for every action (`values` has one entry per action), with
-    /// the exploration bonus. `history` holds the last observations, oldest
-    /// first and the current one last, `observation_dim` values each: 1 to
-    /// `L + 1` of them (a shorter history is padded with its oldest
-    /// observation, as at the start of an episode; a longer one is cut).
+    /// the exploration bonus; for a task with a goal-conditioned model, the
+    /// maximum over the behaviour goals of the task's regions. `history` holds
+    /// the last observations, oldest first and the current one last,
+    /// `observation_dim` values each: 1 to `L + 1` of them (a shorter history
+    /// is padded with its oldest observation, as at the start of an episode;
+    /// a longer one is cut).
     pub fn q_values(
         &mut self,
         history: &[f32],
@@ -172,21 +179,102 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
         seed: u64,
         values: &mut [f32],
     ) -> Result<()> {
+        values.fill(f32::NEG_INFINITY);
+        self.each_goal(history, objective, seed, values.len(), |goal_values| {
+            for (slot, value) in values.iter_mut().zip(goal_values) {
+                *slot = slot.max(*value);
+            }
+        })
+    }
+
+    /// The first action with the strictly largest Q over the behaviour goals
+    /// of `objective`, goal by goal in region order (the trainer's rule), and
+    /// that Q.
+    fn best_action(
+        &mut self,
+        history: &[f32],
+        objective: Objective<'_>,
+        seed: u64,
+    ) -> Result<(usize, f32)> {
         let actions = self.model.actions().len();
-        if values.len() != actions {
+        let mut best = None::<(usize, f32)>;
+        self.each_goal(history, objective, seed, actions, |goal_values| {
+            for (index, &value) in goal_values.iter().enumerate() {
+                if best.is_none_or(|(_, top)| value > top) {
+                    best = Some((index, value));
+                }
+            }
+        })?;
+        best.ok_or_else(corrupt)
+    }
+
+    /// Calls `visit` with the Q of every action (`actions` of them, checked
+    /// against the table) under each behaviour goal of `objective`.
+    fn each_goal(
+        &mut self,
+        history: &[f32],
+        objective: Objective<'_>,
+        seed: u64,
+        actions: usize,
+        mut visit: impl FnMut(&[f32]),
+    ) -> Result<()> {
+        let table = self.model.actions().len();
+        if actions != table {
             return Err(Error::WrongLength {
-                expected: actions,
-                found: values.len(),
+                expected: table,
+                found: actions,
             });
         }
         let valuation = self.valuation(objective)?;
+        let mut raw = [0.0f32; CONDITION];
+        let here = self.condition_history(history, &mut raw)?;
+        let mut values = [0.0f32; MAX_ACTIONS];
+        let values = values.get_mut(..actions).ok_or_else(corrupt)?;
+        match (objective, self.desc.uses_goal) {
+            (Objective::Task(task), true) => {
+                let set = task.regions(TASK_REGIONS);
+                let mut any = false;
+                for region in self.model.regions() {
+                    if set.contains(usize::from(region.name.wrapping_sub(b'A'))) {
+                        self.set_goal(&mut raw, Some(region.centre))?;
+                        self.goal_values(&mut raw, here, valuation, seed, values)?;
+                        visit(values);
+                        any = true;
+                    }
+                }
+                // A task none of whose regions the blob has gives no behaviour to value.
+                if !any {
+                    return Err(Error::UnsupportedObjective);
+                }
+            }
+            (objective, uses_goal) => {
+                let goal = match objective {
+                    Objective::Goal(goal) if uses_goal => Some(goal),
+                    _ => None,
+                };
+                self.set_goal(&mut raw, goal)?;
+                self.goal_values(&mut raw, here, valuation, seed, values)?;
+                visit(values);
+            }
+        }
+        Ok(())
+    }
+
+    /// `Q(s, a)` for every action of the raw condition `raw` (history and goal
+    /// in place), with the exploration bonus around `here`.
+    fn goal_values(
+        &mut self,
+        raw: &mut [f32],
+        here: [f32; 3],
+        valuation: Valuation,
+        seed: u64,
+        values: &mut [f32],
+    ) -> Result<()> {
         let samples = usize::from(self.desc.samples);
         let mut noise = [[0.0f32; 3]; MAX_SAMPLES];
         let noise = noise.get_mut(..samples).ok_or_else(corrupt)?;
         let mut rng = NoiseRng::new(seed);
         noise.iter_mut().for_each(|x| *x = rng.gaussian3());
-        let mut raw = [0.0f32; CONDITION];
-        let here = self.condition_history(history, &mut raw)?;
         let gamma = self.model.metadata().gamma;
         let (explore, reuse) = (self.explore, self.reuse);
         let mut passes = Passes::open(self.model, self.desc, self.networks, self.scratch)?;
@@ -194,7 +282,7 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
             passes.cache_timesteps()?;
         }
         for (action, slot) in values.iter_mut().enumerate() {
-            let condition = passes.condition_of(&mut raw, action)?;
+            let condition = passes.condition_of(raw, action)?;
             if reuse {
                 passes.run_condition(condition)?;
             }
@@ -218,12 +306,15 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
     }
 
     /// The futures (world frame) of `action` after `history` (as in
-    /// [`DvfController::q_values`]) from the caller's initial noise: one
-    /// future per entry of `noise`, in the unit cube's coordinates.
+    /// [`DvfController::q_values`]) under the behaviour heading for `goal`
+    /// (world frame; `None`, or a model without `uses_goal`: hidden) from the
+    /// caller's initial noise: one future per entry of `noise`, in the unit
+    /// cube's coordinates.
     pub fn sample_futures(
         &mut self,
         history: &[f32],
         action: usize,
+        goal: Option<[f32; 3]>,
         noise: &[[f32; 3]],
         futures: &mut [[f32; 3]],
     ) -> Result<()> {
@@ -245,8 +336,12 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
                 return Err(Error::NonFiniteInput { position });
             }
         }
+        if let Some(goal) = goal {
+            check_input(&goal, 3)?;
+        }
         let mut raw = [0.0f32; CONDITION];
         self.condition_history(history, &mut raw)?;
+        self.set_goal(&mut raw, goal.filter(|_| self.desc.uses_goal))?;
         let reuse = self.reuse;
         let mut passes = Passes::open(self.model, self.desc, self.networks, self.scratch)?;
         if reuse {
@@ -260,6 +355,26 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
             let unit = passes.sample(*x_t, condition, reuse)?;
             *future = passes.to_world(unit);
         }
+        Ok(())
+    }
+
+    /// Writes the goal part of the raw condition: `goal` in network units and
+    /// the flag 1, or zeros when it is hidden.
+    fn set_goal(&self, condition: &mut [f32], goal: Option<[f32; 3]>) -> Result<()> {
+        let dim = usize::from(self.model.metadata().observation_dim);
+        let at = dim * (usize::from(self.desc.context) + 1) + 3;
+        let slot = condition.get_mut(at..at + 4).ok_or_else(corrupt)?;
+        let (low, high) = (self.desc.position_low, self.desc.position_high);
+        // The trainer's `position_to_unit`, in the same operations.
+        let unit = |p: f32, l: f32, h: f32| 2.0 * (p - l) / (h - l) - 1.0;
+        let values = match goal {
+            Some([p0, p1, p2]) => {
+                let ([l0, l1, l2], [h0, h1, h2]) = (low, high);
+                [unit(p0, l0, h0), unit(p1, l1, h1), unit(p2, l2, h2), 1.0]
+            }
+            None => [0.0; 4],
+        };
+        slot.copy_from_slice(&values);
         Ok(())
     }
 
@@ -323,7 +438,8 @@ impl Controller for DvfController<'_, '_, '_> {
     }
 
     /// Appends `observation` to the history (the last `L + 1` are kept) and
-    /// takes the first arg-max of [`DvfController::q_values`].
+    /// takes the first action with the largest Q under any behaviour goal
+    /// (the arg-max of [`DvfController::q_values`]).
     fn act(&mut self, observation: &[f32], objective: Objective<'_>, seed: u64) -> Result<Action> {
         let dim = usize::from(self.model.metadata().observation_dim);
         check_input(observation, dim)?;
@@ -339,18 +455,10 @@ impl Controller for DvfController<'_, '_, '_> {
             .ok_or_else(corrupt)?;
         slot.copy_from_slice(observation);
         self.history_len += 1;
-        let actions = self.model.actions().len();
-        let mut values = [0.0f32; MAX_ACTIONS];
-        let values = values.get_mut(..actions).ok_or_else(corrupt)?;
         let history = self.history;
         let len = self.history_len * dim;
-        self.q_values(
-            history.get(..len).ok_or_else(corrupt)?,
-            objective,
-            seed,
-            values,
-        )?;
-        let (index, value) = first_argmax(values.iter().copied()).ok_or_else(corrupt)?;
+        let (index, value) =
+            self.best_action(history.get(..len).ok_or_else(corrupt)?, objective, seed)?;
         action_at(self.model, index, value)
     }
 }
@@ -463,7 +571,7 @@ impl<'m, 'a, 's> Passes<'m, 'a, 's> {
             self.denoiser.run()?;
             let mut e = [0.0f32; 3];
             self.denoiser.read_output(0, &mut e)?;
-            x_t = ddim_step(x_t, e, step);
+            x_t = ddim_step(x_t, e, step, self.desc.prediction);
         }
         Ok(x_t)
     }

@@ -1,5 +1,6 @@
 //! The WVF controller: `pi(s) = argmax_a max_{g in G} Q(s, g, a)` over the
-//! task's composition of the heads, among the actions discrete BCQ allows.
+//! task's composition of the heads, each goal among the actions discrete BCQ
+//! allows towards it.
 
 use crate::control::{
     action_at, check_input, corrupt, first_argmax, Action, Controller, Objective,
@@ -15,8 +16,8 @@ use crate::task::TaskAlgebra;
 /// For a goal, the value of action `a` is the `Reach` head of `q` at that
 /// goal. For a task, it is the maximum over the blob's goal table of the
 /// task's composition of the heads (`|` max, `&` min, `!A` = `SUP + INF - A`).
-/// With a behaviour network, only actions with `exp(logit - max logit) >= tau`
-/// are chosen from.
+/// With a goal-conditioned behaviour network, each goal counts only the
+/// actions with `exp(logit - max logit) >= tau` towards it.
 pub struct WvfController<'m, 'a, 's> {
     model: &'m Model<'a>,
     desc: &'m WvfDesc<'a>,
@@ -67,8 +68,10 @@ impl<'m, 'a, 's> WvfController<'m, 'a, 's> {
         Ok(q.max(behaviour))
     }
 
-    /// `Q(s, a)` of `objective` for every action of the table, before the
-    /// behaviour filter: `values` has one entry per action.
+    /// `Q(s, a)` of `objective` for every action of the table: the maximum
+    /// over the goals of the composed heads, each goal counting only the
+    /// actions discrete BCQ's behaviour model allows towards it (`-inf` for
+    /// an action allowed at no goal). `values` has one entry per action.
     pub fn q_values(
         &mut self,
         observation: &[f32],
@@ -95,19 +98,23 @@ impl<'m, 'a, 's> WvfController<'m, 'a, 's> {
             Objective::Task(_) => (goals.len(), None),
         };
         values.fill(f32::NEG_INFINITY);
-        let mut executor = self.q.executor(self.scratch)?;
         let mut input = [0.0f32; MAX_OBSERVATION_DIM + 6];
         let input = input.get_mut(..dim + 6).ok_or_else(corrupt)?;
+        let mut at_goal = [0.0f32; MAX_ACTIONS];
+        let at_goal = at_goal.get_mut(..actions).ok_or_else(corrupt)?;
+        let mut allowed = [true; MAX_ACTIONS];
+        let allowed = allowed.get_mut(..actions).ok_or_else(corrupt)?;
         for g in 0..goal_count {
             let goal = match objective {
                 Objective::Goal(goal) => goal,
                 Objective::Task(_) => goals.get_vec3(g).ok_or_else(corrupt)?.to_array(),
             };
             state_goal(observation, goal, input);
+            let mut executor = self.q.executor(self.scratch)?;
             executor.set_input(0, input)?;
             executor.run()?;
-            for (action, slot) in values.iter_mut().enumerate() {
-                let value = match (objective, reach) {
+            for (action, slot) in at_goal.iter_mut().enumerate() {
+                *slot = match (objective, reach) {
                     (Objective::Task(task), _) => task.evaluate(&mut HeadAlgebra {
                         executor: &executor,
                         heads: &self.desc.heads,
@@ -118,17 +125,30 @@ impl<'m, 'a, 's> WvfController<'m, 'a, 's> {
                         executor.output_at(0, head.unwrap_or(0) * actions + action)?
                     }
                 };
-                *slot = slot.max(value);
+            }
+            self.allowed_towards(input, allowed)?;
+            let counted = at_goal.iter().zip(allowed.iter());
+            for (slot, (&value, &ok)) in values.iter_mut().zip(counted) {
+                if ok {
+                    *slot = slot.max(value);
+                }
             }
         }
         Ok(())
     }
 
     /// Which actions discrete BCQ's behaviour model allows at `observation`
-    /// (all of them without a behaviour network): `allowed` has one entry per action.
-    pub fn allowed_actions(&mut self, observation: &[f32], allowed: &mut [bool]) -> Result<()> {
+    /// heading for `goal` (all of them without a behaviour network):
+    /// `allowed` has one entry per action.
+    pub fn allowed_actions(
+        &mut self,
+        observation: &[f32],
+        goal: [f32; 3],
+        allowed: &mut [bool],
+    ) -> Result<()> {
         let dim = usize::from(self.model.metadata().observation_dim);
         check_input(observation, dim)?;
+        check_input(&goal, 3)?;
         let actions = self.model.actions().len();
         if allowed.len() != actions {
             return Err(Error::WrongLength {
@@ -136,20 +156,28 @@ impl<'m, 'a, 's> WvfController<'m, 'a, 's> {
                 found: allowed.len(),
             });
         }
+        let mut input = [0.0f32; MAX_OBSERVATION_DIM + 6];
+        let input = input.get_mut(..dim + 6).ok_or_else(corrupt)?;
+        state_goal(observation, goal, input);
+        self.allowed_towards(input, allowed)
+    }
+
+    /// [`WvfController::allowed_actions`] from the raw state-goal `input`.
+    fn allowed_towards(&mut self, input: &[f32], allowed: &mut [bool]) -> Result<()> {
         let Some(behaviour) = self.behaviour else {
             allowed.fill(true);
             return Ok(());
         };
         let mut executor = behaviour.executor(self.scratch)?;
-        executor.set_input(0, observation)?;
+        executor.set_input(0, input)?;
         executor.run()?;
         let mut top = f32::NEG_INFINITY;
-        for action in 0..actions {
+        for action in 0..allowed.len() {
             top = top.max(executor.output_at(0, action)?);
         }
         for (action, slot) in allowed.iter_mut().enumerate() {
             let logit = executor.output_at(0, action)?;
-            // G(a|s) / max G = exp(logit - max logit), as discrete BCQ acts.
+            // G(a|s,g) / max G = exp(logit - max logit), as discrete BCQ acts.
             *slot = libm::expf(logit - top) >= self.desc.tau;
         }
         Ok(())
@@ -160,21 +188,14 @@ impl Controller for WvfController<'_, '_, '_> {
     /// A WVF has no memory: nothing to forget.
     fn reset(&mut self) {}
 
-    /// The first arg-max of [`WvfController::q_values`] among the allowed
-    /// actions; `seed` is unused (the choice is deterministic).
+    /// The first arg-max of [`WvfController::q_values`]; `seed` is unused
+    /// (the choice is deterministic).
     fn act(&mut self, observation: &[f32], objective: Objective<'_>, _seed: u64) -> Result<Action> {
         let actions = self.model.actions().len();
         let mut values = [0.0f32; MAX_ACTIONS];
         let values = values.get_mut(..actions).ok_or_else(corrupt)?;
         self.q_values(observation, objective, values)?;
-        let mut allowed = [true; MAX_ACTIONS];
-        let allowed = allowed.get_mut(..actions).ok_or_else(corrupt)?;
-        self.allowed_actions(observation, allowed)?;
-        let masked = values
-            .iter()
-            .zip(allowed.iter())
-            .map(|(&v, &ok)| if ok { v } else { f32::NEG_INFINITY });
-        let (index, value) = first_argmax(masked).ok_or_else(corrupt)?;
+        let (index, value) = first_argmax(values.iter().copied()).ok_or_else(corrupt)?;
         action_at(self.model, index, value)
     }
 }
