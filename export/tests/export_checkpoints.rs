@@ -57,12 +57,7 @@ fn an_f32_wvf_blob_computes_the_trainers_q_values() {
         }
         // The goal-conditioned behaviour network reads the same input as `q`.
         let logits = run_network(&model, "behaviour", &[raw]).unwrap().remove(0);
-        let want = source
-            .behaviour
-            .as_ref()
-            .unwrap()
-            .0
-            .forward(&trainer_input);
+        let want = source.behaviour.as_ref().unwrap().0.forward(&trainer_input);
         for (g, w) in logits.iter().zip(&want) {
             assert!(relative_close(*g, *w, 1e-5), "{g} vs {w}");
         }

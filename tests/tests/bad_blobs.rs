@@ -69,7 +69,7 @@ fn header_errors_are_reported() {
         Model::from_bytes(&bad_magic),
         Err(Error::BadMagic { found }) if &found == b"XVBL"
     ));
-    for old_or_new in [1, 3] {
+    for old_or_new in [2, 4] {
         let mut version = blob.clone();
         version[4] = old_or_new;
         assert_eq!(
@@ -420,10 +420,11 @@ fn inconsistent_dvf_controllers_are_reported() {
     };
     let cases: Vec<(BlobBuilder, Invalid)> = vec![
         (
-            dvf_builder(dvf_spec(), 8),
+            // A condition without the goal slots (before format version 3).
+            dvf_builder(dvf_spec(), 9),
             Invalid::LengthMismatch {
-                expected: 9,
-                found: 8,
+                expected: 13,
+                found: 9,
             },
         ),
         (dvf_builder(dvf_spec(), 13).schedule(&[]), Invalid::Empty),
@@ -433,7 +434,7 @@ fn inconsistent_dvf_controllers_are_reported() {
                     samples: 0,
                     ..dvf_spec()
                 },
-                9,
+                13,
             ),
             Invalid::OutOfRange,
         ),
@@ -443,7 +444,7 @@ fn inconsistent_dvf_controllers_are_reported() {
                     samples: 33,
                     ..dvf_spec()
                 },
-                9,
+                13,
             ),
             Invalid::OutOfRange,
         ),
@@ -463,7 +464,7 @@ fn inconsistent_dvf_controllers_are_reported() {
                     timestep: "condition".to_owned(),
                     ..dvf_spec()
                 },
-                9,
+                13,
             ),
             Invalid::DuplicateName,
         ),
@@ -473,7 +474,7 @@ fn inconsistent_dvf_controllers_are_reported() {
                     reward: Some("missing".to_owned()),
                     ..dvf_spec()
                 },
-                9,
+                13,
             ),
             Invalid::NoSuchNetwork,
         ),
@@ -483,7 +484,7 @@ fn inconsistent_dvf_controllers_are_reported() {
                     position_high: [0.5, -0.5, 0.5],
                     ..dvf_spec()
                 },
-                9,
+                13,
             ),
             Invalid::BadValue,
         ),
@@ -493,7 +494,7 @@ fn inconsistent_dvf_controllers_are_reported() {
                     explore: f32::NAN,
                     ..dvf_spec()
                 },
-                9,
+                13,
             ),
             Invalid::BadValue,
         ),

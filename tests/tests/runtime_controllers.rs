@@ -11,6 +11,13 @@
 //! transcendentals: each a few ulps per operation, about 1e-6 relative
 //! after a network. An action is compared where the best Q beats the second
 //! by more than the tolerance (otherwise either is a correct arg-max).
+//!
+//! Sampled futures and Q of a noise-predicting DVF are compared within
+//! [`NOISE_SAMPLER_TOLERANCE`]: its first sampler step divides by
+//! `sqrt(abar) ~ 5e-4`, so the same ulp-level differences of the denoiser's
+//! output move an unclipped `x0` estimate ~2000 times as much (seen: 8e-5 m
+//! on one future, 6e-5 of the scale on a Q). The velocity parametrisation has
+//! no such division and keeps [`TOLERANCE`].
 
 use std::path::PathBuf;
 
@@ -37,16 +44,32 @@ use microvalue_trainer::wvf::data::Head as TrainerHead;
 use microvalue_trainer::wvf::{Algo, ModelInfo, Rewards, WvfPolicy};
 
 const TOLERANCE: f32 = 1e-5;
+/// Sampler outputs of a noise-predicting DVF: over ten times the difference seen,
+/// far below what a wrong condition, goal or step changes (the scale itself).
+const NOISE_SAMPLER_TOLERANCE: f32 = 1e-3;
+
+/// The tolerance of what `model`'s sampler computes.
+fn sampler_tolerance(model: &DvfModel) -> f32 {
+    match model.prediction {
+        Prediction::Noise => NOISE_SAMPLER_TOLERANCE,
+        Prediction::Velocity => TOLERANCE,
+    }
+}
 
 /// Fails unless `got` is within [`TOLERANCE`] of `want`, relative to `want`'s
 /// largest finite magnitude (an infinite `want`, a masked action, must be met exactly).
 fn assert_close(got: &[f32], want: &[f32], what: &str) {
+    assert_within(got, want, TOLERANCE, what);
+}
+
+/// [`assert_close`] within `tolerance`.
+fn assert_within(got: &[f32], want: &[f32], tolerance: f32, what: &str) {
     assert_eq!(got.len(), want.len(), "{what}: lengths");
     let finite = want.iter().filter(|v| v.is_finite());
     let scale = finite.fold(0.0f32, |m, v| m.max(v.abs())).max(1e-6);
     for (i, (g, w)) in got.iter().zip(want).enumerate() {
         assert!(
-            g == w || (g - w).abs() <= TOLERANCE * scale,
+            g == w || (g - w).abs() <= tolerance * scale,
             "{what}[{i}]: runtime {g}, trainer {w} (scale {scale})"
         );
     }
@@ -55,12 +78,17 @@ fn assert_close(got: &[f32], want: &[f32], what: &str) {
 /// Whether the arg-max of `values` is decided by more than the tolerance.
 /// (Actions masked out with -inf are never the second best of a decision.)
 fn decisive(values: &[f32]) -> Option<usize> {
+    decisive_within(values, TOLERANCE)
+}
+
+/// [`decisive`] for values compared within `tolerance`.
+fn decisive_within(values: &[f32], tolerance: f32) -> Option<usize> {
     let finite = values.iter().filter(|v| v.is_finite());
     let scale = finite.fold(0.0f32, |m, v| m.max(v.abs())).max(1e-6);
     let mut order: Vec<usize> = (0..values.len()).collect();
     order.sort_by(|&a, &b| values[b].total_cmp(&values[a]));
     let gap = values[order[0]] - values[order[1]];
-    (gap > 4.0 * TOLERANCE * scale).then_some(order[0])
+    (gap > 4.0 * tolerance * scale).then_some(order[0])
 }
 
 fn observations(seed: u64, count: usize) -> Vec<[f32; OBS_DIM]> {
@@ -485,7 +513,8 @@ fn dvf_sampled_futures_match_the_trainers_given_the_same_noise() {
                         .unwrap();
                     let condition = (&states[..], &action_table()[action], goal);
                     let want = trainer_futures(&model, &ddim, condition, &noise);
-                    assert_close(&futures.concat(), &want.concat(), &what);
+                    let tolerance = sampler_tolerance(&model);
+                    assert_within(&futures.concat(), &want.concat(), tolerance, &what);
                     // Reuse off computes the same numbers.
                     controller.set_reuse(false);
                     let mut again = vec![[0.0f32; 3]; noise.len()];
@@ -615,7 +644,8 @@ fn dvf_q_values_and_actions_match_the_trainers_for_every_reward() {
                     reward,
                     (usize::from(samples), seed, explore),
                 );
-                assert_close(&values, &want, &what);
+                let tolerance = sampler_tolerance(&model);
+                assert_within(&values, &want, tolerance, &what);
                 // `act` with the same history gives the arg-max of the same values.
                 controller.reset();
                 let mut last = None;
@@ -624,7 +654,7 @@ fn dvf_q_values_and_actions_match_the_trainers_for_every_reward() {
                 }
                 let action = last.unwrap();
                 assert_eq!(action.value, values[action.index], "{what}");
-                if let Some(best) = decisive(&want) {
+                if let Some(best) = decisive_within(&want, tolerance) {
                     assert_eq!(action.index, best, "{what}");
                     decided += 1;
                 }
@@ -667,4 +697,31 @@ fn dvf_objectives_the_model_cannot_serve_are_typed_errors() {
         WvfController::new(&loaded, &mut scratch).err(),
         Some(Error::ControllerMismatch)
     ));
+}
+
+#[test]
+fn zz_debug() {
+    let (kind, model) = dvf_kinds(40, 16).remove(0);
+    let ddim = ddim_of(&model, 4);
+    let blob = dvf_blob(&model, acting(4, 4, 0.0));
+    let loaded = Model::from_bytes(&blob).unwrap();
+    let mut scratch = vec![0u8; DvfController::required_scratch(&loaded).unwrap()];
+    let mut controller = DvfController::new(&loaded, &mut scratch, DvfReward::Dense).unwrap();
+    let (states, flat) = history(54);
+    let mut rng = NoiseRng::new(64);
+    let noise: Vec<[f32; 3]> = (0..4).map(|_| rng.gaussian3()).collect();
+    for r in trainer_regions() {
+        let goal = Some(r.centre);
+        let mut futures = vec![[0.0f32; 3]; noise.len()];
+        controller
+            .sample_futures(&flat, 5, goal, &noise, &mut futures)
+            .unwrap();
+        let want = trainer_futures(
+            &model,
+            &ddim,
+            (&states[..], &action_table()[5], goal),
+            &noise,
+        );
+        println!("{kind} {goal:?}\n {futures:?}\n {want:?}");
+    }
 }
