@@ -2,7 +2,9 @@
 //! their shapes and dense modes, sizes, scratch, sampler steps and tables.
 use std::fmt;
 
-use microvalue_runtime::format::{ControllerDesc, DenseLayer, Element, Head, NetworkDesc, Op};
+use microvalue_runtime::format::{
+    ControllerDesc, DenseLayer, Element, Head, NetworkDesc, Op, Prediction,
+};
 use microvalue_runtime::Model;
 use serde::Serialize;
 
@@ -52,6 +54,10 @@ pub enum ControllerSummary {
         networks: [String; 3],
         /// The learned reward network, if any.
         reward: Option<String>,
+        /// What the denoiser predicts: `noise` or `velocity`.
+        prediction: String,
+        /// Whether the condition carries the behaviour's goal.
+        uses_goal: bool,
         /// Samples per action N.
         samples: u8,
         /// Past states in the condition L.
@@ -91,6 +97,11 @@ impl ControllerSummary {
             ControllerDesc::Dvf(dvf) => ControllerSummary::Dvf {
                 networks: [dvf.condition, dvf.timestep, dvf.denoiser].map(str::to_owned),
                 reward: non_empty(dvf.reward),
+                prediction: match dvf.prediction {
+                    Prediction::Noise => "noise".into(),
+                    Prediction::Velocity => "velocity".into(),
+                },
+                uses_goal: dvf.uses_goal,
                 samples: dvf.samples,
                 context: dvf.context,
                 position_low: dvf.position_low,
@@ -120,6 +131,8 @@ impl fmt::Display for ControllerSummary {
             ControllerSummary::Dvf {
                 networks,
                 reward,
+                prediction,
+                uses_goal,
                 samples,
                 context,
                 position_low,
@@ -127,8 +140,9 @@ impl fmt::Display for ControllerSummary {
                 explore,
             } => write!(
                 f,
-                "controller: dvf, networks {networks:?}, reward {}, N = {samples} samples, context L = {context}, workspace {position_low:?} to {position_high:?}, explore {explore}",
-                reward.as_deref().unwrap_or("analytic only")
+                "controller: dvf, networks {networks:?}, reward {}, predicts the {prediction}, behaviour goal {}, N = {samples} samples, context L = {context}, workspace {position_low:?} to {position_high:?}, explore {explore}",
+                reward.as_deref().unwrap_or("analytic only"),
+                if *uses_goal { "given" } else { "hidden" },
             ),
         }
     }
