@@ -314,11 +314,12 @@ pub struct WvfDesc<'a> {
     pub q: &'a str,
     /// The heads of `q`'s output, in order.
     pub heads: Vec<Head, MAX_HEADS>,
-    /// Discrete BCQ's behaviour network (input 0 the raw observation, output 0
-    /// one logit per action), or empty for none.
+    /// Discrete BCQ's goal-conditioned behaviour network (input 0 the same raw
+    /// `[observation, goal, goal - position]` as `q`, output 0 one logit per
+    /// action), or empty for none.
     pub behaviour: &'a str,
-    /// Behaviour threshold in [0, 1]: an action is allowed when
-    /// `exp(logit - max logit) >= tau`.
+    /// Behaviour threshold in [0, 1]: an action counts at a goal when
+    /// `exp(logit - max logit) >= tau` there.
     pub tau: f32,
 }
 
