@@ -6,6 +6,7 @@ use microvalue_export::report::run_network;
 use microvalue_export::samples::{dataset, dvf_source, wvf_source};
 use microvalue_export::source::Source;
 use microvalue_export::{export, ExportError, ExportOptions, Mode};
+use microvalue_runtime::format::{ControllerDesc, Prediction};
 use microvalue_runtime::Model;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -113,6 +114,14 @@ fn an_f32_dvf_blob_predicts_the_trainers_noise() {
     let model = Model::from_bytes(&exported.blob).unwrap();
     assert_eq!(model.schedule().len(), 2);
     assert_eq!(model.regions().len(), 2, "regions come from the dataset");
+    let ControllerDesc::Dvf(desc) = model.controller() else {
+        panic!("a DVF export has a DVF controller")
+    };
+    // The sample model is goal-conditioned and predicts the velocity.
+    assert_eq!(
+        (desc.prediction, desc.uses_goal),
+        (Prediction::Velocity, true)
+    );
     let dense = &source.model.denoiser;
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     for probe in Probes::from_dataset(&data, 20).held_out {
