@@ -139,7 +139,9 @@ proptest! {
 
     /// Normalisation divides by the standard deviation, so the error of the
     /// f32 mean and variance (each a sum of n terms) is amplified by
-    /// |x - mean| / std: 4 (n + 4) eps relative to |gain| (1 + |x - mean| / std), plus eps |bias|.
+    /// |x - mean| / std, and the rounding of `x - mean` itself (about eps (|x| + |mean|))
+    /// by 1 / std, which dominates when the spread is small against the values:
+    /// 4 (n + 4) eps |gain| (1 + (|x - mean| + |x| + |mean|) / std), plus eps |bias|.
     #[test]
     fn layer_norm_matches_f64(
         x in (1usize..40).prop_flat_map(|n| values(n, 5.0)),
@@ -159,8 +161,9 @@ proptest! {
         for (i, got) in floats(&y).into_iter().enumerate() {
             let normalised = (xs[i] - mean) / std;
             let exact = normalised * f64::from(gain[i]) + f64::from(bias[i]);
+            let spread = (xs[i].abs() + mean.abs()) / std;
             let tolerance = 4.0 * (n as f64 + 4.0) * EPS * f64::from(gain[i]).abs()
-                * (1.0 + normalised.abs())
+                * (1.0 + normalised.abs() + spread)
                 + EPS * f64::from(bias[i]).abs();
             prop_assert!((f64::from(got) - exact).abs() <= tolerance, "{got} vs {exact}");
         }
