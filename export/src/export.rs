@@ -6,7 +6,7 @@ use microvalue_runtime::format::{Head as BlobHead, Region as BlobRegion, Schedul
 use microvalue_runtime::Model;
 use microvalue_trainer::dataset::{Dataset, Region, ACTION_DIM, GOAL_DIM, OBS_DIM};
 use microvalue_trainer::dvf::data::CONTEXT_STATES;
-use microvalue_trainer::dvf::sampler::ddim_step;
+use microvalue_trainer::dvf::sampler::{ddim_step, predict_clean};
 use microvalue_trainer::dvf::schedule::DdimStep;
 use microvalue_trainer::wvf::Head;
 use rand::SeedableRng;
@@ -219,7 +219,8 @@ fn dvf_cases(graphs: &[Graph], schedule: &[DdimStep], probes: &[Probe], seed: u6
                 .forward(&[&inputs[0], &inputs[1], &inputs[2]], |_| ())
                 .remove(0);
             passes.push(inputs);
-            x = ddim_step(x, [e[0], e[1], e[2]], step.abar, step.abar_prev);
+            let e = [e[0], e[1], e[2]];
+            x = ddim_step(predict_clean(x, e, step.abar), e, step.abar_prev);
         }
     }
     vec![conditions, timesteps, passes]

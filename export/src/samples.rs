@@ -197,6 +197,8 @@ pub fn dvf_source() -> DvfSource {
                 obs_mean: [0.0, 0.0, 0.1, 0.0, 0.0, 0.0],
                 obs_std: [0.1, 0.1, 0.1, 0.7, 0.7, 0.7],
             },
+            uses_goal: false,
+            prediction: microvalue_trainer::dvf::sampler::Prediction::Noise,
             gamma: 0.95,
             diffusion_steps: 100,
             denoiser,

@@ -15,19 +15,24 @@
 use heapless::Vec;
 use serde::{Deserialize, Serialize};
 
+use crate::control::{
+    required_scratch, Action, Controller, DvfController, DvfReward, Objective, WvfController,
+};
 use crate::crc32;
+use crate::format::ControllerDesc;
+use crate::task::TaskExpr;
 
 /// The protocol version this module speaks; a frame of another version is
 /// rejected with [`WireError::UnsupportedVersion`].
-pub const VERSION: u8 = 1;
+pub const VERSION: u8 = 2;
 /// Longest frame on the wire, delimiter included.
 pub const MAX_FRAME: usize = 256;
 /// Most observation values a request carries.
 pub const MAX_OBSERVATION: usize = 16;
 /// Longest task expression text, in bytes.
 pub const MAX_TASK: usize = 96;
-/// Longest network output (and other input) the stand-in controller reads.
-const MAX_OUTPUT: usize = 256;
+/// How the serial firmware's DVF values futures (`microvalue eval`'s default).
+pub const SERIAL_REWARD: DvfReward = DvfReward::Dense;
 /// The frame delimiter.
 pub const DELIMITER: u8 = 0;
 
@@ -54,11 +59,15 @@ pub struct Request<'a> {
     /// The goal or task.
     #[serde(borrow)]
     pub target: Target<'a>,
+    /// Whether this step starts an episode: the controller forgets the
+    /// observations of earlier steps (a DVF's history) before acting.
+    pub reset: bool,
 }
 
 impl<'a> Request<'a> {
-    /// A request; fails with [`WireError::TooLong`] for more than
-    /// [`MAX_OBSERVATION`] observation values.
+    /// A request within an episode (`reset` false); fails with
+    /// [`WireError::TooLong`] for more than [`MAX_OBSERVATION`] observation
+    /// values.
     pub fn new(
         sequence: u32,
         seed: u64,
@@ -70,7 +79,16 @@ impl<'a> Request<'a> {
             seed,
             observation: Vec::from_slice(observation).map_err(|_| WireError::TooLong)?,
             target,
+            reset: false,
         })
+    }
+
+    /// The same request, marked as the first step of an episode.
+    pub fn starting_episode(self) -> Self {
+        Request {
+            reset: true,
+            ..self
+        }
     }
 }
 
@@ -386,17 +404,45 @@ pub mod bad_request {
     pub const TASK_SYNTAX: u16 = 1;
     /// The task names a region the blob does not have.
     pub const UNKNOWN_REGION: u16 = 2;
-    /// The observation (with the goal) does not fit the network's input.
+    /// The observation does not have the blob's `observation_dim` values.
     pub const OBSERVATION_LENGTH: u16 = 3;
-    /// The blob has no network to act with.
+    /// The blob has no controller section to act with.
     pub const NO_CONTROLLER: u16 = 4;
+    /// The controller cannot act on this target (a goal for a WVF without a
+    /// `Reach` head, a task for one without a goal set, `!` without bounds).
+    pub const UNSUPPORTED_TARGET: u16 = 5;
+}
+
+/// [`Status::Runtime`] details: the runtime failed on an acceptable request.
+pub mod runtime_failure {
+    /// The controller needs more scratch than the device has.
+    pub const SCRATCH_TOO_SMALL: u16 = 1;
+    /// An observation or goal value is NaN or infinite.
+    pub const NON_FINITE_INPUT: u16 = 2;
+    /// A network output overflowed to NaN or infinity.
+    pub const NON_FINITE_OUTPUT: u16 = 3;
+    /// Any other runtime error (an inconsistent blob).
+    pub const OTHER: u16 = 4;
 }
 
 impl From<crate::Error> for StepFailure {
-    fn from(_: crate::Error) -> Self {
-        StepFailure {
+    fn from(error: crate::Error) -> Self {
+        use crate::Error;
+        let runtime = |detail| StepFailure {
             status: Status::Runtime,
-            detail: 0,
+            detail,
+        };
+        match error {
+            Error::WrongLength { .. } => bad_request(bad_request::OBSERVATION_LENGTH),
+            Error::ControllerMismatch => bad_request(bad_request::NO_CONTROLLER),
+            Error::UnknownRegion { .. } => bad_request(bad_request::UNKNOWN_REGION),
+            Error::NoBounds | Error::UnsupportedObjective => {
+                bad_request(bad_request::UNSUPPORTED_TARGET)
+            }
+            Error::ScratchTooSmall { .. } => runtime(runtime_failure::SCRATCH_TOO_SMALL),
+            Error::NonFiniteInput { .. } => runtime(runtime_failure::NON_FINITE_INPUT),
+            Error::NonFiniteOutput { .. } => runtime(runtime_failure::NON_FINITE_OUTPUT),
+            _ => runtime(runtime_failure::OTHER),
         }
     }
 }
@@ -408,31 +454,70 @@ fn bad_request(detail: u16) -> StepFailure {
     }
 }
 
+/// The controller a blob's controller section names. The DVF variant holds
+/// its observation history inline (no allocator to box it); a server holds
+/// one, so the size difference costs nothing.
+#[allow(clippy::large_enum_variant)]
+enum Active<'m, 'a, 's> {
+    Wvf(WvfController<'m, 'a, 's>),
+    Dvf(DvfController<'m, 'a, 's>),
+}
+
+impl<'m, 'a, 's> Active<'m, 'a, 's> {
+    fn of(
+        model: &'m crate::Model<'a>,
+        scratch: &'s mut [u8],
+        reward: DvfReward,
+    ) -> crate::Result<Self> {
+        Ok(match model.controller() {
+            ControllerDesc::Dvf(_) => Active::Dvf(DvfController::new(model, scratch, reward)?),
+            _ => Active::Wvf(WvfController::new(model, scratch)?),
+        })
+    }
+
+    fn controller(&mut self) -> &mut dyn Controller {
+        match self {
+            Active::Wvf(wvf) => wvf,
+            Active::Dvf(dvf) => dvf,
+        }
+    }
+}
+
 /// The device side of the protocol, the same code in process and on the
-/// device: decodes a request frame, runs one control step on the model and
-/// encodes the response. A repeated sequence number (a retry after a lost
-/// response) is answered from the last response without running again.
-///
-/// STAND-IN controller until the runtime's WVF and DVF controllers exist:
-/// the model's first network, its input 0 set to the observation followed
-/// by the goal (a goal target) or the observation alone (a task target,
-/// which must parse and name only the blob's regions), its other inputs
-/// zero; the action is the arg-max of output 0 over the action table.
+/// device: decodes a request frame, runs one control step of the blob's
+/// controller (WVF or DVF, per its controller section) and encodes the
+/// response. The controller lives across requests, so a DVF keeps its
+/// observation history; a request with `reset` set starts a new episode.
+/// A repeated sequence number (a retry after a lost response) is answered
+/// from the last response without running again, so a retry never adds an
+/// observation twice.
 pub struct Server<'m, 'a, 's> {
     model: &'m crate::Model<'a>,
-    scratch: &'s mut [u8],
+    active: Result<Active<'m, 'a, 's>, StepFailure>,
     last: Option<Response>,
 }
 
 impl<'m, 'a, 's> Server<'m, 'a, 's> {
-    /// A server acting with `model` in `scratch` (at least
-    /// [`crate::Model::scratch_len`] bytes).
-    pub fn new(model: &'m crate::Model<'a>, scratch: &'s mut [u8]) -> Self {
+    /// A server acting with `model`'s controller in `scratch` (at least
+    /// [`Server::required_scratch`] bytes; a DVF values futures with
+    /// `reward`). A blob it cannot act with (no controller section, too
+    /// little scratch) is reported in every response.
+    pub fn new(model: &'m crate::Model<'a>, scratch: &'s mut [u8], reward: DvfReward) -> Self {
         Server {
             model,
-            scratch,
+            active: Active::of(model, scratch, reward).map_err(StepFailure::from),
             last: None,
         }
+    }
+
+    /// Bytes of scratch the controller of `model` needs.
+    pub fn required_scratch(model: &crate::Model<'_>) -> crate::Result<usize> {
+        required_scratch(model)
+    }
+
+    /// Why the server cannot act, if it cannot (then every step fails so).
+    pub fn startup_failure(&self) -> Option<StepFailure> {
+        self.active.as_ref().err().copied()
     }
 
     /// Answers one request frame (without its delimiter) into `out`;
@@ -463,70 +548,39 @@ impl<'m, 'a, 's> Server<'m, 'a, 's> {
     /// The response to a decoded request (instructions 0).
     pub fn respond(&mut self, request: &Request<'_>) -> Response {
         match self.step(request) {
-            Ok((index, action)) => Response {
+            Ok(action) => Response {
                 sequence: request.sequence,
                 status: Status::Ok,
                 detail: 0,
-                action_index: index,
-                action,
+                // The runtime holds at most 255 actions (`format::MAX_ACTIONS`).
+                action_index: u8::try_from(action.index).unwrap_or(u8::MAX),
+                action: action.vector,
                 instructions: 0,
             },
             Err(failure) => Response::failure(request.sequence, failure.status, failure.detail),
         }
     }
 
-    /// One control step: the action index and action.
-    fn step(&mut self, request: &Request<'_>) -> Result<(u8, [f32; 3]), StepFailure> {
-        let mut input: Vec<f32, { MAX_OBSERVATION + 3 }> = Vec::new();
-        input
-            .extend_from_slice(&request.observation)
-            .map_err(|_| bad_request(bad_request::OBSERVATION_LENGTH))?;
+    /// One control step of the controller.
+    fn step(&mut self, request: &Request<'_>) -> Result<Action, StepFailure> {
+        let active = self.active.as_mut().map_err(|failure| *failure)?;
+        let controller = active.controller();
+        if request.reset {
+            controller.reset();
+        }
         match request.target {
-            Target::Goal(goal) => input
-                .extend_from_slice(&goal)
-                .map_err(|_| bad_request(bad_request::OBSERVATION_LENGTH))?,
+            Target::Goal(goal) => {
+                Ok(controller.act(&request.observation, Objective::Goal(goal), request.seed)?)
+            }
             Target::Task(text) => {
-                let task = crate::task::TaskExpr::parse(text)
-                    .map_err(|_| bad_request(bad_request::TASK_SYNTAX))?;
+                let task =
+                    TaskExpr::parse(text).map_err(|_| bad_request(bad_request::TASK_SYNTAX))?;
                 if task.mentioned().bits() >> self.model.regions().len() != 0 {
                     return Err(bad_request(bad_request::UNKNOWN_REGION));
                 }
+                Ok(controller.act(&request.observation, Objective::Task(&task), request.seed)?)
             }
         }
-        let network = self
-            .model
-            .networks()
-            .next()
-            .ok_or(bad_request(bad_request::NO_CONTROLLER))?;
-        if network.input_len(0)? != input.len() {
-            return Err(bad_request(bad_request::OBSERVATION_LENGTH));
-        }
-        let mut executor = network.executor(self.scratch)?;
-        executor.set_input(0, &input)?;
-        for port in 1..network.input_count() {
-            let zeros = [0.0f32; MAX_OUTPUT];
-            let zeros = zeros.get(..network.input_len(port)?);
-            executor.set_input(port, zeros.ok_or(bad_request(bad_request::NO_CONTROLLER))?)?;
-        }
-        executor.run()?;
-        let actions = self.model.actions();
-        let mut outputs = [0.0f32; MAX_OUTPUT];
-        let outputs = outputs
-            .get_mut(..network.output_len(0)?)
-            .ok_or(bad_request(bad_request::NO_CONTROLLER))?;
-        executor.read_output(0, outputs)?;
-        let mut best = (0u8, f32::NEG_INFINITY);
-        let choices = outputs.iter().take(actions.len().min(usize::from(u8::MAX)));
-        for (index, &value) in choices.enumerate() {
-            if value > best.1 {
-                best = (index as u8, value);
-            }
-        }
-        let action = actions
-            .get_vec3(usize::from(best.0))
-            .map(|v| v.to_array())
-            .unwrap_or_default();
-        Ok((best.0, action))
     }
 }
 
@@ -541,6 +595,7 @@ mod tests {
             seed: 0x0102_0304_0506_0708,
             observation: Vec::from_slice(&[0.5, -1.0, 0.0, 2.0, 0.25, -0.125]).unwrap(),
             target,
+            reset: true,
         }
     }
 
@@ -560,7 +615,7 @@ mod tests {
         let frame = frame_of(&request(Target::Task("A|!B")));
         assert_eq!(
             hex(&frame),
-            "0d0107888e98a8c0e0808101060101023f010380bf01010101010102400103803e01010cbe0104417c214281fa205400"
+            "0d0207888e98a8c0e0808101060101023f010380bf01010101010102400103803e01010dbe0104417c2142015a57daf600"
         );
         let mut body = frame[..frame.len() - 1].to_vec();
         assert_eq!(
@@ -584,7 +639,7 @@ mod tests {
         let len = encode_response(&response, &mut out).unwrap();
         assert_eq!(
             hex(&out[..len]),
-            "0301070102160103803f01010101010a80bfc0c4076f0f470700"
+            "0302070102160103803f01010101010a80bfc0c407a542eea800"
         );
         let mut body = out[..len - 1].to_vec();
         assert_eq!(decode_response(&mut body).unwrap(), response);
@@ -611,7 +666,7 @@ mod tests {
             assert!(decode_request(&mut body[..len].to_vec()).is_err(), "{len}");
         }
         let mut bytes = [0u8; MAX_FRAME];
-        bytes[0] = 2;
+        bytes[0] = VERSION + 1;
         let message = postcard::to_slice(&request(Target::Goal([0.0; 3])), &mut bytes[1..])
             .unwrap()
             .len();
@@ -621,7 +676,7 @@ mod tests {
         let len = cobs_encode(&bytes[..5 + message], &mut out).unwrap();
         assert_eq!(
             decode_request(&mut out[..len - 1]),
-            Err(WireError::UnsupportedVersion(2))
+            Err(WireError::UnsupportedVersion(VERSION + 1))
         );
     }
 
@@ -696,6 +751,7 @@ mod tests {
                 seed,
                 observation: Vec::from_slice(&observation).unwrap(),
                 target,
+                reset: use_goal,
             };
             let frame = frame_of(&request);
             prop_assert!(!frame[..frame.len() - 1].contains(&0));

@@ -1,33 +1,34 @@
-//! Processor-in-the-loop fixtures: the stand-in reacher blob, the serial
-//! firmware built around it (once per test binary) and links to it.
+//! Processor-in-the-loop fixtures: a hand-built reacher WVF blob, the
+//! serial firmware built around it (once per test binary) and links to it.
 use std::path::PathBuf;
 use std::sync::OnceLock;
 use std::time::Duration;
 
-use microvalue_export::blob::{default_action_table, BlobBuilder, BlobMetadata, NetworkBuilder};
-use microvalue_runtime::format::Activation;
+use microvalue_export::blob::{
+    default_action_table, BlobBuilder, BlobMetadata, ControllerSpec, NetworkBuilder, WvfSpec,
+};
+use microvalue_runtime::format::{Activation, Head};
 use microvalue_sim::pil::faults::FaultyTransport;
 use microvalue_sim::pil::firmware::{build_serial_firmware, firmware_dir, start_qemu};
 use microvalue_sim::pil::link::{Link, LinkSettings, QemuTransport};
 
-/// A reacher as a two-layer network over `[observation (6), goal (3)]`:
-/// the hidden layer is `relu(goal - tcp)` and `relu(tcp - goal)`, and
+/// A reacher as a WVF with one `Reach` head: a two-layer network over the
+/// WVF input `[observation (6), goal (3), goal - tcp (3)]`, whose hidden
+/// layer is `relu(goal - tcp)` and `relu(tcp - goal)`, and
 /// `q_a = 20 a . (goal - tcp) - 0.5 |a|^2`, so the arg-max moves each axis
 /// toward the goal while it is more than 2.5 cm away.
 pub fn reacher_blob() -> Vec<u8> {
     let mut net = NetworkBuilder::new("reacher");
     let (x, h, q) = (
-        net.f32_buffer(9).unwrap(),
+        net.f32_buffer(12).unwrap(),
         net.f32_buffer(6).unwrap(),
         net.f32_buffer(27).unwrap(),
     );
     net.input(x, None).output(q);
-    let mut first = vec![0.0f32; 6 * 9];
+    let mut first = vec![0.0f32; 6 * 12];
     for k in 0..3 {
-        first[k * 9 + 6 + k] = 1.0;
-        first[k * 9 + k] = -1.0;
-        first[(k + 3) * 9 + 6 + k] = -1.0;
-        first[(k + 3) * 9 + k] = 1.0;
+        first[k * 12 + 9 + k] = 1.0;
+        first[(k + 3) * 12 + 9 + k] = -1.0;
     }
     net.dense_f32(x, h, &first, &[0.0; 6]).unwrap();
     net.activation(h, Activation::Relu).unwrap();
@@ -49,6 +50,11 @@ pub fn reacher_blob() -> Vec<u8> {
         dataset_digest: [0; 32],
     })
     .network(net)
+    .controller(ControllerSpec::Wvf(WvfSpec {
+        q: "reacher".to_owned(),
+        heads: vec![Head::Reach],
+        behaviour: None,
+    }))
     .build()
     .unwrap()
 }
@@ -56,12 +62,15 @@ pub fn reacher_blob() -> Vec<u8> {
 /// The serial firmware embedding [`reacher_blob`], built once.
 pub fn reacher_firmware() -> &'static PathBuf {
     static ELF: OnceLock<PathBuf> = OnceLock::new();
-    ELF.get_or_init(|| {
-        let path = firmware_dir().join("target/pil-reacher.mvb");
-        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
-        std::fs::write(&path, reacher_blob()).unwrap();
-        build_serial_firmware(&path).expect("the serial firmware builds")
-    })
+    ELF.get_or_init(|| firmware_for("reacher", &reacher_blob()))
+}
+
+/// The serial firmware embedding `blob` (written as `target/pil-{name}.mvb`).
+pub fn firmware_for(name: &str, blob: &[u8]) -> PathBuf {
+    let path = firmware_dir().join(format!("target/pil-{name}.mvb"));
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    std::fs::write(&path, blob).unwrap();
+    build_serial_firmware(&path).expect("the serial firmware builds")
 }
 
 /// Short timeouts, so that the fault tests stay fast: a stand-in step

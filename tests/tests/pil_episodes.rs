@@ -1,62 +1,160 @@
 //! Whole episodes with the firmware in the loop choose exactly the actions
-//! of the in-process runtime for the same blob, observations and seeds, so
-//! success rates match exactly.
+//! of the in-process server (the same `wire::Server`) and of
+//! `model_controller` (the runtime's controller called directly) for the
+//! same blob, observations and seeds, so success rates match exactly. The
+//! blobs carry real controllers: the hand-built reacher WVF, a random
+//! regions4 WVF of the default shape (width 64, 8 goals, BCQ behaviour,
+//! int8 weights) and a random DVF of the device shape (hidden 24, N = K = 2),
+//! whose observation history the device keeps across steps and forgets at
+//! each episode's reset.
+use microvalue_export::acting::with_controller;
+use microvalue_runtime::wire::SERIAL_REWARD;
+use microvalue_runtime::Model;
 use microvalue_sim::collect::play_episode;
 use microvalue_sim::controller::{Controller, TaskSpec};
-use microvalue_sim::env::{Action, EnvConfig, ReachEnv};
+use microvalue_sim::env::{EnvConfig, ReachEnv};
+use microvalue_sim::model_controller::{evaluate_blob, BlobController};
 use microvalue_sim::pil::controller::{InProcessController, PilController};
 use microvalue_sim::pil::firmware::start_qemu;
 use microvalue_sim::pil::link::Link;
 use microvalue_sim::scenario::Scenario;
-use microvalue_tests::pil::{reacher_blob, reacher_firmware, test_settings};
+use microvalue_tests::controller_blobs::{dvf_blob, random_dvf, DvfActing, Mode, WvfTwin};
+use microvalue_tests::pil::{firmware_for, reacher_blob, reacher_firmware, test_settings};
+use microvalue_trainer::dvf::denoiser::DenoiserShape;
 
-const EPISODES: u64 = 8;
 const SEED: u64 = 11;
 
 /// Every action of every episode, and whether each succeeded.
-fn play(controller: &mut dyn Controller) -> (Vec<Vec<Action>>, Vec<bool>) {
-    let mut env = ReachEnv::new(EnvConfig::default(), Scenario::Reach);
+type Played = (Vec<Vec<[u32; 3]>>, Vec<bool>);
+
+fn play(
+    controller: &mut dyn Controller,
+    scenario: &Scenario,
+    task: &TaskSpec,
+    episodes: u64,
+) -> Played {
+    let mut env = ReachEnv::new(EnvConfig::default(), scenario.clone());
+    if let TaskSpec::Regions { task, .. } = task {
+        env.set_task(Some((**task).clone()));
+    }
     let (mut actions, mut successes) = (Vec::new(), Vec::new());
-    for index in 0..EPISODES {
+    for index in 0..episodes {
         let mut episode = Vec::new();
-        let last = play_episode(
-            &mut env,
-            controller,
-            &TaskSpec::Reach,
-            SEED,
-            index,
-            |_, a, _| episode.push(a),
-        );
+        let last = play_episode(&mut env, controller, task, SEED, index, |_, a, _| {
+            episode.push(a.map(f32::to_bits))
+        });
         actions.push(episode);
         successes.push(last.info.is_success);
     }
     (actions, successes)
 }
 
-#[test]
-fn firmware_and_in_process_actions_are_identical_over_whole_episodes() {
-    let transport = start_qemu(reacher_firmware()).expect("qemu starts");
+fn regions_task(scenario: &Scenario, text: &str) -> TaskSpec {
+    TaskSpec::Regions {
+        regions: scenario.region_list().to_vec(),
+        task: Box::new(text.parse().unwrap()),
+    }
+}
+
+/// Plays `episodes` episodes on the firmware, in process and with the
+/// runtime controller called directly; asserts all three chose the same
+/// actions, that the firmware answered every step, and that
+/// `evaluate_blob` (`microvalue eval --model`) counts the same successes.
+/// Returns the firmware's episodes and instructions per step.
+fn assert_identical(
+    elf: &std::path::Path,
+    blob: &[u8],
+    scenario: &Scenario,
+    task: &TaskSpec,
+    episodes: u64,
+) -> (Played, Vec<u32>) {
+    let transport = start_qemu(elf).expect("qemu starts");
     let mut pil = PilController::new(Link::new(Box::new(transport), test_settings()));
-    let mut host = InProcessController::new(reacher_blob()).unwrap();
-    let (device_actions, device_success) = play(&mut pil);
-    let (host_actions, host_success) = play(&mut host);
+    let device = play(&mut pil, scenario, task, episodes);
     let record = pil.record();
     assert_eq!(record.error, None);
-    let steps: usize = device_actions.iter().map(Vec::len).sum();
+    let steps: usize = device.0.iter().map(Vec::len).sum();
     assert_eq!(record.instructions.len(), steps);
-    assert!(steps > EPISODES as usize, "{steps} steps");
-    let bits = |actions: &[Vec<Action>]| -> Vec<Vec<[u32; 3]>> {
-        let bits = |a: &Action| a.map(f32::to_bits);
-        actions
-            .iter()
-            .map(|e| e.iter().map(bits).collect())
-            .collect()
-    };
-    assert_eq!(bits(&device_actions), bits(&host_actions));
-    assert_eq!(device_success, host_success);
+
+    let mut host = InProcessController::new(blob.to_vec(), SERIAL_REWARD).unwrap();
+    assert_eq!(play(&mut host, scenario, task, episodes), device);
+
+    let model = Model::from_bytes(blob).unwrap();
+    let direct = with_controller(&model, SERIAL_REWARD, |inner| {
+        let mut controller = BlobController::new(inner);
+        let played = play(&mut controller, scenario, task, episodes);
+        assert_eq!(controller.first_error, None);
+        Ok(played)
+    })
+    .unwrap();
+    assert_eq!(direct, device);
+
+    let config = EnvConfig::default();
+    let outcomes = evaluate_blob(blob, SERIAL_REWARD, &config, scenario, task, episodes, SEED);
+    let successes: Vec<bool> = outcomes.unwrap().iter().map(|o| o.success).collect();
+    assert_eq!(successes, device.1);
+    (device, record.instructions.clone())
+}
+
+#[test]
+fn the_reacher_wvf_reaches_goals_with_identical_actions_on_the_firmware() {
+    let ((actions, successes), instructions) = assert_identical(
+        reacher_firmware(),
+        &reacher_blob(),
+        &Scenario::Reach,
+        &TaskSpec::Reach,
+        8,
+    );
+    assert!(actions.iter().map(Vec::len).sum::<usize>() > 8);
     // The hand-built reacher reaches most goals: the episodes are real.
     assert!(
-        device_success.iter().filter(|&&s| s).count() >= 2,
-        "{device_success:?}"
+        successes.iter().filter(|&&s| s).count() >= 2,
+        "{successes:?}"
+    );
+    // Two small dense layers and the arg-max: thousands of instructions.
+    assert!(instructions.iter().all(|&n| (200..20_000).contains(&n)));
+}
+
+#[test]
+fn a_regions_wvf_with_bcq_acts_identically_on_the_firmware() {
+    let blob = WvfTwin::regions(5, &[64, 64], Some(0.3)).blob(Mode::W8);
+    let elf = firmware_for("wvf64-w8", &blob);
+    let scenario = Scenario::regions4(0);
+    let task = regions_task(&scenario, "(A|B)&!C");
+    let (_, instructions) = assert_identical(&elf, &blob, &scenario, &task, 4);
+    // Eight goals of a 12 -> 64 -> 64 -> 162 network and the behaviour
+    // network: several hundred thousand instructions, within issue 6's 1 M.
+    assert!(
+        instructions
+            .iter()
+            .all(|&n| (200_000..1_000_000).contains(&n)),
+        "{instructions:?}"
+    );
+}
+
+#[test]
+fn a_device_shaped_dvf_keeps_and_resets_its_history_on_the_firmware() {
+    let shape = DenoiserShape {
+        hidden: 24,
+        blocks: 1,
+        time_embedding: 16,
+    };
+    let acting = DvfActing {
+        steps: 2,
+        samples: 2,
+        explore: 0.0,
+    };
+    let blob = dvf_blob(&random_dvf(3, shape, 16), acting, Mode::F32);
+    let elf = firmware_for("dvf24-f32", &blob);
+    let scenario = Scenario::regions4(0);
+    let task = regions_task(&scenario, "A");
+    let ((actions, _), instructions) = assert_identical(&elf, &blob, &scenario, &task, 3);
+    assert!(actions.iter().all(|e| !e.is_empty()));
+    // One goal, 27 actions x N x K = 108 denoiser passes: millions.
+    assert!(
+        instructions
+            .iter()
+            .all(|&n| (500_000..6_700_000).contains(&n)),
+        "{instructions:?}"
     );
 }

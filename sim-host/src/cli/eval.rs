@@ -8,7 +8,7 @@ use microvalue_sim::controller::{ControllerKind, TaskSpec};
 use microvalue_sim::env::{EnvConfig, ReachEnv};
 use microvalue_sim::evaluate::{evaluate, EvalReport};
 use microvalue_sim::model_controller::evaluate_blob;
-use microvalue_sim::pil::controller::PilController;
+use microvalue_sim::pil::controller::{evaluate_in_turn, PilController};
 use microvalue_sim::pil::firmware::{build_serial_firmware, start_qemu};
 use microvalue_sim::pil::link::{Link, LinkSettings, LinkStats};
 use microvalue_sim::scenario::Scenario;
@@ -90,12 +90,12 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     let mut pil_summary = None;
     let (name, outcomes) = match (&args.model, &args.checkpoint) {
         (Some(blob), _) if args.pil => {
-            let pil = pil_controller(blob)?;
-            let outcomes = evaluate(
+            let mut pil = pil_controller(blob)?;
+            let outcomes = evaluate_in_turn(
+                &mut pil,
                 &config,
                 &scenario,
                 &task,
-                || pil.clone(),
                 args.episodes,
                 args.seed,
             );

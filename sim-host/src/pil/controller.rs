@@ -1,9 +1,14 @@
 //! The blob's controller as a `Controller` of the evaluator, on the device
 //! ([`PilController`]: the serial firmware in qemu) or in process
-//! ([`InProcessController`]: the same `wire::Server` on the host). For the
-//! same blob, observations, task and seeds both choose the same actions.
-use std::sync::{Arc, Mutex};
+//! ([`InProcessController`]: the same `wire::Server` on a thread of the
+//! host, fed the same frames). Both run the blob's real WVF or DVF
+//! controller, which keeps state across the steps of an episode (a DVF's
+//! observation history), so episodes play one after another
+//! ([`evaluate_in_turn`]). For the same blob, observations, task and seeds
+//! both choose the same actions, and the same as `model_controller`'s.
+use std::sync::mpsc;
 
+use microvalue_runtime::control::DvfReward;
 use microvalue_runtime::wire::{
     decode_response, encode_request, Request, Response, Server, Status, Target, MAX_FRAME,
 };
@@ -11,26 +16,10 @@ use microvalue_runtime::Model;
 
 use super::link::{Link, Transport};
 use crate::controller::{Controller, TaskSpec};
-use crate::env::{Action, Observation};
-
-/// The seed of step `step` of the episode seeded with `episode`
-/// (SplitMix64 of their combination), sent with each request.
-pub fn step_seed(episode: u64, step: u64) -> u64 {
-    let mut z = episode ^ step.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-/// What a controller sends for `obs` under `task` (sequence 0: the link
-/// numbers requests).
-fn request<'t>(obs: &Observation, task: &'t TaskSpec, text: &'t str, seed: u64) -> Request<'t> {
-    let target = match task {
-        TaskSpec::Reach => Target::Goal(obs.desired_goal),
-        TaskSpec::Regions { .. } => Target::Task(text),
-    };
-    Request::new(0, seed, &obs.observation, target).expect("6 values fit the wire's 16")
-}
+use crate::env::{Action, EnvConfig, Observation, ReachEnv};
+use crate::evaluate::{run_episode, EpisodeOutcome};
+use crate::model_controller::step_seed;
+use crate::scenario::Scenario;
 
 /// The task's text as the wire carries it.
 fn task_text(task: &TaskSpec) -> String {
@@ -40,7 +29,8 @@ fn task_text(task: &TaskSpec) -> String {
     }
 }
 
-/// Episode seed and step counter, shared by both controllers.
+/// Episode seed and step counter, shared by both controllers: the seeds and
+/// the reset flag of each request.
 #[derive(Debug, Clone, Copy, Default)]
 struct Steps {
     episode_seed: u64,
@@ -55,10 +45,27 @@ impl Steps {
         }
     }
 
-    fn next_seed(&mut self) -> u64 {
+    /// The request for `obs` under `task` (sequence 0: the sender numbers
+    /// requests), the first of an episode marked so.
+    fn next_request<'t>(
+        &mut self,
+        obs: &Observation,
+        task: &TaskSpec,
+        text: &'t str,
+    ) -> Request<'t> {
         let seed = step_seed(self.episode_seed, self.step);
+        let target = match task {
+            TaskSpec::Reach => Target::Goal(obs.desired_goal),
+            TaskSpec::Regions { .. } => Target::Task(text),
+        };
+        let request =
+            Request::new(0, seed, &obs.observation, target).expect("6 values fit the wire's 16");
         self.step += 1;
-        seed
+        if self.step == 1 {
+            request.starting_episode()
+        } else {
+            request
+        }
     }
 }
 
@@ -71,13 +78,10 @@ pub struct PilRecord {
     pub error: Option<String>,
 }
 
-/// The firmware in qemu as a controller. Clones share one link (one qemu),
-/// so parallel episodes take turns on it; each step is a pure function of
-/// its request, so the order of turns does not change any action.
-#[derive(Clone)]
+/// The firmware in qemu as a controller (one qemu, one episode at a time).
 pub struct PilController {
-    link: Arc<Mutex<Link<Box<dyn Transport + Send>>>>,
-    record: Arc<Mutex<PilRecord>>,
+    link: Link<Box<dyn Transport + Send>>,
+    record: PilRecord,
     steps: Steps,
 }
 
@@ -85,33 +89,20 @@ impl PilController {
     /// A controller over `link`.
     pub fn new(link: Link<Box<dyn Transport + Send>>) -> Self {
         PilController {
-            link: Arc::new(Mutex::new(link)),
-            record: Arc::default(),
+            link,
+            record: PilRecord::default(),
             steps: Steps::default(),
         }
     }
 
     /// The instructions per step and the first failure so far.
-    pub fn record(&self) -> std::sync::MutexGuard<'_, PilRecord> {
-        self.record.lock().unwrap_or_else(|e| e.into_inner())
+    pub fn record(&self) -> &PilRecord {
+        &self.record
     }
 
     /// The link's recovery counts.
     pub fn link_stats(&self) -> super::link::LinkStats {
-        self.link.lock().unwrap_or_else(|e| e.into_inner()).stats()
-    }
-
-    /// The device's full response for `obs` under `task` with `seed`.
-    pub fn respond(
-        &self,
-        obs: &Observation,
-        task: &TaskSpec,
-        seed: u64,
-    ) -> Result<Response, String> {
-        let text = task_text(task);
-        let mut link = self.link.lock().unwrap_or_else(|e| e.into_inner());
-        link.exchange(&request(obs, task, &text, seed))
-            .map_err(|e| e.to_string())
+        self.link.stats()
     }
 }
 
@@ -121,19 +112,23 @@ impl Controller for PilController {
     }
 
     fn act(&mut self, obs: &Observation, task: &TaskSpec) -> Action {
-        let seed = self.steps.next_seed();
-        if self.record().error.is_some() {
+        let text = task_text(task);
+        let request = self.steps.next_request(obs, task, &text);
+        if self.record.error.is_some() {
             return [0.0; 3];
         }
-        let outcome = self.respond(obs, task, seed).and_then(checked);
-        let mut record = self.record();
+        let outcome = self
+            .link
+            .exchange(&request)
+            .map_err(|e| e.to_string())
+            .and_then(checked);
         match outcome {
             Ok(response) => {
-                record.instructions.push(response.instructions);
+                self.record.instructions.push(response.instructions);
                 response.action
             }
             Err(error) => {
-                record.error.get_or_insert(error);
+                self.record.error.get_or_insert(error);
                 [0.0; 3]
             }
         }
@@ -151,40 +146,76 @@ fn checked(response: Response) -> Result<Response, String> {
     }
 }
 
-/// The same protocol server as the firmware's, run on the host.
-#[derive(Clone)]
+/// The same protocol server as the firmware's, on a thread of its own that
+/// owns the model and the scratch (as the device does) and answers the
+/// frames this controller sends it.
 pub struct InProcessController {
-    blob: Arc<Vec<u8>>,
+    requests: mpsc::Sender<Vec<u8>>,
+    responses: mpsc::Receiver<Vec<u8>>,
+    sequence: u32,
     steps: Steps,
 }
 
 impl InProcessController {
-    /// A controller for `blob`; fails if the blob does not load.
-    pub fn new(blob: Vec<u8>) -> Result<Self, microvalue_runtime::Error> {
+    /// A controller for `blob` (a DVF values futures with `reward`; the
+    /// firmware uses [`microvalue_runtime::wire::SERIAL_REWARD`]); fails if the blob does not load.
+    pub fn new(blob: Vec<u8>, reward: DvfReward) -> Result<Self, microvalue_runtime::Error> {
         Model::from_bytes(&blob)?;
+        let (requests, inbox) = mpsc::channel::<Vec<u8>>();
+        let (outbox, responses) = mpsc::channel();
+        std::thread::spawn(move || serve(&blob, reward, inbox, outbox));
         Ok(InProcessController {
-            blob: Arc::new(blob),
+            requests,
+            responses,
+            sequence: 0,
             steps: Steps::default(),
         })
     }
 
-    /// The full response for `obs` under `task` with `seed`, through the
-    /// request and response frames.
-    pub fn respond(&self, obs: &Observation, task: &TaskSpec, seed: u64) -> Response {
-        let text = task_text(task);
-        // The blob loaded in `new`, and frames of a valid request fit.
-        let failure = Response::failure(0, Status::Runtime, 0);
-        let Ok(model) = Model::from_bytes(&self.blob) else {
+    /// The full response to `request` (renumbered), through the request and
+    /// response frames.
+    pub fn exchange(&mut self, request: Request<'_>) -> Response {
+        self.sequence = self.sequence.wrapping_add(1).max(1);
+        let request = Request {
+            sequence: self.sequence,
+            ..request
+        };
+        let failure = Response::failure(self.sequence, Status::Runtime, 0);
+        let mut frame = [0u8; MAX_FRAME];
+        let Ok(len) = encode_request(&request, &mut frame) else {
             return failure;
         };
-        let mut scratch = vec![0u8; model.scratch_len()];
-        let mut server = Server::new(&model, &mut scratch);
-        let mut frame = [0u8; MAX_FRAME];
-        let mut answer = [0u8; MAX_FRAME];
-        let exchanged = encode_request(&request(obs, task, &text, seed), &mut frame)
-            .and_then(|len| server.answer(&mut frame[..len - 1], &mut answer, |step| (step(), 0)))
-            .and_then(|len| decode_response(&mut answer[..len - 1]));
-        exchanged.unwrap_or(failure)
+        let sent = self.requests.send(frame[..len - 1].to_vec());
+        match sent.ok().and_then(|()| self.responses.recv().ok()) {
+            Some(mut answer) => decode_response(&mut answer).unwrap_or(failure),
+            None => failure,
+        }
+    }
+}
+
+/// The server loop of an [`InProcessController`]'s thread: one response
+/// frame (without its delimiter) per request frame, until the controller
+/// is dropped.
+fn serve(
+    blob: &[u8],
+    reward: DvfReward,
+    requests: mpsc::Receiver<Vec<u8>>,
+    responses: mpsc::Sender<Vec<u8>>,
+) {
+    // The blob loaded in `new`.
+    let Ok(model) = Model::from_bytes(blob) else {
+        return;
+    };
+    let mut scratch = vec![0u8; Server::required_scratch(&model).unwrap_or(0)];
+    let mut server = Server::new(&model, &mut scratch, reward);
+    let mut out = [0u8; MAX_FRAME];
+    for mut frame in requests {
+        let answer = server
+            .answer(&mut frame, &mut out, |step| (step(), 0))
+            .map_or_else(|_| Vec::new(), |len| out[..len - 1].to_vec());
+        if responses.send(answer).is_err() {
+            return;
+        }
     }
 }
 
@@ -194,7 +225,28 @@ impl Controller for InProcessController {
     }
 
     fn act(&mut self, obs: &Observation, task: &TaskSpec) -> Action {
-        let seed = self.steps.next_seed();
-        self.respond(obs, task, seed).action
+        let text = task_text(task);
+        let request = self.steps.next_request(obs, task, &text);
+        self.exchange(request).action
     }
+}
+
+/// Plays `episodes` episodes from `seed` one after another with one
+/// controller (the device holds one episode's state at a time); episode
+/// `i` is seeded as `evaluate::evaluate` seeds it.
+pub fn evaluate_in_turn(
+    controller: &mut dyn Controller,
+    config: &EnvConfig,
+    scenario: &Scenario,
+    task: &TaskSpec,
+    episodes: u64,
+    seed: u64,
+) -> Vec<EpisodeOutcome> {
+    let mut env = ReachEnv::new(config.clone(), scenario.clone());
+    if let TaskSpec::Regions { task, .. } = task {
+        env.set_task(Some((**task).clone()));
+    }
+    (0..episodes)
+        .map(|index| run_episode(&mut env, controller, task, seed, index))
+        .collect()
 }

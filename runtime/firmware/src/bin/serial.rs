@@ -1,11 +1,15 @@
 //! The serial controller (processor in the loop): reads request frames on
 //! UART0, runs one control step of the embedded blob's controller per
-//! request and answers with the action and the instructions the step took
-//! (SysTick under `qemu -icount shift=0`). Protocol: `runtime/src/WIRE.md`.
-//! The blob is chosen at build time (`MICROVALUE_BLOB`, see `build.rs`).
+//! request (its WVF or DVF, per the blob's controller section, kept across
+//! the steps of an episode) and answers with the action and the
+//! instructions the step took (SysTick under `qemu -icount shift=0`).
+//! Protocol: `runtime/src/WIRE.md`. The blob is chosen at build time
+//! (`MICROVALUE_BLOB`, see `build.rs`).
 //!
 //! It never prints over semihosting (that would share qemu's stdout with
-//! UART0); on an unloadable blob or a panic it exits with failure.
+//! UART0); on an unloadable blob or a panic it exits with failure. A blob
+//! whose controller needs more than [`SCRATCH_LEN`] bytes of scratch (or has
+//! no controller) is answered with `Runtime` / `BadRequest` on every request.
 #![no_std]
 #![no_main]
 
@@ -13,11 +17,15 @@ use cortex_m_rt::entry;
 use cortex_m_semihosting::debug;
 use microvalue_firmware::uart::Uart;
 use microvalue_firmware::{Ticks, CONTROLLER_BLOB, INSTRUCTIONS_PER_TICK};
-use microvalue_runtime::wire::{encode_response, FrameReader, Response, Server, Status, MAX_FRAME};
+use microvalue_runtime::wire::{
+    encode_response, FrameReader, Response, Server, Status, MAX_FRAME, SERIAL_REWARD,
+};
 use microvalue_runtime::Model;
 
-/// Scratch arena for the controller; a blob that needs more fails to start.
-const SCRATCH_LEN: usize = 256 * 1024;
+/// Scratch arena for the controller: the default regions4 blobs need at
+/// most about 25 KiB (WVF width 64 with BCQ; the DVF device shape far
+/// less), the widest measured WVF (128) about 40 KiB.
+const SCRATCH_LEN: usize = 64 * 1024;
 
 #[entry]
 fn main() -> ! {
@@ -38,10 +46,7 @@ fn serve() {
     let Ok(model) = Model::from_bytes(CONTROLLER_BLOB) else {
         return;
     };
-    if model.scratch_len() > scratch.len() {
-        return;
-    }
-    let mut server = Server::new(&model, scratch);
+    let mut server = Server::new(&model, scratch, SERIAL_REWARD);
     let mut uart = Uart::enable();
     let mut reader = FrameReader::new();
     let mut out = [0u8; MAX_FRAME];
