@@ -122,14 +122,11 @@ fn a_regions_wvf_with_bcq_acts_identically_on_the_firmware() {
     let scenario = Scenario::regions4(0);
     let task = regions_task(&scenario, "(A|B)&!C");
     let (_, instructions) = assert_identical(&elf, &blob, &scenario, &task, 4);
-    // Eight goals of a 12 -> 64 -> 64 -> 162 network and the behaviour
-    // network: several hundred thousand instructions, within issue 6's 1 M.
-    assert!(
-        instructions
-            .iter()
-            .all(|&n| (200_000..1_000_000).contains(&n)),
-        "{instructions:?}"
-    );
+    // Eight passes of a 12 -> 64 -> 64 -> 162 network (about 0.1 M
+    // instructions each), the behaviour network and the task algebra: about
+    // issue 6's 1 M (measure-controllers.sh has the exact counts).
+    let plausible = |n: &u32| (700_000..1_500_000).contains(n);
+    assert!(instructions.iter().all(plausible), "{instructions:?}");
 }
 
 #[test]

@@ -22,10 +22,10 @@ use microvalue_runtime::wire::{
 };
 use microvalue_runtime::Model;
 
-/// Scratch arena for the controller: the default regions4 blobs need at
-/// most about 25 KiB (WVF width 64 with BCQ; the DVF device shape far
-/// less), the widest measured WVF (128) about 40 KiB.
-const SCRATCH_LEN: usize = 64 * 1024;
+/// Scratch arena for the controller: the default regions4 blobs need about
+/// 1.2 KiB (WVF width 64 with BCQ, DVF device shape; measure-controllers.sh
+/// prints each blob's need), so this leaves room for much wider networks.
+const SCRATCH_LEN: usize = 16 * 1024;
 
 #[entry]
 fn main() -> ! {

@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Instructions per control step of the serial firmware running the default
+# regions4 controllers on the emulated Cortex-M4 (qemu mps2-an386,
+# -icount shift=0; the firmware's SysTick count of each step, 40
+# instructions per tick), over whole regions4 episodes driven from the host
+# (processor in the loop); with the blob bytes, the controller's scratch
+# and the firmware's flash (.text + .rodata, which holds the blob).
+# Blobs: random weights with the real shapes (tests/examples/controller_costs.rs).
+# Usage: bash runtime/firmware/measure-controllers.sh [EPISODES] (default 4)
+set -euo pipefail
+cd "$(dirname "$0")"
+episodes=${1:-4}
+out=target/controllers
+build=target/controllers-build
+mkdir -p "$out"
+costs() { (cd ../.. && cargo run -q --release -p microvalue-tests --example controller_costs -- "$@"); }
+costs blobs "runtime/firmware/$out" > "$out/manifest.txt"
+
+printf "%-11s %6s %8s %8s %8s %-9s %6s %10s %10s\n" blob "blob B" "scratch" ".text" ".rodata" task steps "mean" "max"
+while read -r name blob_bytes scratch tasks; do
+  MICROVALUE_BLOB="$out/$name.mvb" cargo build --release --bin serial --target-dir "$build" --quiet
+  elf="$out/$name.elf"
+  cp "$build/thumbv7em-none-eabihf/release/serial" "$elf"
+  text=$(size -A "$elf" | awk '$1 == ".text" { print $2 }')
+  rodata=$(size -A "$elf" | awk '$1 == ".rodata" { print $2 }')
+  for task in $tasks; do
+    read -r steps mean max < <(costs steps "runtime/firmware/$elf" "runtime/firmware/$out/$name.mvb" "$task" "$episodes")
+    printf "%-11s %6d %8d %8d %8d %-9s %6d %10d %10d\n" "$name" "$blob_bytes" "$scratch" "$text" "$rodata" "$task" "$steps" "$mean" "$max"
+  done
+done < "$out/manifest.txt"

@@ -1,0 +1,85 @@
+//! Instructions per control step of the serial firmware running the
+//! default regions4 controllers (issue 6), for
+//! `runtime/firmware/measure-controllers.sh`. The blobs have the real
+//! shapes and random weights (the counts depend on shapes, not values):
+//!
+//! * `blobs DIR`: writes `DIR/<name>.mvb` and prints one line per blob,
+//!   `<name> <blob bytes> <scratch bytes> <task>...`: the WVF (regions4
+//!   heads, 12 -> 64 -> 64 -> 6 x 27, 8 goals, BCQ behaviour 6 -> 32 -> 27)
+//!   in f32, w8 and w8a8, and the DVF device shape (hidden 24, one block,
+//!   N = K = 2) in f32 and w8, with the tasks to measure;
+//! * `steps ELF BLOB TASK EPISODES`: plays regions4 episodes (layout seed
+//!   0) on the firmware in qemu and prints `steps mean max` of the
+//!   instructions each step took.
+use microvalue_runtime::wire::Server;
+use microvalue_runtime::Model;
+use microvalue_sim::controller::TaskSpec;
+use microvalue_sim::env::EnvConfig;
+use microvalue_sim::pil::controller::{evaluate_in_turn, PilController};
+use microvalue_sim::pil::firmware::start_qemu;
+use microvalue_sim::pil::link::{Link, LinkSettings};
+use microvalue_sim::scenario::Scenario;
+use microvalue_tests::controller_blobs::{dvf_blob, random_dvf, DvfActing, Mode, WvfTwin};
+use microvalue_trainer::dvf::device::DEVICE;
+
+type Result<T> = std::result::Result<T, Box<dyn std::error::Error>>;
+
+fn main() -> Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    match args.as_slice() {
+        [command, dir] if command == "blobs" => blobs(dir),
+        [command, elf, blob, task, episodes] if command == "steps" => {
+            steps(elf, blob, task, episodes.parse()?)
+        }
+        _ => Err("usage: controller_costs blobs DIR | steps ELF BLOB TASK EPISODES".into()),
+    }
+}
+
+fn blobs(dir: &str) -> Result<()> {
+    std::fs::create_dir_all(dir)?;
+    let wvf = WvfTwin::regions(7, &[64, 64], Some(0.3));
+    let acting = DvfActing {
+        steps: DEVICE.sampling_steps,
+        samples: DEVICE.samples as u8,
+        explore: 0.0,
+    };
+    let dvf = random_dvf(7, DEVICE.shape, 16);
+    let mut written: Vec<(String, Vec<u8>, &str)> = Vec::new();
+    for mode in Mode::ALL {
+        let name = format!("wvf64-{}", mode.name());
+        written.push((name, wvf.blob(mode), "(A|B)&!C"));
+    }
+    for mode in [Mode::F32, Mode::W8] {
+        let name = format!("dvf24-{}", mode.name());
+        written.push((name, dvf_blob(&dvf, acting, mode), "A !A"));
+    }
+    for (name, blob, tasks) in written {
+        let model = Model::from_bytes(&blob)?;
+        let scratch = Server::required_scratch(&model)?;
+        std::fs::write(format!("{dir}/{name}.mvb"), &blob)?;
+        println!("{name} {} {scratch} {tasks}", blob.len());
+    }
+    Ok(())
+}
+
+fn steps(elf: &str, blob: &str, task: &str, episodes: u64) -> Result<()> {
+    let scenario = Scenario::regions4(0);
+    let spec = TaskSpec::Regions {
+        regions: scenario.region_list().to_vec(),
+        task: Box::new(task.parse()?),
+    };
+    Model::from_bytes(&std::fs::read(blob)?)?;
+    let transport = start_qemu(elf.as_ref())?;
+    let mut pil = PilController::new(Link::new(Box::new(transport), LinkSettings::default()));
+    let config = EnvConfig::default();
+    evaluate_in_turn(&mut pil, &config, &scenario, &spec, episodes, 1);
+    let record = pil.record();
+    if let Some(error) = &record.error {
+        return Err(format!("the firmware failed: {error}").into());
+    }
+    let counts = &record.instructions;
+    let mean = counts.iter().map(|&n| n as f64).sum::<f64>() / counts.len().max(1) as f64;
+    let max = counts.iter().max().copied().unwrap_or(0);
+    println!("{} {mean:.0} {max}", counts.len());
+    Ok(())
+}
