@@ -20,7 +20,7 @@ use microvalue_sim::pil::link::Link;
 use microvalue_sim::scenario::Scenario;
 use microvalue_tests::controller_blobs::{dvf_blob, random_dvf, DvfActing, Mode, WvfTwin};
 use microvalue_tests::pil::{firmware_for, reacher_blob, reacher_firmware, test_settings};
-use microvalue_trainer::dvf::denoiser::DenoiserShape;
+use microvalue_trainer::dvf::device::DEVICE;
 
 const SEED: u64 = 11;
 
@@ -131,17 +131,12 @@ fn a_regions_wvf_with_bcq_acts_identically_on_the_firmware() {
 
 #[test]
 fn a_device_shaped_dvf_keeps_and_resets_its_history_on_the_firmware() {
-    let shape = DenoiserShape {
-        hidden: 24,
-        blocks: 1,
-        time_embedding: 16,
-    };
     let acting = DvfActing {
-        steps: 2,
-        samples: 2,
+        steps: DEVICE.sampling_steps,
+        samples: DEVICE.samples as u8,
         explore: 0.0,
     };
-    let blob = dvf_blob(&random_dvf(3, shape, 16), acting, Mode::F32);
+    let blob = dvf_blob(&random_dvf(3, DEVICE.shape, 16), acting, Mode::F32);
     let elf = firmware_for("dvf24-f32", &blob);
     let scenario = Scenario::regions4(0);
     let task = regions_task(&scenario, "A");
