@@ -42,6 +42,11 @@ pub struct Plan {
     pub eval_episodes: u64,
     /// Evaluation episodes of each blob with the firmware in the loop (first task only).
     pub pil_episodes: u64,
+    /// Modes whose blobs run in the loop (each blob is built into its own firmware, about a
+    /// minute each).
+    pub pil_modes: Vec<String>,
+    /// Scenarios whose blobs run in the loop.
+    pub pil_scenarios: Vec<String>,
     /// Dataset sizes (transitions) of the data-size sweep on reach.
     pub sweep_sizes: Vec<usize>,
     /// Training steps of each sweep run.
@@ -61,6 +66,8 @@ impl Plan {
                 dvf_steps: 600,
                 eval_episodes: 60,
                 pil_episodes: 3,
+                pil_modes: vec!["w8a8".into()],
+                pil_scenarios: vec!["reach".into()],
                 sweep_sizes: vec![300, 1_000, 3_000],
                 sweep_steps: 500,
                 sweep_eval_episodes: 30,
@@ -73,6 +80,8 @@ impl Plan {
                 dvf_steps: 4_000,
                 eval_episodes: 500,
                 pil_episodes: 30,
+                pil_modes: vec!["w8a8".into()],
+                pil_scenarios: vec!["reach".into(), "regions4".into()],
                 sweep_sizes: vec![1_000, 3_000, 10_000, 30_000],
                 sweep_steps: 4_000,
                 sweep_eval_episodes: 100,
@@ -244,13 +253,17 @@ impl<'a> JobPlan<'a> {
                     scenario,
                     ["--model", &blob],
                 ));
-                let mut pil = ControllerUnderTest::eval(
-                    &format!("{label}, Cortex-M4 in the loop"),
-                    scenario,
-                    ["--model", &blob],
-                );
-                pil.args.push("--pil".into());
-                in_the_loop.push(pil);
+                if self.plan.pil_modes.iter().any(|m| m == mode)
+                    && self.plan.pil_scenarios.iter().any(|s| s == scenario)
+                {
+                    let mut pil = ControllerUnderTest::eval(
+                        &format!("{label}, Cortex-M4 in the loop"),
+                        scenario,
+                        ["--model", &blob],
+                    );
+                    pil.args.push("--pil".into());
+                    in_the_loop.push(pil);
+                }
             }
         }
         for (t, task) in tasks.iter().enumerate() {
