@@ -11,8 +11,11 @@
 use microvalue_trainer::dataset::{Region, GOAL_DIM};
 use microvalue_trainer::wvf::data::{distance, farthest_points};
 
-/// Default goal-set size: 2 goals for each of 4 regions (see the module docs).
-pub const DEFAULT_GOALS: usize = 8;
+/// Default goal-set size: 1 goal for each of 4 regions. Entering a region counts for every goal
+/// in it, so more goals per region scored equal or lower with the same weights (README, WVF
+/// section), and each goal costs one pass of `q` and of the behaviour network on the device:
+/// 8 goals measured 1.01 M (f32) and 1.08 M (w8) instructions per step, over the 1.0 M budget.
+pub const DEFAULT_GOALS: usize = 4;
 
 /// At most `size` goals of `goals`: `size / regions` per region (the first
 /// `size % regions` regions get one more), each region's share by farthest-point

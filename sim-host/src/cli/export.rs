@@ -28,7 +28,7 @@ pub struct ExportArgs {
     /// Blob file to write (and BLOB.golden.json beside it).
     #[arg(long)]
     out: PathBuf,
-    /// WVF regions models: goals in the blob's goal set (2 per region by default, for the
+    /// WVF regions models: goals in the blob's goal set (1 per region by default, for the
     /// Cortex-M4 budget of 1 M instructions per step).
     #[arg(long, default_value_t = DEFAULT_GOALS)]
     goals: usize,
