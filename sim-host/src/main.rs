@@ -59,8 +59,20 @@ enum Dvf {
     Eval(dvf::eval_cmd::EvalArgs),
 }
 
-fn main() -> anyhow::Result<()> {
-    match Cli::parse().command {
+/// Runs the command; an error is one line on stderr (the causes joined by `: `) and exit
+/// status 1, whatever `RUST_BACKTRACE` says.
+fn main() -> std::process::ExitCode {
+    match run(Cli::parse().command) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(error) => {
+            eprintln!("Error: {error:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(command: Command) -> anyhow::Result<()> {
+    match command {
         Command::Collect(args) => cli::collect::run(&args),
         Command::Eval(args) => cli::eval::run(&args),
         Command::Demo(args) => cli::demo::run(&args),
