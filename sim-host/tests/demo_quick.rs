@@ -74,11 +74,18 @@ fn the_quick_demo_writes_a_report_whose_figures_clear_their_thresholds() {
         .iter()
         .filter(|r| r["pil"].is_object())
         .collect();
-    assert_eq!(in_the_loop.len(), 3, "WVF-DQN, WVF-BCQ and DVF w8a8 blobs on reach");
+    assert_eq!(
+        in_the_loop.len(),
+        3,
+        "WVF-DQN, WVF-BCQ and DVF w8a8 blobs on reach"
+    );
     for row in in_the_loop {
         let instructions = row["pil"]["mean_instructions"].as_f64().unwrap();
         // The device budgets of README: 1.0 M (WVF) and 6.7 M (DVF) instructions per step.
-        assert!(instructions > 1_000.0 && instructions < 6.7e6, "{instructions}");
+        assert!(
+            instructions > 1_000.0 && instructions < 6.7e6,
+            "{instructions}"
+        );
         assert!(row["result"]["success_rate"].as_f64().unwrap() >= 0.5);
     }
     let jobs = report["timings"].as_array().unwrap().len();
