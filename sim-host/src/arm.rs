@@ -176,13 +176,20 @@ impl PandaArm {
         arm
     }
 
-    /// The multibody and the link index of joint `i` (link 0 is the fixed base).
+    /// The arm's multibody.
     fn multibody_mut(&mut self) -> &mut Multibody {
-        self.world
+        self.bodies_and_multibody().1
+    }
+
+    /// The rigid bodies and the arm's multibody, borrowed together (forward kinematics needs both).
+    fn bodies_and_multibody(&mut self) -> (&mut RigidBodySet, &mut Multibody) {
+        let multibody = self
+            .world
             .multibody_joints
             .get_mut(self.joints[JOINTS - 1])
             .expect("the arm's joints are never removed")
-            .0
+            .0;
+        (&mut self.world.bodies, multibody)
     }
 
     fn multibody(&self) -> &Multibody {
@@ -196,13 +203,7 @@ impl PandaArm {
     /// Puts the arm in `state`. Joint angles are set from zero, so a state read
     /// back from [`Self::state`] is reproduced bit for bit.
     fn set_state(&mut self, state: &ArmState) {
-        let bodies = &mut self.world.bodies;
-        let multibody = self
-            .world
-            .multibody_joints
-            .get_mut(self.joints[JOINTS - 1])
-            .expect("the arm's joints are never removed")
-            .0;
+        let (bodies, multibody) = self.bodies_and_multibody();
         multibody.forward_kinematics(bodies, true);
         for i in 0..JOINTS {
             let link = multibody.link_mut(i + 1).expect("seven links");
@@ -281,13 +282,7 @@ impl PandaArm {
     /// times the rate limit, 7.8 mrad beyond a position limit); the Panda's drives
     /// never exceed them, so the simulation saturates as the drives do.
     fn enforce_limits(&mut self) {
-        let bodies = &mut self.world.bodies;
-        let multibody = self
-            .world
-            .multibody_joints
-            .get_mut(self.joints[JOINTS - 1])
-            .expect("the arm's joints are never removed")
-            .0;
+        let (bodies, multibody) = self.bodies_and_multibody();
         let mut moved = false;
         for i in 0..JOINTS {
             let link = multibody.link_mut(i + 1).expect("seven links");

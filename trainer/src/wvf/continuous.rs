@@ -59,11 +59,7 @@ pub struct ContinuousLearner {
 impl ContinuousLearner {
     /// A learner with freshly initialised networks (seeded by `config.seed`).
     pub fn new(data: WvfData, config: WvfConfig, info: ModelInfo) -> Self {
-        let device = crate::backend::training_device();
-        let _init = super::nets::INIT_LOCK
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        device.seed(config.seed);
+        let (device, _init) = super::nets::seeded_device(config.seed);
         let heads = data.heads.len();
         let latent = config.cbcq.latent;
         let shape = |input, output| MlpShape {

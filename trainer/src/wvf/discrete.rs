@@ -55,11 +55,7 @@ pub struct DiscreteLearner {
 impl DiscreteLearner {
     /// A learner with freshly initialised networks (seeded by `config.seed`).
     pub fn new(data: WvfData, config: WvfConfig, info: ModelInfo) -> Self {
-        let device = crate::backend::training_device();
-        let _init = super::nets::INIT_LOCK
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        device.seed(config.seed);
+        let (device, _init) = super::nets::seeded_device(config.seed);
         let q_shape = MlpShape {
             input: STATE_GOAL_DIM,
             hidden: config.hidden.clone(),

@@ -10,7 +10,20 @@ use crate::{Result, TrainerError};
 /// Held while a learner seeds the device and initialises its networks: the device's generator
 /// is shared by every learner in the process, so two learners built at once (tests run in
 /// parallel threads) would otherwise interleave their draws and break "same seed, same weights".
-pub(crate) static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// The training device seeded with `seed`, and the [`INIT_LOCK`] guard to hold while the
+/// learner's networks are initialised.
+pub(crate) fn seeded_device(
+    seed: u64,
+) -> (burn::tensor::Device, std::sync::MutexGuard<'static, ()>) {
+    let init = INIT_LOCK
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let device = crate::backend::training_device();
+    device.seed(seed);
+    (device, init)
+}
 
 /// Draws the initial weights of `nets` now. burn initialises parameters lazily, on first use,
 /// which would be outside [`INIT_LOCK`].
