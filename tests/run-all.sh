@@ -3,6 +3,12 @@
 # the bare-metal builds and the firmware checks.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# Incremental caches double the size of the target directory and buy nothing on a one-off run.
+export CARGO_INCREMENTAL="${CARGO_INCREMENTAL:-0}"
+target_dir="${CARGO_TARGET_DIR:-target}"
+report_disk() { echo "== disk: $(df -h --output=avail . | tail -1 | tr -d ' ') free, target $(du -sh "$target_dir" 2>/dev/null | cut -f1)"; }
+trap report_disk EXIT
+report_disk
 
 echo "== toolchain"
 rustup target add thumbv7em-none-eabihf thumbv6m-none-eabi
@@ -24,7 +30,7 @@ echo "== firmware (thumbv7em-none-eabihf, qemu mps2-an386)"
 (cd runtime/firmware && cargo build --release --target-dir target)
 
 echo "== Python with NumPy for the .npz check (sim-host/tests/npz_numpy.rs)"
-npz_venv="${CARGO_TARGET_DIR:-target}/npz-venv"
+npz_venv="$target_dir/npz-venv"
 python3 -m venv "$npz_venv"
 "$npz_venv/bin/pip" install -q numpy
 export MICROVALUE_PYTHON="$npz_venv/bin/python"
