@@ -5,7 +5,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 # Incremental caches double the size of the target directory and buy nothing on a one-off run.
 export CARGO_INCREMENTAL="${CARGO_INCREMENTAL:-0}"
-target_dir="${CARGO_TARGET_DIR:-target}"
+# Absolute: the tests run in their package's directory and are handed paths under it.
+target_dir="$(realpath -m "${CARGO_TARGET_DIR:-target}")"
 report_disk() { echo "== disk: $(df -h --output=avail . | tail -1 | tr -d ' ') free, target $(du -sh "$target_dir" 2>/dev/null | cut -f1)"; }
 trap report_disk EXIT
 report_disk
