@@ -3,21 +3,40 @@
 //! `run_network.c` the outputs of the firmware's golden blob, `act.c` the
 //! actions of a WVF controller blob; a damaged blob is reported by
 //! its status message.
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::sync::{Mutex, PoisonError};
 
-use microvalue_runtime::control::{Controller, Objective, WvfController};
+use microvalue_runtime::control::{
+    required_scratch, Controller, DvfController, DvfReward, Objective, WvfController,
+};
 use microvalue_runtime::task::TaskExpr;
 use microvalue_runtime::Model;
-use microvalue_tests::controller_blobs::{Mode, WvfTwin};
+use microvalue_tests::controller_blobs::{dvf_blob, random_dvf, DvfActing, Mode, WvfTwin};
+use microvalue_trainer::dvf::device::DEVICE;
 
 fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
+/// The C examples built by this process, by name: the tests run in parallel
+/// threads, and relinking a binary while another thread runs it fails with
+/// "text file busy".
+static BUILT: Mutex<BTreeMap<String, PathBuf>> = Mutex::new(BTreeMap::new());
+
+/// The C example `name`, built once per test process.
+fn c_example(name: &str) -> PathBuf {
+    let mut built = BUILT.lock().unwrap_or_else(PoisonError::into_inner);
+    built
+        .entry(name.to_owned())
+        .or_insert_with(|| build_c_example(name))
+        .clone()
+}
+
 /// Builds the static library in this test's profile and target directory and
 /// links the C example `name` against it.
-fn c_example(name: &str) -> PathBuf {
+fn build_c_example(name: &str) -> PathBuf {
     let exe = std::env::current_exe().unwrap();
     let profile_dir = exe.parent().and_then(Path::parent).unwrap().to_owned();
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
@@ -168,5 +187,34 @@ fn c_example_acts_as_the_runtime_controllers() {
             .unwrap();
         let from_c = act_in_c(&example, &wvf, 0, &["task", text], &observation);
         assert_eq!(from_c, bits(&action), "{text}");
+    }
+}
+
+#[test]
+fn c_example_given_the_history_acts_as_a_dvf_controller_kept_across_steps() {
+    let example = c_example("act");
+    let acting = DvfActing {
+        steps: DEVICE.sampling_steps,
+        samples: DEVICE.samples as u8,
+        explore: 0.0,
+    };
+    let blob = dvf_blob(&random_dvf(5, DEVICE.shape, 16), acting, Mode::F32);
+    let model = Model::from_bytes(&blob).unwrap();
+    let mut scratch = vec![0u8; required_scratch(&model).unwrap()];
+    let mut controller = DvfController::new(&model, &mut scratch, DvfReward::Dense).unwrap();
+    let goal = ["goal", "0.1", "0.05", "0.1"];
+    let mut history = Vec::new();
+    // Six steps: the history grows past the L + 1 = 5 observations the condition reads, so the C
+    // caller's longer history is cut as the controller's own is.
+    for step in 0..6u64 {
+        let t = step as f32 * 0.02;
+        let observation = [0.05 + t, -0.02, 0.12 - t, 0.5, 0.0, -0.5];
+        let seed = 40 + step;
+        let action = controller
+            .act(&observation, Objective::Goal([0.1, 0.05, 0.1]), seed)
+            .unwrap();
+        history.extend_from_slice(&observation);
+        let from_c = act_in_c(&example, &blob, seed, &goal, &history);
+        assert_eq!(from_c, bits(&action), "step {step}");
     }
 }

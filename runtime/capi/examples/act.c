@@ -1,8 +1,11 @@
 /* Acts with the controller of a model blob through the microvalue C ABI and
  * prints the action: its index, then the bit patterns of its vector and value.
  *
- *   act BLOB SEED goal X Y Z OBSERVATION...
- *   act BLOB SEED task EXPRESSION OBSERVATION...
+ *   act BLOB SEED goal X Y Z OBSERVATIONS...
+ *   act BLOB SEED task EXPRESSION OBSERVATIONS...
+ *
+ * OBSERVATIONS: the episode's last observations, oldest first, the current
+ * one last (at most mv_history_length(model) of them are read).
  *
  * Storage and scratch are static buffers: the library allocates nothing. */
 #include <stdlib.h>
@@ -10,11 +13,11 @@
 #include "load_model.h"
 
 static _Alignas(16) uint8_t scratch[1 << 18];
-static float observation[256];
+static float observations[1024];
 
 int main(int argc, char **argv) {
   if (argc < 5) {
-    fprintf(stderr, "usage: %s BLOB SEED (goal X Y Z | task EXPR) OBSERVATION...\n", argv[0]);
+    fprintf(stderr, "usage: %s BLOB SEED (goal X Y Z | task EXPR) OBSERVATIONS...\n", argv[0]);
     return 2;
   }
   uint64_t seed = strtoull(argv[2], NULL, 10);
@@ -36,13 +39,13 @@ int main(int argc, char **argv) {
     fprintf(stderr, "expected goal X Y Z or task EXPR\n");
     return 2;
   }
-  size_t observation_len = (size_t)(argc - next);
-  if (observation_len > sizeof observation / sizeof observation[0]) {
-    fprintf(stderr, "observation too long\n");
+  size_t observations_len = (size_t)(argc - next);
+  if (observations_len > sizeof observations / sizeof observations[0]) {
+    fprintf(stderr, "too many observation values\n");
     return 2;
   }
-  for (size_t i = 0; i < observation_len; i++) {
-    observation[i] = strtof(argv[next + (int)i], NULL);
+  for (size_t i = 0; i < observations_len; i++) {
+    observations[i] = strtof(argv[next + (int)i], NULL);
   }
 
   const MvModel *model = NULL;
@@ -54,7 +57,7 @@ int main(int argc, char **argv) {
     return fail("scratch", MV_STATUS_SCRATCH_TOO_SMALL);
   }
   MvAction action;
-  MvStatus status = mv_act(model, observation, observation_len, goal_arg, task, seed, MV_REWARD_DENSE,
+  MvStatus status = mv_act(model, observations, observations_len, goal_arg, task, seed, MV_REWARD_DENSE,
                   scratch, sizeof scratch, &action);
   if (status != MV_STATUS_OK) {
     return fail("acting", status);

@@ -221,21 +221,38 @@ enum MvStatus mv_network_run(const struct MvModel *model,
 size_t mv_act_scratch_size(const struct MvModel *model);
 
 /**
- * The action of the model's controller for `observation` and exactly one
- * of `goal` (3 floats, world metres) and `task` (a NUL-terminated task
- * expression such as `"A|B"`); `seed` seeds a DVF's noise, so one call is a
- * pure function of its arguments; `reward` is an [`MvReward`] value. Each call starts an episode afresh: a DVF
- * whose condition spans past observations sees only this one.
+ * How many observations the model's controller reads per step: `L + 1` for
+ * a DVF whose condition spans the last `L` observations, 1 for a WVF, 0
+ * when the model is null or has no controller. Size the history given to
+ * [`mv_act`] with it.
+ *
+ * # Safety
+ * `model` must be null or a model from [`mv_model_load`] still in place.
+ */
+size_t mv_history_length(const struct MvModel *model);
+
+/**
+ * The action of the model's controller after `observations` and for
+ * exactly one of `goal` (3 floats, world metres) and `task` (a
+ * NUL-terminated task expression such as `"A|B"`); `seed` seeds a DVF's
+ * noise, so one call is a pure function of its arguments; `reward` is an
+ * [`MvReward`] value.
+ *
+ * `observations` holds the episode's last observations, oldest first and
+ * the current one last, 1 to [`mv_history_length`] of them (a longer
+ * history is cut, a shorter one is padded with its oldest observation, as
+ * at an episode's start); a WVF reads only the current one. The caller
+ * keeps the history, so the library holds no state between calls.
  *
  * # Safety
  * `model` must be a model from [`mv_model_load`] still in place,
- * `observation` `observation_len` readable floats, `goal` null or 3 readable
- * floats, `task` null or a NUL-terminated string, `scratch` `scratch_len`
- * writable bytes and `action` a writable [`MvAction`].
+ * `observations` `observations_len` readable floats, `goal` null or 3
+ * readable floats, `task` null or a NUL-terminated string, `scratch`
+ * `scratch_len` writable bytes and `action` a writable [`MvAction`].
  */
 enum MvStatus mv_act(const struct MvModel *model,
-                     const float *observation,
-                     size_t observation_len,
+                     const float *observations,
+                     size_t observations_len,
                      const float *goal,
                      const char *task,
                      uint64_t seed,

@@ -288,23 +288,46 @@ pub unsafe extern "C" fn mv_act_scratch_size(model: *const MvModel) -> usize {
     }
 }
 
-/// The action of the model's controller for `observation` and exactly one
-/// of `goal` (3 floats, world metres) and `task` (a NUL-terminated task
-/// expression such as `"A|B"`); `seed` seeds a DVF's noise, so one call is a
-/// pure function of its arguments; `reward` is an [`MvReward`] value. Each call starts an episode afresh: a DVF
-/// whose condition spans past observations sees only this one.
+/// How many observations the model's controller reads per step: `L + 1` for
+/// a DVF whose condition spans the last `L` observations, 1 for a WVF, 0
+/// when the model is null or has no controller. Size the history given to
+/// [`mv_act`] with it.
+///
+/// # Safety
+/// `model` must be null or a model from [`mv_model_load`] still in place.
+#[no_mangle]
+pub unsafe extern "C" fn mv_history_length(model: *const MvModel) -> usize {
+    // SAFETY: null or a live model (caller's contract).
+    match unsafe { model.as_ref() }.map(|m| m.model.controller()) {
+        Some(ControllerDesc::Dvf(dvf)) => usize::from(dvf.context) + 1,
+        Some(ControllerDesc::Wvf(_)) => 1,
+        Some(ControllerDesc::None) | None => 0,
+    }
+}
+
+/// The action of the model's controller after `observations` and for
+/// exactly one of `goal` (3 floats, world metres) and `task` (a
+/// NUL-terminated task expression such as `"A|B"`); `seed` seeds a DVF's
+/// noise, so one call is a pure function of its arguments; `reward` is an
+/// [`MvReward`] value.
+///
+/// `observations` holds the episode's last observations, oldest first and
+/// the current one last, 1 to [`mv_history_length`] of them (a longer
+/// history is cut, a shorter one is padded with its oldest observation, as
+/// at an episode's start); a WVF reads only the current one. The caller
+/// keeps the history, so the library holds no state between calls.
 ///
 /// # Safety
 /// `model` must be a model from [`mv_model_load`] still in place,
-/// `observation` `observation_len` readable floats, `goal` null or 3 readable
-/// floats, `task` null or a NUL-terminated string, `scratch` `scratch_len`
-/// writable bytes and `action` a writable [`MvAction`].
+/// `observations` `observations_len` readable floats, `goal` null or 3
+/// readable floats, `task` null or a NUL-terminated string, `scratch`
+/// `scratch_len` writable bytes and `action` a writable [`MvAction`].
 #[no_mangle]
 #[allow(clippy::too_many_arguments)]
 pub unsafe extern "C" fn mv_act(
     model: *const MvModel,
-    observation: *const f32,
-    observation_len: usize,
+    observations: *const f32,
+    observations_len: usize,
     goal: *const f32,
     task: *const c_char,
     seed: u64,
@@ -313,15 +336,15 @@ pub unsafe extern "C" fn mv_act(
     scratch_len: usize,
     action: *mut MvAction,
 ) -> MvStatus {
-    if model.is_null() || observation.is_null() || scratch.is_null() || action.is_null() {
+    if model.is_null() || observations.is_null() || scratch.is_null() || action.is_null() {
         return MvStatus::NullPointer;
     }
     // SAFETY: the pointers are non-null and, by the caller's contract, valid
     // for the lengths given; the borrows end with this call.
-    let (model, observation, scratch) = unsafe {
+    let (model, observations, scratch) = unsafe {
         (
             &*model,
-            core::slice::from_raw_parts(observation, observation_len),
+            core::slice::from_raw_parts(observations, observations_len),
             core::slice::from_raw_parts_mut(scratch, scratch_len),
         )
     };
@@ -350,7 +373,7 @@ pub unsafe extern "C" fn mv_act(
         r if r == MvReward::Learned as u32 => DvfReward::Learned,
         _ => return MvStatus::BadObjective,
     };
-    match act(&model.model, observation, objective, seed, reward, scratch) {
+    match act(&model.model, observations, objective, seed, reward, scratch) {
         Ok(chosen) => {
             // SAFETY: `action` is a writable MvAction (contract).
             unsafe {
@@ -368,7 +391,7 @@ pub unsafe extern "C" fn mv_act(
 
 fn act(
     model: &Model<'_>,
-    observation: &[f32],
+    observations: &[f32],
     objective: Objective<'_>,
     seed: u64,
     reward: DvfReward,
@@ -376,10 +399,19 @@ fn act(
 ) -> Result<microvalue_runtime::control::Action, Error> {
     match model.controller() {
         ControllerDesc::Wvf(_) => {
-            WvfController::new(model, scratch)?.act(observation, objective, seed)
+            let dim = usize::from(model.metadata().observation_dim);
+            let wrong = || Error::WrongLength {
+                expected: dim,
+                found: observations.len(),
+            };
+            if dim == 0 || observations.len() % dim != 0 {
+                return Err(wrong());
+            }
+            let current = observations.chunks_exact(dim).last().ok_or_else(wrong)?;
+            WvfController::new(model, scratch)?.act(current, objective, seed)
         }
         ControllerDesc::Dvf(_) => {
-            DvfController::new(model, scratch, reward)?.act(observation, objective, seed)
+            DvfController::new(model, scratch, reward)?.act_after(observations, objective, seed)
         }
         ControllerDesc::None => Err(Error::ControllerMismatch),
     }

@@ -187,15 +187,18 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
         })
     }
 
-    /// The first action with the strictly largest Q over the behaviour goals
-    /// of `objective`, goal by goal in region order (the trainer's rule), and
-    /// that Q.
-    fn best_action(
+    /// The action after the observations in `history` (as in
+    /// [`DvfController::q_values`]): the first with the strictly largest Q
+    /// over the behaviour goals of `objective`, goal by goal in region order
+    /// (the trainer's rule). The controller's own history is neither read nor
+    /// changed, so a caller that keeps the history itself (the C ABI) acts as
+    /// [`Controller::act`] does.
+    pub fn act_after(
         &mut self,
         history: &[f32],
         objective: Objective<'_>,
         seed: u64,
-    ) -> Result<(usize, f32)> {
+    ) -> Result<Action> {
         let actions = self.model.actions().len();
         let mut best = None::<(usize, f32)>;
         self.each_goal(history, objective, seed, actions, |goal_values| {
@@ -205,7 +208,8 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
                 }
             }
         })?;
-        best.ok_or_else(corrupt)
+        let (index, value) = best.ok_or_else(corrupt)?;
+        action_at(self.model, index, value)
     }
 
     /// Calls `visit` with the Q of every action (`actions` of them, checked
@@ -457,9 +461,7 @@ impl Controller for DvfController<'_, '_, '_> {
         self.history_len += 1;
         let history = self.history;
         let len = self.history_len * dim;
-        let (index, value) =
-            self.best_action(history.get(..len).ok_or_else(corrupt)?, objective, seed)?;
-        action_at(self.model, index, value)
+        self.act_after(history.get(..len).ok_or_else(corrupt)?, objective, seed)
     }
 }
 
