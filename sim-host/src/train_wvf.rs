@@ -1,9 +1,8 @@
 //! `microvalue train wvf`: learn a World Value Function offline from a dataset, and (with
 //! `--eval-episodes`) measure it in the simulator on evaluation seeds the data never used.
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
-use anyhow::{bail, Context};
+use anyhow::Context;
 use clap::Args;
 use microvalue_runtime::task::TaskExpr;
 use microvalue_trainer::checkpoint::Checkpoint;
@@ -11,8 +10,9 @@ use microvalue_trainer::dataset::Dataset;
 use microvalue_trainer::training::RunSpec;
 use microvalue_trainer::wvf::{self, Algo, ModelInfo, WvfConfig};
 
-use crate::controller::{Controller, TaskSpec};
+use crate::controller::TaskSpec;
 use crate::env::{EnvConfig, ReachEnv};
+use crate::evaluate::evaluate;
 use crate::scenario::Scenario;
 use crate::wvf_controller::WvfController;
 
@@ -211,48 +211,25 @@ pub fn evaluate_checkpoint(
             })
             .collect::<anyhow::Result<_>>()?,
     };
+    // The evaluator of `microvalue eval`: the same episodes for the same seed, in parallel.
+    let mut controller = WvfController::load(dir)?;
+    let config = EnvConfig::default();
     let mut out = Vec::new();
     for (name, spec) in specs {
-        let mut controller = WvfController::load(dir)?;
-        let mut env = ReachEnv::new(EnvConfig::default(), scenario.clone());
+        let mut probe_env = ReachEnv::new(config.clone(), scenario.clone());
         if let TaskSpec::Regions { task, .. } = &spec {
-            env.set_task(Some(TaskExpr::clone(task)));
+            probe_env.set_task(Some(TaskExpr::clone(task)));
         }
-        let probe = env.reset(seed);
-        controller.check(&spec, &probe)?;
-        let started = Instant::now();
-        let successes = (0..episodes)
-            .filter(|&i| run_episode(&mut env, &mut controller, &spec, episode_seed(seed, i)))
-            .count() as u64;
-        if started.elapsed().as_secs() > 600 {
-            bail!("evaluation of {name} took over 10 minutes");
-        }
-        out.push((name, successes));
+        controller.check(&spec, &probe_env.reset(seed))?;
+        let outcomes = evaluate(
+            &config,
+            &scenario,
+            &spec,
+            || controller.clone(),
+            episodes,
+            seed,
+        );
+        out.push((name, outcomes.iter().filter(|o| o.success).count() as u64));
     }
     Ok(out)
-}
-
-fn run_episode(
-    env: &mut ReachEnv,
-    controller: &mut dyn Controller,
-    task: &TaskSpec,
-    seed: u64,
-) -> bool {
-    let mut obs = env.reset(seed);
-    controller.reset(seed);
-    loop {
-        let step = env.step(controller.act(&obs, task));
-        if step.terminated || step.truncated {
-            return step.info.is_success;
-        }
-        obs = step.observation;
-    }
-}
-
-/// Seed of evaluation episode `i` (SplitMix64 of the pair).
-fn episode_seed(seed: u64, i: u64) -> u64 {
-    let mut z = (seed ^ i.wrapping_mul(0x9e37_79b9_7f4a_7c15)).wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
 }
