@@ -6,15 +6,29 @@ use font8x8::{UnicodeFonts, BASIC_FONTS};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-/// One bar: a label, a value in [0, 1] and its interval.
+/// One bar: a label, a value, an optional interval and the text printed after it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Bar {
     /// Label left of the bar.
     pub label: String,
-    /// Value, drawn as the bar's length.
+    /// Value, drawn as the bar's length (clamped to the chart's axis).
     pub value: f64,
-    /// (low, high) drawn as an error bar.
-    pub interval: (f64, f64),
+    /// (low, high) drawn as an error bar, in the value's units.
+    pub interval: Option<(f64, f64)>,
+    /// Printed right of the bar.
+    pub text: String,
+}
+
+impl Bar {
+    /// A success rate in [0, 1] with its interval, printed as a percentage.
+    pub fn rate(label: &str, value: f64, interval: (f64, f64)) -> Self {
+        Bar {
+            label: label.into(),
+            value,
+            interval: Some(interval),
+            text: format!("{:.1}%", 100.0 * value),
+        }
+    }
 }
 
 /// A titled group of bars (one panel of a chart).
@@ -26,10 +40,20 @@ pub struct Panel {
     pub bars: Vec<Bar>,
 }
 
+/// How bar lengths map to values.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Axis {
+    /// Every panel from 0 to 1, with grid lines and ticks at 0, 50 and 100%.
+    Fraction,
+    /// Each panel from 0 to its own largest value, no ticks: the bars' texts carry the numbers.
+    PerPanel,
+}
+
 const GLYPH: i32 = 8;
 const ROW: i32 = 18;
 const LABEL_WIDTH: i32 = 34 * GLYPH;
 const BAR_WIDTH: i32 = 420;
+const TEXT_WIDTH: i32 = 22 * GLYPH;
 const MARGIN: i32 = 12;
 
 /// Draws `text` with its top-left corner at `(x, y)`, `scale` pixels per font pixel.
@@ -62,16 +86,29 @@ pub fn draw_text<DB: DrawingBackend>(
 /// Horizontal bar charts of success rates with 95% intervals, one panel per group, stacked,
 /// with the x axis at 0, 50 and 100%.
 pub fn success_bars(path: &Path, title: &str, panels: &[Panel]) -> anyhow::Result<()> {
+    bar_chart(path, title, panels, Axis::Fraction)
+}
+
+/// Horizontal bar charts, one panel per group, stacked, each bar with its label on the left and
+/// its text on the right.
+pub fn bar_chart(path: &Path, title: &str, panels: &[Panel], axis: Axis) -> anyhow::Result<()> {
     let rows: i32 = panels.iter().map(|p| p.bars.len() as i32 + 2).sum();
-    let width = (MARGIN * 3 + LABEL_WIDTH + BAR_WIDTH + 6 * GLYPH) as u32;
+    let width = (MARGIN * 3 + LABEL_WIDTH + BAR_WIDTH + TEXT_WIDTH) as u32;
     let height = (MARGIN * 2 + 2 * ROW + rows * ROW + ROW) as u32;
     let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
     root.fill(&WHITE)?;
     draw_text(&root, (MARGIN, MARGIN), title, 2, &BLACK)?;
     let x0 = MARGIN * 2 + LABEL_WIDTH;
-    let x_of = |v: f64| x0 + (v.clamp(0.0, 1.0) * f64::from(BAR_WIDTH)).round() as i32;
     let mut y = MARGIN + 2 * ROW + ROW / 2;
     for panel in panels {
+        let max = match axis {
+            Axis::Fraction => 1.0,
+            Axis::PerPanel => panel.bars.iter().map(|b| b.value).fold(0.0, f64::max),
+        };
+        let x_of = |v: f64| {
+            let share = if max > 0.0 { v / max } else { 0.0 };
+            x0 + (share.clamp(0.0, 1.0) * f64::from(BAR_WIDTH)).round() as i32
+        };
         draw_text(&root, (MARGIN, y), &panel.title, 1, &BLACK)?;
         y += ROW;
         for bar in &panel.bars {
@@ -81,28 +118,32 @@ pub fn success_bars(path: &Path, title: &str, panels: &[Panel]) -> anyhow::Resul
                 [(x0, y + 2), (x_of(bar.value), y + ROW - 4)],
                 RGBColor(70, 120, 190).filled(),
             ))?;
-            let (lo, hi) = (x_of(bar.interval.0), x_of(bar.interval.1));
-            let mid = y + ROW / 2 - 1;
-            root.draw(&PathElement::new(vec![(lo, mid), (hi, mid)], BLACK))?;
-            for end in [lo, hi] {
-                root.draw(&PathElement::new(
-                    vec![(end, mid - 4), (end, mid + 4)],
-                    BLACK,
-                ))?;
+            if let Some((low, high)) = bar.interval {
+                let (lo, hi) = (x_of(low), x_of(high));
+                let mid = y + ROW / 2 - 1;
+                root.draw(&PathElement::new(vec![(lo, mid), (hi, mid)], BLACK))?;
+                for end in [lo, hi] {
+                    root.draw(&PathElement::new(
+                        vec![(end, mid - 4), (end, mid + 4)],
+                        BLACK,
+                    ))?;
+                }
             }
-            let value = format!("{:.1}%", 100.0 * bar.value);
-            draw_text(&root, (x0 + BAR_WIDTH + 8, y + 3), &value, 1, &BLACK)?;
+            let text: String = bar.text.chars().take(22).collect();
+            draw_text(&root, (x0 + BAR_WIDTH + 8, y + 3), &text, 1, &BLACK)?;
             y += ROW;
         }
         y += ROW;
     }
-    for (v, tick) in [(0.0, "0%"), (0.5, "50%"), (1.0, "100%")] {
-        let x = x_of(v);
-        root.draw(&PathElement::new(
-            vec![(x, MARGIN + 2 * ROW + ROW / 2), (x, y - ROW)],
-            RGBColor(180, 180, 180),
-        ))?;
-        draw_text(&root, (x - GLYPH, y - ROW + 4), tick, 1, &BLACK)?;
+    if axis == Axis::Fraction {
+        for (v, tick) in [(0.0, "0%"), (0.5, "50%"), (1.0, "100%")] {
+            let x = x0 + (v * f64::from(BAR_WIDTH)).round() as i32;
+            root.draw(&PathElement::new(
+                vec![(x, MARGIN + 2 * ROW + ROW / 2), (x, y - ROW)],
+                RGBColor(180, 180, 180),
+            ))?;
+            draw_text(&root, (x - GLYPH, y - ROW + 4), tick, 1, &BLACK)?;
+        }
     }
     root.present()?;
     Ok(())
@@ -117,11 +158,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("mv-plot-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("bars.png");
-        let bar = |label: &str, value| Bar {
-            label: label.into(),
-            value,
-            interval: (value - 0.05, value + 0.05),
-        };
+        let bar = |label: &str, value| Bar::rate(label, value, (value - 0.05, value + 0.05));
         let panels = vec![Panel {
             title: "reach".into(),
             bars: vec![bar("oracle", 1.0), bar("random", 0.1)],

@@ -20,6 +20,7 @@ use serde::{Deserialize, Serialize};
 use crate::collect::collect;
 use crate::controller::ControllerKind;
 use crate::env::EnvConfig;
+use crate::plot::draw_text;
 use crate::scenario::Scenario;
 use crate::train_wvf::{self, TrainWvfArgs};
 
@@ -370,18 +371,22 @@ fn table(cells: &[Cell], args: &SweepArgs) -> String {
     s
 }
 
-/// Colours of the learners' lines, in `--learners` order (README states the legend).
+/// Colours of the learners' lines, in `--learners` order.
 pub const LINE_COLOURS: [RGBColor; 6] = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
 
 /// Success (y, 0 to 100%, grid every 10%) against log10 of the size (x), one line per learner
-/// with mean ± std error bars. The bitmap backend has no fonts here, so the plot carries no
-/// text: the legend is [`LINE_COLOURS`] and the x ticks are the sizes.
+/// with mean ± std error bars, a title, tick labels and a legend in the bitmap font.
 fn plot(cells: &[Cell], args: &SweepArgs, path: &Path) -> anyhow::Result<()> {
     // The encoder picks the format from the extension, so the temporary name ends in .png.
     let tmp = path.with_extension("tmp.png");
     {
-        let root = BitMapBackend::new(&tmp, (800, 500)).into_drawing_area();
+        let root = BitMapBackend::new(&tmp, (860, 540)).into_drawing_area();
         root.fill(&WHITE)?;
+        let title = format!(
+            "reach: success against dataset size ({} seeds, mean +- std)",
+            args.seeds
+        );
+        draw_text(&root, (16, 12), &title, 2, &BLACK)?;
         let xs: Vec<f64> = args
             .sizes
             .iter()
@@ -390,8 +395,51 @@ fn plot(cells: &[Cell], args: &SweepArgs, path: &Path) -> anyhow::Result<()> {
         let lo = xs.iter().copied().fold(f64::INFINITY, f64::min) - 0.2;
         let hi = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max) + 0.2;
         let mut chart = ChartBuilder::on(&root)
-            .margin(20)
+            // Text is drawn on `root` at the chart's backend coordinates, which are root's own.
+            .margin_top(46)
+            .margin_bottom(44)
+            .margin_left(56)
+            .margin_right(170)
             .build_cartesian_2d(lo..hi, 0.0..100.0)?;
+        for level in (0..=10).map(|i| i * 10) {
+            let (x, y) = chart.backend_coord(&(lo, f64::from(level)));
+            draw_text(
+                &root,
+                (x - 8 - 8 * 4, y - 4),
+                &format!("{level:>3}%"),
+                1,
+                &BLACK,
+            )?;
+        }
+        for (&x, size) in xs.iter().zip(&args.sizes) {
+            let (px, py) = chart.backend_coord(&(x, 0.0));
+            let label = size.to_string();
+            draw_text(
+                &root,
+                (px - 4 * label.len() as i32, py + 8),
+                &label,
+                1,
+                &BLACK,
+            )?;
+        }
+        let (left, bottom) = chart.backend_coord(&(lo, 0.0));
+        draw_text(
+            &root,
+            (left, bottom + 24),
+            "transitions in the dataset (log scale)",
+            1,
+            &BLACK,
+        )?;
+        let (right, top) = chart.backend_coord(&(hi, 100.0));
+        for (i, learner) in args.learners.iter().enumerate() {
+            let colour = LINE_COLOURS[i % LINE_COLOURS.len()];
+            let y = top + 10 + 20 * i as i32;
+            root.draw(&Rectangle::new(
+                [(right + 14, y), (right + 34, y + 8)],
+                colour.filled(),
+            ))?;
+            draw_text(&root, (right + 42, y), &learner.name(), 1, &BLACK)?;
+        }
         for level in (0..=10).map(|i| f64::from(i) * 10.0) {
             let shade = if level == 0.0 || level == 100.0 {
                 0.8

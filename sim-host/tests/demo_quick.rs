@@ -32,7 +32,7 @@ fn the_quick_demo_writes_a_report_whose_figures_clear_their_thresholds() {
         .status()
         .expect("run microvalue demo");
     assert!(status.success(), "demo failed: {status}");
-    for file in ["report.md", "report.json", "success.png"] {
+    for file in ["report.md", "report.json", "success.png", "costs.png"] {
         assert!(out.join(file).is_file(), "{file} missing");
     }
     let report: Value =

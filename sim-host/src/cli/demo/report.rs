@@ -1,12 +1,12 @@
 //! The demo's report: `report.json` (everything measured), `report.md` (the tables, with the
-//! commands that reproduce each number) and `success.png`.
+//! commands that reproduce each number), `success.png` and `costs.png`.
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
 use anyhow::Context;
 use microvalue_sim::evaluate::EvalReport;
-use microvalue_sim::plot::{success_bars, Bar, Panel};
+use microvalue_sim::plot::{bar_chart, success_bars, Axis, Bar, Panel};
 use serde::Serialize;
 
 use serde_json::Value;
@@ -106,12 +106,19 @@ impl Report {
         })
     }
 
-    /// Writes `report.json`, `report.md` and `success.png` into `dir`.
+    /// Writes `report.json`, `report.md`, `success.png` and `costs.png` into `dir`.
     pub fn write(&self, dir: &Path) -> anyhow::Result<()> {
         let json = serde_json::to_string_pretty(self)?;
         write_atomically(&dir.join("report.json"), json.as_bytes())?;
         let png = dir.join("success.png");
         success_bars(&png, "success rate, 95% interval", &self.panels())?;
+        let costs = dir.join("costs.png");
+        bar_chart(
+            &costs,
+            "blob costs per controller and mode",
+            &self.cost_panels(),
+            Axis::PerPanel,
+        )?;
         write_atomically(&dir.join("report.md"), self.markdown(dir).as_bytes())
     }
 
@@ -124,11 +131,11 @@ impl Report {
             if !panels.contains_key(&key) {
                 order.push(key.clone());
             }
-            panels.entry(key).or_default().push(Bar {
-                label: row.controller.clone(),
-                value: row.result.success_rate,
-                interval: row.result.success_interval_95,
-            });
+            panels.entry(key).or_default().push(Bar::rate(
+                &row.controller,
+                row.result.success_rate,
+                row.result.success_interval_95,
+            ));
         }
         order
             .into_iter()
@@ -164,6 +171,7 @@ impl Report {
         for scenario in scenarios {
             self.success_table(&mut md, scenario);
         }
+        let _ = writeln!(md, "![blob bytes, scratch and Cortex-M4 cost](costs.png)\n");
         self.cost_table(&mut md);
         let sweep = std::fs::read_to_string(dir.join("sweep").join("sweep.md")).unwrap_or_default();
         let _ = writeln!(
@@ -232,6 +240,66 @@ impl Report {
 }
 
 impl Report {
+    /// The in-the-loop evaluation of an exported blob, if the demo ran one.
+    fn in_the_loop(&self, export: &ExportRow) -> Option<(&Row, &Value)> {
+        let label = format!(
+            "{} {} blob, Cortex-M4 in the loop",
+            export.model, export.mode
+        );
+        self.evaluations
+            .iter()
+            .find(|row| row.controller == label && row.result.scenario == export.scenario)
+            .and_then(|row| row.pil.as_ref().map(|p| (row, p)))
+    }
+
+    /// Panels of `costs.png`: flash (blob bytes), RAM (scratch bytes) and Cortex-M4
+    /// instructions per control step of every exported blob.
+    fn cost_panels(&self) -> Vec<Panel> {
+        let label = |e: &ExportRow| format!("{} {} {}", e.scenario, e.model, e.mode);
+        let bytes = |key: &str| -> Vec<Bar> {
+            self.exports
+                .iter()
+                .filter_map(|e| {
+                    let value = e.report[key].as_f64()?;
+                    Some(Bar {
+                        label: label(e),
+                        value,
+                        interval: None,
+                        text: format!("{} B", thousands(value)),
+                    })
+                })
+                .collect()
+        };
+        let instructions = self
+            .exports
+            .iter()
+            .filter_map(|e| {
+                let mean = self.in_the_loop(e)?.1["mean_instructions"].as_f64()?;
+                Some(Bar {
+                    label: label(e),
+                    value: mean,
+                    interval: None,
+                    text: format!("{} ({:.1} ms)", thousands(mean), 1e3 * mean / M4_HZ),
+                })
+            })
+            .collect();
+        vec![
+            Panel {
+                title: "flash: blob bytes".into(),
+                bars: bytes("blob_bytes"),
+            },
+            Panel {
+                title: "RAM: scratch bytes".into(),
+                bars: bytes("scratch_bytes"),
+            },
+            Panel {
+                title: "Cortex-M4 instructions per control step, mean in the loop (ms at 168 MHz)"
+                    .into(),
+                bars: instructions,
+            },
+        ]
+    }
+
     /// Blob bytes, scratch, agreement with f32 and Cortex-M4 instructions per blob.
     fn cost_table(&self, md: &mut String) {
         let _ = writeln!(
@@ -254,24 +322,18 @@ impl Report {
                 (Some(a), Some(d)) if d > 0.0 => format!("{:.1}%", 100.0 * a / d),
                 _ => "-".into(),
             };
-            let label = format!("{} {} blob, Cortex-M4 in the loop", e.model, e.mode);
-            let pil = self
-                .evaluations
-                .iter()
-                .find(|row| row.controller == label && row.result.scenario == e.scenario);
-            let (instructions, ms, success) =
-                match pil.and_then(|row| row.pil.as_ref().map(|p| (row, p))) {
-                    Some((row, p)) => {
-                        let mean = p["mean_instructions"].as_f64().unwrap_or(f64::NAN);
-                        let max = p["max_instructions"].as_f64().unwrap_or(f64::NAN);
-                        (
-                            format!("{mean:.0} / {max:.0}"),
-                            format!("{:.2}", 1e3 * mean / M4_HZ),
-                            format!("{}/{}", row.result.successes, row.result.episodes),
-                        )
-                    }
-                    None => ("-".into(), "-".into(), "-".into()),
-                };
+            let (instructions, ms, success) = match self.in_the_loop(e) {
+                Some((row, p)) => {
+                    let mean = p["mean_instructions"].as_f64().unwrap_or(f64::NAN);
+                    let max = p["max_instructions"].as_f64().unwrap_or(f64::NAN);
+                    (
+                        format!("{mean:.0} / {max:.0}"),
+                        format!("{:.2}", 1e3 * mean / M4_HZ),
+                        format!("{}/{}", row.result.successes, row.result.episodes),
+                    )
+                }
+                None => ("-".into(), "-".into(), "-".into()),
+            };
             let _ = writeln!(
                 md,
                 "| {} | {} | {} | {} | {} | {agreement} | {instructions} | {ms} | {success} |",
@@ -290,6 +352,19 @@ fn task_name(report: &EvalReport) -> String {
         .unwrap_or_else(|| "reach".into())
 }
 
+/// `value` rounded to an integer with thousands separated by commas.
+fn thousands(value: f64) -> String {
+    let digits = format!("{:.0}", value.max(0.0));
+    let mut out = String::new();
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}
+
 fn read_json(path: &Path) -> anyhow::Result<Value> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
@@ -299,4 +374,17 @@ fn read_json(path: &Path) -> anyhow::Result<Value> {
 /// `text` as inline code in a markdown table cell (a bare `|` would end the cell).
 fn md_code(text: &str) -> String {
     format!("`{}`", text.replace('|', "\\|"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::thousands;
+
+    #[test]
+    fn thousands_are_separated_by_commas() {
+        assert_eq!(thousands(0.0), "0");
+        assert_eq!(thousands(999.4), "999");
+        assert_eq!(thousands(1_000.0), "1,000");
+        assert_eq!(thousands(3_264_117.0), "3,264,117");
+    }
 }
