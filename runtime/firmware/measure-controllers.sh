@@ -16,7 +16,7 @@ mkdir -p "$out"
 costs() { (cd ../.. && cargo run -q --release -p microvalue-tests --example controller_costs -- "$@"); }
 costs blobs "runtime/firmware/$out" > "$out/manifest.txt"
 
-printf "%-11s %6s %8s %8s %8s %-9s %6s %10s %10s\n" blob "blob B" "scratch" ".text" ".rodata" task steps "mean" "max"
+printf "%-13s %6s %8s %8s %8s %-9s %6s %10s %10s\n" blob "blob B" "scratch" ".text" ".rodata" task steps "mean" "max"
 while read -r name blob_bytes scratch tasks; do
   MICROVALUE_BLOB="$out/$name.mvb" cargo build --release --bin serial --target-dir "$build" --quiet
   elf="$out/$name.elf"
@@ -25,6 +25,6 @@ while read -r name blob_bytes scratch tasks; do
   rodata=$(size -A "$elf" | awk '$1 == ".rodata" { print $2 }')
   for task in $tasks; do
     read -r steps mean max < <(costs steps "runtime/firmware/$elf" "runtime/firmware/$out/$name.mvb" "$task" "$episodes")
-    printf "%-11s %6d %8d %8d %8d %-9s %6d %10d %10d\n" "$name" "$blob_bytes" "$scratch" "$text" "$rodata" "$task" "$steps" "$mean" "$max"
+    printf "%-13s %6d %8d %8d %8d %-9s %6d %10d %10d\n" "$name" "$blob_bytes" "$scratch" "$text" "$rodata" "$task" "$steps" "$mean" "$max"
   done
 done < "$out/manifest.txt"

@@ -5,8 +5,9 @@
 //!
 //! * `blobs DIR`: writes `DIR/<name>.mvb` and prints one line per blob,
 //!   `<name> <blob bytes> <scratch bytes> <task>...`: the WVF (regions4
-//!   heads, 12 -> 64 -> 64 -> 6 x 27, 8 goals, BCQ behaviour 6 -> 32 -> 27)
-//!   in f32, w8 and w8a8, and the DVF device shape (hidden 24, one block,
+//!   heads, 12 -> 64 -> 64 -> 6 x 27, BCQ behaviour 6 -> 32 -> 27) with the
+//!   trainer's default 4 goals (one per region) and with 8, in f32, w8 and
+//!   w8a8, and the DVF device shape (hidden 24, one block,
 //!   N = K = 2) in f32 and w8, with the tasks to measure;
 //! * `steps ELF BLOB TASK EPISODES`: plays regions4 episodes (layout seed
 //!   0) on the firmware in qemu and prints `steps mean max` of the
@@ -37,7 +38,10 @@ fn main() -> Result<()> {
 
 fn blobs(dir: &str) -> Result<()> {
     std::fs::create_dir_all(dir)?;
-    let wvf = WvfTwin::regions(7, &[64, 64], Some(0.3));
+    let wvf8 = WvfTwin::regions(7, &[64, 64], Some(0.3));
+    // The first four goals of the twin are the region centres: the trainer's default goal set.
+    let mut wvf4 = wvf8.clone();
+    wvf4.goals.truncate(4);
     let acting = DvfActing {
         steps: DEVICE.sampling_steps,
         samples: DEVICE.samples as u8,
@@ -45,9 +49,11 @@ fn blobs(dir: &str) -> Result<()> {
     };
     let dvf = random_dvf(7, DEVICE.shape, 16);
     let mut written: Vec<(String, Vec<u8>, &str)> = Vec::new();
-    for mode in Mode::ALL {
-        let name = format!("wvf64-{}", mode.name());
-        written.push((name, wvf.blob(mode), "(A|B)&!C"));
+    for (goals, wvf) in [(4, &wvf4), (8, &wvf8)] {
+        for mode in Mode::ALL {
+            let name = format!("wvf64g{goals}-{}", mode.name());
+            written.push((name, wvf.blob(mode), "(A|B)&!C"));
+        }
     }
     for mode in [Mode::F32, Mode::W8] {
         let name = format!("dvf24-{}", mode.name());
