@@ -382,11 +382,12 @@ fn plot(cells: &[Cell], args: &SweepArgs, path: &Path) -> anyhow::Result<()> {
     {
         let root = BitMapBackend::new(&tmp, (860, 540)).into_drawing_area();
         root.fill(&WHITE)?;
-        let title = format!(
-            "reach: success against dataset size ({} seeds, mean +- std)",
-            args.seeds
+        draw_text(&root, (16, 8), "success against dataset size", 2, &BLACK)?;
+        let subtitle = format!(
+            "training seeds: {}, mean +- std; {} steps per run, {} evaluation episodes",
+            args.seeds, args.steps, args.eval_episodes
         );
-        draw_text(&root, (16, 12), &title, 2, &BLACK)?;
+        draw_text(&root, (16, 28), &subtitle, 1, &BLACK)?;
         let xs: Vec<f64> = args
             .sizes
             .iter()
