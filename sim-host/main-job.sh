@@ -3,7 +3,7 @@
 # Panda simulation, trains the World Value Functions (offline DQN, discrete BCQ) and the
 # Diffusion Value Function, evaluates every controller on reach and the regions4 tasks on
 # seeds never used for collection or training, and writes OUT_DIR/report.md, report.json and
-# success.png. A killed run resumes where it stopped when started again with the same OUT_DIR.
+# success.png and costs.png. A killed run resumes where it stopped when started again with the same OUT_DIR.
 #   bash sim-host/main-job.sh [OUT_DIR] [--quick]      (default OUT_DIR: out)
 set -euo pipefail
 cd "$(dirname "$0")/.."

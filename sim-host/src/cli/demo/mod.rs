@@ -42,8 +42,8 @@ pub struct Plan {
     pub eval_episodes: u64,
     /// Evaluation episodes of each blob with the firmware in the loop (first task only).
     pub pil_episodes: u64,
-    /// Modes whose blobs run in the loop (each blob is built into its own firmware, about a
-    /// minute each).
+    /// Modes whose blobs run in the loop (each blob is built into its own firmware, 20 to 30 s
+    /// each on the 2-core machine).
     pub pil_modes: Vec<String>,
     /// Scenarios whose blobs run in the loop.
     pub pil_scenarios: Vec<String>,
@@ -80,7 +80,7 @@ impl Plan {
                 dvf_steps: 4_000,
                 eval_episodes: 500,
                 pil_episodes: 30,
-                pil_modes: vec!["w8a8".into()],
+                pil_modes: MODES.map(String::from).to_vec(),
                 pil_scenarios: vec!["reach".into(), "regions4".into()],
                 sweep_sizes: vec![1_000, 3_000, 10_000, 30_000],
                 sweep_steps: 4_000,
