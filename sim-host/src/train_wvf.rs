@@ -11,8 +11,7 @@ use microvalue_trainer::training::RunSpec;
 use microvalue_trainer::wvf::{self, Algo, ModelInfo, WvfConfig};
 
 use crate::controller::TaskSpec;
-use crate::env::{EnvConfig, ReachEnv};
-use crate::evaluate::evaluate;
+use crate::env::EnvConfig;
 use crate::scenario::Scenario;
 use crate::wvf_controller::WvfController;
 
@@ -211,24 +210,11 @@ pub fn evaluate_checkpoint(
             })
             .collect::<anyhow::Result<_>>()?,
     };
-    // The evaluator of `microvalue eval`: the same episodes for the same seed, in parallel.
     let mut controller = WvfController::load(dir)?;
     let config = EnvConfig::default();
     let mut out = Vec::new();
     for (name, spec) in specs {
-        let mut probe_env = ReachEnv::new(config.clone(), scenario.clone());
-        if let TaskSpec::Regions { task, .. } = &spec {
-            probe_env.set_task(Some(TaskExpr::clone(task)));
-        }
-        controller.check(&spec, &probe_env.reset(seed))?;
-        let outcomes = evaluate(
-            &config,
-            &scenario,
-            &spec,
-            || controller.clone(),
-            episodes,
-            seed,
-        );
+        let outcomes = controller.evaluate(&config, &scenario, &spec, episodes, seed)?;
         out.push((name, outcomes.iter().filter(|o| o.success).count() as u64));
     }
     Ok(out)

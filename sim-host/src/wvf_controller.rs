@@ -1,10 +1,13 @@
 //! A trained World Value Function checkpoint as a [`Controller`].
 use std::path::Path;
 
+use microvalue_runtime::task::TaskExpr;
 use microvalue_trainer::wvf::WvfPolicy;
 
 use crate::controller::{Controller, TaskSpec};
-use crate::env::{Action, Observation};
+use crate::env::{Action, EnvConfig, Observation, ReachEnv};
+use crate::evaluate::{evaluate, EpisodeOutcome};
+use crate::scenario::Scenario;
 
 /// Acts with a WVF checkpoint: `argmax_a max_{g in G} Q(s, g, a)` for the episode's goal
 /// (reach) or for the composition of the base WVFs that the task expression names (regions).
@@ -30,6 +33,31 @@ impl WvfController {
         probe: &Observation,
     ) -> microvalue_trainer::Result<()> {
         self.choose(probe, task).map(|_| ())
+    }
+
+    /// Checks the model against `task` on the first observation of evaluation `seed`, then
+    /// runs `episodes` episodes with the evaluator of `microvalue eval`.
+    pub fn evaluate(
+        &mut self,
+        config: &EnvConfig,
+        scenario: &Scenario,
+        task: &TaskSpec,
+        episodes: u64,
+        seed: u64,
+    ) -> microvalue_trainer::Result<Vec<EpisodeOutcome>> {
+        let mut probe_env = ReachEnv::new(config.clone(), scenario.clone());
+        if let TaskSpec::Regions { task, .. } = task {
+            probe_env.set_task(Some(TaskExpr::clone(task)));
+        }
+        self.check(task, &probe_env.reset(seed))?;
+        Ok(evaluate(
+            config,
+            scenario,
+            task,
+            || self.clone(),
+            episodes,
+            seed,
+        ))
     }
 
     fn choose(&mut self, obs: &Observation, task: &TaskSpec) -> microvalue_trainer::Result<Action> {

@@ -5,7 +5,7 @@ use anyhow::{bail, Context};
 use clap::Args;
 use microvalue_runtime::task::TaskExpr;
 use microvalue_sim::controller::{ControllerKind, TaskSpec};
-use microvalue_sim::env::{EnvConfig, ReachEnv};
+use microvalue_sim::env::EnvConfig;
 use microvalue_sim::evaluate::{evaluate, EvalReport};
 use microvalue_sim::model_controller::evaluate_blob;
 use microvalue_sim::pil::controller::{evaluate_in_turn, PilController};
@@ -124,19 +124,9 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         (None, Some(dir)) => {
             let mut wvf = WvfController::load(dir)
                 .with_context(|| format!("cannot load WVF checkpoint {}", dir.display()))?;
-            let mut probe_env = ReachEnv::new(config.clone(), scenario.clone());
-            probe_env.set_task(args.task.clone());
-            let probe = probe_env.reset(args.seed);
-            wvf.check(&task, &probe)
+            let outcomes = wvf
+                .evaluate(&config, &scenario, &task, args.episodes, args.seed)
                 .with_context(|| format!("checkpoint {} cannot act on this task", dir.display()))?;
-            let outcomes = evaluate(
-                &config,
-                &scenario,
-                &task,
-                || wvf.clone(),
-                args.episodes,
-                args.seed,
-            );
             (format!("wvf:{}", dir.display()), outcomes)
         }
         (None, None) => {
