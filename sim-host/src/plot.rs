@@ -53,7 +53,9 @@ const GLYPH: i32 = 8;
 const ROW: i32 = 18;
 const LABEL_WIDTH: i32 = 34 * GLYPH;
 const BAR_WIDTH: i32 = 420;
-const TEXT_WIDTH: i32 = 22 * GLYPH;
+/// Characters of a bar's text that fit right of the bar.
+const TEXT_CHARS: usize = 22;
+const TEXT_WIDTH: i32 = TEXT_CHARS as i32 * GLYPH;
 const MARGIN: i32 = 12;
 
 /// Draws `text` with its top-left corner at `(x, y)`, `scale` pixels per font pixel.
@@ -81,12 +83,6 @@ pub fn draw_text<DB: DrawingBackend>(
         }
     }
     Ok(())
-}
-
-/// Horizontal bar charts of success rates with 95% intervals, one panel per group, stacked,
-/// with the x axis at 0, 50 and 100%.
-pub fn success_bars(path: &Path, title: &str, panels: &[Panel]) -> anyhow::Result<()> {
-    bar_chart(path, title, panels, Axis::Fraction)
 }
 
 /// Horizontal bar charts, one panel per group, stacked, each bar with its label on the left and
@@ -129,7 +125,7 @@ pub fn bar_chart(path: &Path, title: &str, panels: &[Panel], axis: Axis) -> anyh
                     ))?;
                 }
             }
-            let text: String = bar.text.chars().take(22).collect();
+            let text: String = bar.text.chars().take(TEXT_CHARS).collect();
             draw_text(&root, (x0 + BAR_WIDTH + 8, y + 3), &text, 1, &BLACK)?;
             y += ROW;
         }
@@ -163,7 +159,7 @@ mod tests {
             title: "reach".into(),
             bars: vec![bar("oracle", 1.0), bar("random", 0.1)],
         }];
-        success_bars(&path, "success", &panels).unwrap();
+        bar_chart(&path, "success", &panels, Axis::Fraction).unwrap();
         let bytes = std::fs::read(&path).unwrap();
         assert_eq!(&bytes[1..4], b"PNG");
         // The IHDR chunk holds width and height big-endian at bytes 16..24.

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use anyhow::Context;
 use microvalue_sim::evaluate::EvalReport;
-use microvalue_sim::plot::{bar_chart, success_bars, Axis, Bar, Panel};
+use microvalue_sim::plot::{bar_chart, Axis, Bar, Panel};
 use serde::Serialize;
 
 use serde_json::Value;
@@ -111,7 +111,12 @@ impl Report {
         let json = serde_json::to_string_pretty(self)?;
         write_atomically(&dir.join("report.json"), json.as_bytes())?;
         let png = dir.join("success.png");
-        success_bars(&png, "success rate, 95% interval", &self.panels())?;
+        bar_chart(
+            &png,
+            "success rate, 95% interval",
+            &self.panels(),
+            Axis::Fraction,
+        )?;
         let costs = dir.join("costs.png");
         bar_chart(
             &costs,
