@@ -315,6 +315,8 @@ pub struct DvfSpec {
     pub reward: Option<String>,
     /// Samples per action (N).
     pub samples: u8,
+    /// Behaviour goals per task: the task's regions nearest the tool (at least 1).
+    pub behaviour_goals: u8,
     /// Past states in the condition (L).
     pub context: u8,
     /// World position of the unit cube's corner (-1, -1, -1).
@@ -367,6 +369,7 @@ impl ControllerSpec {
                 uses_goal: dvf.uses_goal,
                 reward: dvf.reward.as_deref().unwrap_or(""),
                 samples: dvf.samples,
+                behaviour_goals: dvf.behaviour_goals,
                 context: dvf.context,
                 position_low: dvf.position_low,
                 position_high: dvf.position_high,

@@ -37,6 +37,8 @@ pub struct ExportOptions {
     pub goals: usize,
     /// DVF: samples per action (N).
     pub samples: u8,
+    /// DVF: behaviour goals per task (the task's regions nearest the tool).
+    pub behaviour_goals: u8,
     /// DVF: fixed sampler steps (K).
     pub sampler_steps: usize,
     /// DVF: weight of the exploration bonus.
@@ -55,6 +57,7 @@ impl Default for ExportOptions {
             mode: Mode::F32,
             goals: crate::goals::DEFAULT_GOALS,
             samples: 8,
+            behaviour_goals: 1,
             sampler_steps: 4,
             explore: 0.0,
             probes: 2000,
@@ -111,6 +114,8 @@ pub enum ControllerPlan {
         uses_goal: bool,
         /// Samples per action.
         samples: u8,
+        /// Behaviour goals per task.
+        behaviour_goals: u8,
         /// World position of the unit cube's corner (-1, -1, -1).
         position_low: [f32; GOAL_DIM],
         /// World position of the corner (1, 1, 1).
@@ -269,6 +274,11 @@ fn dvf_plan(
             "--samples must be at least 1".into(),
         ));
     }
+    if options.behaviour_goals == 0 {
+        return Err(ExportError::BadOption(
+            "--behaviour-goals must be at least 1".into(),
+        ));
+    }
     Ok(Plan {
         calibration: dvf_cases(model, &graphs, &schedule, &probes.calibration, 1),
         held_out: dvf_cases(model, &graphs, &schedule, &probes.held_out, 2),
@@ -282,6 +292,7 @@ fn dvf_plan(
             prediction: model.prediction,
             uses_goal: model.uses_goal,
             samples: options.samples,
+            behaviour_goals: options.behaviour_goals,
             position_low: model.normaliser.low,
             position_high: model.normaliser.high,
             explore: options.explore,
@@ -353,6 +364,7 @@ impl Plan {
                 prediction,
                 uses_goal,
                 samples,
+                behaviour_goals,
                 position_low,
                 position_high,
                 explore,
@@ -364,6 +376,7 @@ impl Plan {
                 uses_goal: *uses_goal,
                 reward: None,
                 samples: *samples,
+                behaviour_goals: *behaviour_goals,
                 context: CONTEXT_STATES as u8,
                 position_low: *position_low,
                 position_high: *position_high,

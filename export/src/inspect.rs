@@ -60,6 +60,8 @@ pub enum ControllerSummary {
         uses_goal: bool,
         /// Samples per action N.
         samples: u8,
+        /// Behaviour goals per task: its regions nearest the tool.
+        behaviour_goals: u8,
         /// Past states in the condition L.
         context: u8,
         /// World corner of the unit cube's (-1, -1, -1).
@@ -103,6 +105,7 @@ impl ControllerSummary {
                 },
                 uses_goal: dvf.uses_goal,
                 samples: dvf.samples,
+                behaviour_goals: dvf.behaviour_goals,
                 context: dvf.context,
                 position_low: dvf.position_low,
                 position_high: dvf.position_high,
@@ -134,13 +137,14 @@ impl fmt::Display for ControllerSummary {
                 prediction,
                 uses_goal,
                 samples,
+                behaviour_goals,
                 context,
                 position_low,
                 position_high,
                 explore,
             } => write!(
                 f,
-                "controller: dvf, networks {networks:?}, reward {}, predicts the {prediction}, behaviour goal {}, N = {samples} samples, context L = {context}, workspace {position_low:?} to {position_high:?}, explore {explore}",
+                "controller: dvf, networks {networks:?}, reward {}, predicts the {prediction}, behaviour goal {}, N = {samples} samples, {behaviour_goals} behaviour goal(s) per task, context L = {context}, workspace {position_low:?} to {position_high:?}, explore {explore}",
                 reward.as_deref().unwrap_or("analytic only"),
                 if *uses_goal { "given" } else { "hidden" },
             ),

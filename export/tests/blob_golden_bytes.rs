@@ -48,9 +48,9 @@ fn hex(bytes: &[u8]) -> String {
 
 /// The bytes, annotated field by field as FORMAT.md describes them.
 const TINY_BLOB: &[&str] = &[
-    // header: magic, version 3, flags 0, payload length 134, CRC-32
+    // header: magic, version 4, flags 0, payload length 134, CRC-32
     "4d56424c",
-    "0300",
+    "0400",
     "0000",
     "86000000",
     "5b02531c",
@@ -156,6 +156,7 @@ fn controller_bytes_are_pinned() {
         uses_goal: true,
         reward: None,
         samples: 8,
+        behaviour_goals: 2,
         context: 4,
         position_low: [-1.0, 0.0, 0.5],
         position_high: [1.0, 2.0, 0.5],
@@ -170,6 +171,7 @@ fn controller_bytes_are_pinned() {
         "01",                       // uses_goal
         "00",                       // reward ""
         "08",                       // samples 8
+        "02",                       // behaviour_goals 2
         "04",                       // context 4
         "000080bf000000000000003f", // position_low (-1, 0, 0.5)
         "0000803f000000400000003f", // position_high (1, 2, 0.5)

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 /// The first four bytes of every model blob.
 pub const MAGIC: [u8; 4] = *b"MVBL";
 /// The format version this runtime reads and `microvalue-export` writes.
-pub const FORMAT_VERSION: u16 = 3;
+pub const FORMAT_VERSION: u16 = 4;
 /// Bytes before the payload: magic, version, flags, payload length, CRC-32.
 pub const HEADER_LEN: usize = 16;
 
@@ -361,6 +361,9 @@ pub struct DvfDesc<'a> {
     pub reward: &'a str,
     /// Samples per action, N, in 1..=[`MAX_SAMPLES`].
     pub samples: u8,
+    /// Acting on a task with `uses_goal`: how many of the task's regions, the
+    /// nearest to the tool, are behaviour goals (at least 1).
+    pub behaviour_goals: u8,
     /// Past states in the condition, L, at most [`MAX_CONTEXT`].
     pub context: u8,
     /// World position (metres) of the unit cube's corner (-1, -1, -1).

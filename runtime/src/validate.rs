@@ -450,6 +450,7 @@ fn dvf_desc(payload: &Payload<'_>, dvf: &DvfDesc<'_>) -> Check {
     ensure(steps > 0, Invalid::Empty)?;
     let samples = usize::from(dvf.samples);
     ensure((1..=MAX_SAMPLES).contains(&samples), Invalid::OutOfRange)?;
+    ensure(dvf.behaviour_goals > 0, Invalid::OutOfRange)?;
     let context = usize::from(dvf.context);
     ensure(context <= MAX_CONTEXT, Invalid::OutOfRange)?;
     let names = [dvf.condition, dvf.timestep, dvf.denoiser, dvf.reward];

@@ -42,6 +42,7 @@ fn dvf(c: &mut Criterion) {
     let acting = DvfActing {
         steps: 4,
         samples: 8,
+        behaviour_goals: 1,
         explore: 0.0,
     };
     let task = TaskExpr::parse("A | B").unwrap();

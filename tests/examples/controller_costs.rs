@@ -7,8 +7,10 @@
 //!   `<name> <blob bytes> <scratch bytes> <task>...`: the WVF (regions4
 //!   heads, 12 -> 64 -> 64 -> 6 x 27, BCQ behaviour 6 -> 32 -> 27) with the
 //!   trainer's default 4 goals (one per region) and with 8, in f32, w8 and
-//!   w8a8, and the DVF device shape (hidden 24, one block,
-//!   N = K = 2) in f32 and w8, with the tasks to measure;
+//!   w8a8, the DVF device configuration (hidden 24, one block, N = K = 2,
+//!   one behaviour goal) in f32, w8 and w8a8, and, in f32, the trade-off
+//!   around it (three behaviour goals; N, K in {1, 2, 4}; widths 16 and
+//!   32), with the tasks to measure;
 //! * `steps ELF BLOB TASK EPISODES`: plays regions4 episodes (layout seed
 //!   0) on the firmware in qemu and prints `steps mean max` of the
 //!   instructions each step took.
@@ -21,6 +23,7 @@ use microvalue_sim::pil::firmware::start_qemu;
 use microvalue_sim::pil::link::{Link, LinkSettings};
 use microvalue_sim::scenario::Scenario;
 use microvalue_tests::controller_blobs::{dvf_blob, random_dvf, DvfActing, Mode, WvfTwin};
+use microvalue_trainer::dvf::denoiser::DenoiserShape;
 use microvalue_trainer::dvf::device::DEVICE;
 
 type Result<T> = std::result::Result<T, Box<dyn std::error::Error>>;
@@ -42,12 +45,12 @@ fn blobs(dir: &str) -> Result<()> {
     // The first four goals of the twin are the region centres: the trainer's default goal set.
     let mut wvf4 = wvf8.clone();
     wvf4.goals.truncate(4);
-    let acting = DvfActing {
+    let device = DvfActing {
         steps: DEVICE.sampling_steps,
         samples: DEVICE.samples as u8,
+        behaviour_goals: DEVICE.behaviour_goals as u8,
         explore: 0.0,
     };
-    let dvf = random_dvf(7, DEVICE.shape, 16);
     let mut written: Vec<(String, Vec<u8>, &str)> = Vec::new();
     for (goals, wvf) in [(4, &wvf4), (8, &wvf8)] {
         for mode in Mode::ALL {
@@ -55,9 +58,39 @@ fn blobs(dir: &str) -> Result<()> {
             written.push((name, wvf.blob(mode), "(A|B)&!C"));
         }
     }
-    for mode in [Mode::F32, Mode::W8] {
+    let dvf24 = random_dvf(7, DEVICE.shape, 16);
+    for mode in Mode::ALL {
         let name = format!("dvf24-{}", mode.name());
-        written.push((name, dvf_blob(&dvf, acting, mode), "A !A"));
+        written.push((name, dvf_blob(&dvf24, device, mode), "A !A"));
+    }
+    // The trade-off around the device configuration, in f32: every behaviour goal of a
+    // three-region task, other sample and step counts, other widths.
+    let all_goals = DvfActing {
+        behaviour_goals: 3,
+        ..device
+    };
+    written.push((
+        "dvf24g3-f32".into(),
+        dvf_blob(&dvf24, all_goals, Mode::F32),
+        "!A",
+    ));
+    for (samples, steps) in [(1, 2), (2, 1), (4, 2), (2, 4)] {
+        let acting = DvfActing {
+            samples,
+            steps,
+            ..device
+        };
+        let name = format!("dvf24n{samples}k{steps}-f32");
+        written.push((name, dvf_blob(&dvf24, acting, Mode::F32), "!A"));
+    }
+    for hidden in [16, 32] {
+        let shape = DenoiserShape {
+            hidden,
+            ..DEVICE.shape
+        };
+        let name = format!("dvf{hidden}-f32");
+        let blob = dvf_blob(&random_dvf(7, shape, 16), device, Mode::F32);
+        written.push((name, blob, "!A"));
     }
     for (name, blob, tasks) in written {
         let model = Model::from_bytes(&blob)?;

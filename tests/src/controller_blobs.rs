@@ -443,6 +443,8 @@ pub struct DvfActing {
     pub steps: usize,
     /// Samples per action N.
     pub samples: u8,
+    /// Behaviour goals per task (its regions nearest the tool).
+    pub behaviour_goals: u8,
     /// Exploration bonus weight.
     pub explore: f32,
 }
@@ -638,6 +640,7 @@ pub fn dvf_blob(model: &DvfModel, acting: DvfActing, mode: Mode) -> Vec<u8> {
         uses_goal: model.uses_goal,
         reward: Some("reward".to_owned()),
         samples: acting.samples,
+        behaviour_goals: acting.behaviour_goals,
         context: CONTEXT_STATES as u8,
         position_low: n.low,
         position_high: n.high,

@@ -69,7 +69,7 @@ fn header_errors_are_reported() {
         Model::from_bytes(&bad_magic),
         Err(Error::BadMagic { found }) if &found == b"XVBL"
     ));
-    for old_or_new in [2, 4] {
+    for old_or_new in [3, 5] {
         let mut version = blob.clone();
         version[4] = old_or_new;
         assert_eq!(
@@ -290,6 +290,7 @@ fn dvf_spec() -> DvfSpec {
         uses_goal: true,
         reward: Some("reward".to_owned()),
         samples: 4,
+        behaviour_goals: 1,
         context: 1,
         position_low: [-0.5, -0.5, 0.0],
         position_high: [0.5, 0.5, 0.5],
@@ -442,6 +443,16 @@ fn inconsistent_dvf_controllers_are_reported() {
             dvf_builder(
                 DvfSpec {
                     samples: 33,
+                    ..dvf_spec()
+                },
+                13,
+            ),
+            Invalid::OutOfRange,
+        ),
+        (
+            dvf_builder(
+                DvfSpec {
+                    behaviour_goals: 0,
                     ..dvf_spec()
                 },
                 13,

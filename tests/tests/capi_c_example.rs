@@ -196,6 +196,7 @@ fn c_example_given_the_history_acts_as_a_dvf_controller_kept_across_steps() {
     let acting = DvfActing {
         steps: DEVICE.sampling_steps,
         samples: DEVICE.samples as u8,
+        behaviour_goals: DEVICE.behaviour_goals as u8,
         explore: 0.0,
     };
     let blob = dvf_blob(&random_dvf(5, DEVICE.shape, 16), acting, Mode::F32);

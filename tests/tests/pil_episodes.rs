@@ -134,6 +134,7 @@ fn a_device_shaped_dvf_keeps_and_resets_its_history_on_the_firmware() {
     let acting = DvfActing {
         steps: DEVICE.sampling_steps,
         samples: DEVICE.samples as u8,
+        behaviour_goals: DEVICE.behaviour_goals as u8,
         explore: 0.0,
     };
     let blob = dvf_blob(&random_dvf(3, DEVICE.shape, 16), acting, Mode::F32);

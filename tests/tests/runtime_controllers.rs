@@ -36,7 +36,7 @@ use microvalue_trainer::dataset::{Region as TrainerRegion, OBS_DIM};
 use microvalue_trainer::dvf::data::CONTEXT_STATES;
 use microvalue_trainer::dvf::denoiser::{timestep_embedding, DenoiserShape};
 use microvalue_trainer::dvf::model::DvfModel;
-use microvalue_trainer::dvf::reward::{task_regions, Reward};
+use microvalue_trainer::dvf::reward::{behaviour_goals as nearest_behaviour_goals, Reward};
 use microvalue_trainer::dvf::sampler::{ddim_step, Prediction, Sampler};
 use microvalue_trainer::dvf::schedule::DdimSchedule;
 use microvalue_trainer::wvf::compose::HeadValues;
@@ -361,6 +361,7 @@ fn acting(steps: usize, samples: u8, explore: f32) -> DvfActing {
     DvfActing {
         steps,
         samples,
+        behaviour_goals: 1,
         explore,
     }
 }
@@ -570,18 +571,19 @@ fn trainer_q_values(
 }
 
 /// The behaviour goals the trainer's DVF controller values an objective under: the
-/// goal; a task's region centres; nothing (hidden) for a goal-free model.
+/// goal; the `count` region centres of a task nearest `here`; nothing (hidden) for a
+/// goal-free model.
 fn behaviour_goals(
     model: &DvfModel,
     objective: &Objective<'_>,
-    regions: &[TrainerRegion],
+    (regions, here, count): (&[TrainerRegion], [f32; 3], usize),
 ) -> Vec<Option<[f32; 3]>> {
     match objective {
         _ if !model.uses_goal => vec![None],
         Objective::Goal(goal) => vec![Some(*goal)],
-        Objective::Task(task) => task_regions(task, regions)
-            .iter()
-            .map(|r| Some(r.centre))
+        Objective::Task(task) => nearest_behaviour_goals(task, regions, here, count)
+            .into_iter()
+            .map(Some)
             .collect(),
     }
 }
@@ -622,12 +624,21 @@ fn dvf_q_values_and_actions_match_the_trainers_for_every_reward() {
     let mut decided = 0;
     for (kind, model) in dvf_kinds(40, 16) {
         let ddim = ddim_of(&model, steps);
-        for explore in [0.0, 0.5] {
-            let blob = dvf_blob(&model, acting(steps, samples, explore));
+        // Two behaviour goals with the exploration bonus, the nearest one without.
+        for (explore, goal_count) in [(0.0, 1u8), (0.5, 2)] {
+            let blob = dvf_blob(
+                &model,
+                DvfActing {
+                    behaviour_goals: goal_count,
+                    ..acting(steps, samples, explore)
+                },
+            );
             let loaded = Model::from_bytes(&blob).unwrap();
             let mut scratch = vec![0u8; DvfController::required_scratch(&loaded).unwrap()];
             for (i, (reward_kind, objective, reward)) in cases.iter().enumerate() {
-                let what = format!("{kind}: {reward_kind:?} {objective:?} explore {explore}");
+                let what = format!(
+                    "{kind}: {reward_kind:?} {objective:?} explore {explore}, {goal_count} goal(s)"
+                );
                 let mut controller =
                     DvfController::new(&loaded, &mut scratch, *reward_kind).unwrap();
                 let (states, flat) = history(50 + i as u64);
@@ -636,7 +647,13 @@ fn dvf_q_values_and_actions_match_the_trainers_for_every_reward() {
                 controller
                     .q_values(&flat, *objective, seed, &mut values)
                     .unwrap();
-                let goals = behaviour_goals(&model, objective, &regions);
+                let here = [
+                    states[CONTEXT_STATES][0],
+                    states[CONTEXT_STATES][1],
+                    states[CONTEXT_STATES][2],
+                ];
+                let goals =
+                    behaviour_goals(&model, objective, (&regions, here, usize::from(goal_count)));
                 let want = trainer_q_values(
                     &model,
                     &ddim,

@@ -26,6 +26,7 @@ fn small_dvf_blob() -> Vec<u8> {
     let acting = DvfActing {
         steps: 2,
         samples: 2,
+        behaviour_goals: 2,
         explore: 0.1,
     };
     dvf_blob(&random_dvf(2, shape, 4), acting, Mode::F32)

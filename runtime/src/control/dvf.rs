@@ -4,9 +4,10 @@
 //!
 //! The condition carries the goal of the behaviour whose occupancy is sampled
 //! (as the trainer's controller acts): for a goal objective that goal; for a
-//! task, every region of the task's set in turn (its centre), keeping the best
-//! Q per action (generalised policy improvement over those behaviours). A
-//! model without `uses_goal` is asked once, with the goal hidden.
+//! task, the blob's `behaviour_goals` regions of the task's set nearest the
+//! tool in turn (their centres), keeping the best Q per action (generalised
+//! policy improvement over those behaviours). A model without `uses_goal` is
+//! asked once, with the goal hidden.
 
 use crate::control::noise::NoiseRng;
 use crate::control::sampler::ddim_step;
@@ -16,11 +17,11 @@ use crate::control::{
 use crate::error::{Error, Result};
 use crate::format::{
     ControllerDesc, DvfDesc, SchedulePair, MAX_ACTIONS, MAX_CONTEXT, MAX_OBSERVATION_DIM,
-    MAX_SAMPLES,
+    MAX_REGIONS, MAX_SAMPLES,
 };
 use crate::model::Model;
 use crate::network::{Executor, Network};
-use crate::task::{RegionSet, MAX_REGIONS as TASK_REGIONS};
+use crate::task::{RegionSet, TaskExpr, MAX_REGIONS as TASK_REGIONS};
 
 /// Most values of an observation history (`L + 1` observations).
 const HISTORY: usize = (MAX_CONTEXT + 1) * MAX_OBSERVATION_DIM;
@@ -236,19 +237,17 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
         let values = values.get_mut(..actions).ok_or_else(corrupt)?;
         match (objective, self.desc.uses_goal) {
             (Objective::Task(task), true) => {
-                let set = task.regions(TASK_REGIONS);
-                let mut any = false;
-                for region in self.model.regions() {
-                    if set.contains(usize::from(region.name.wrapping_sub(b'A'))) {
-                        self.set_goal(&mut raw, Some(region.centre))?;
-                        self.goal_values(&mut raw, here, valuation, seed, values)?;
-                        visit(values);
-                        any = true;
-                    }
-                }
+                let mut nearest = [(0.0f32, [0.0f32; 3]); MAX_REGIONS];
+                let count = self.nearest_task_regions(task, here, &mut nearest);
                 // A task none of whose regions the blob has gives no behaviour to value.
-                if !any {
+                if count == 0 {
                     return Err(Error::UnsupportedObjective);
+                }
+                let goals = count.min(usize::from(self.desc.behaviour_goals));
+                for &(_, centre) in nearest.iter().take(goals) {
+                    self.set_goal(&mut raw, Some(centre))?;
+                    self.goal_values(&mut raw, here, valuation, seed, values)?;
+                    visit(values);
                 }
             }
             (objective, uses_goal) => {
@@ -360,6 +359,44 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
             *future = passes.to_world(unit);
         }
         Ok(())
+    }
+
+    /// The centres of the blob's regions in `task`'s set, nearest to `here`
+    /// first (squared distance; ties keep region order), in `out`; returns
+    /// how many.
+    fn nearest_task_regions(
+        &self,
+        task: &TaskExpr,
+        here: [f32; 3],
+        out: &mut [(f32, [f32; 3]); MAX_REGIONS],
+    ) -> usize {
+        let set = task.regions(TASK_REGIONS);
+        let [h0, h1, h2] = here;
+        let members = self
+            .model
+            .regions()
+            .iter()
+            .filter(|region| set.contains(usize::from(region.name.wrapping_sub(b'A'))));
+        let mut count = 0usize;
+        for (region, slot) in members.zip(out.iter_mut()) {
+            let [c0, c1, c2] = region.centre;
+            let (d0, d1, d2) = (c0 - h0, c1 - h1, c2 - h2);
+            *slot = (d0 * d0 + d1 * d1 + d2 * d2, region.centre);
+            count += 1;
+        }
+        // Insertion sort: stable (ties keep region order), at most MAX_REGIONS
+        // entries, and the distances are finite (checked inputs and regions).
+        for i in 1..count {
+            let mut j = i;
+            while let (Some(before), Some(after)) = (out.get(j.wrapping_sub(1)), out.get(j)) {
+                if after.0 >= before.0 {
+                    break;
+                }
+                out.swap(j - 1, j);
+                j -= 1;
+            }
+        }
+        count
     }
 
     /// Writes the goal part of the raw condition: `goal` in network units and

@@ -35,6 +35,10 @@ pub struct ExportArgs {
     /// DVF: samples per action N.
     #[arg(long, default_value_t = 8)]
     samples: u8,
+    /// DVF: behaviour goals a task is valued under, the task's regions nearest the tool
+    /// (1: the nearest only, the cheapest; more adds one sampling pass per goal).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..))]
+    behaviour_goals: u8,
     /// DVF: fixed DDIM sampler steps K (1 to 8).
     #[arg(long, default_value_t = 4)]
     sampler_steps: usize,
@@ -62,6 +66,7 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
         mode: args.mode,
         goals: args.goals,
         samples: args.samples,
+        behaviour_goals: args.behaviour_goals,
         sampler_steps: args.sampler_steps,
         explore: args.explore,
         probes: args.probes,

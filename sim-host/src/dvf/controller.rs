@@ -5,13 +5,14 @@
 //! The condition carries the goal of the behaviour whose occupancy is sampled. Reach: the
 //! observation's desired goal, which the data's behaviour was heading for. A regions task has
 //! no single behaviour goal, so the controller values every action under the behaviour heading
-//! for each region of the task's set and keeps the best (generalised policy improvement over
-//! those behaviours): `Q(s, a) = max_g Q(s, a; g)`. A goal-free model (trained with
-//! `--goal-dropout 1`) is asked once, with the goal hidden.
+//! for each of the task's regions nearest the tool (`ActingConfig::behaviour_goals` of them,
+//! default 1) and keeps the best (generalised policy improvement over those behaviours):
+//! `Q(s, a) = max_g Q(s, a; g)`. A goal-free model (trained with `--goal-dropout 1`) is asked
+//! once, with the goal hidden.
 use microvalue_trainer::dataset::{ACTION_DIM, OBS_DIM};
 use microvalue_trainer::dvf::data::CONTEXT_STATES;
 use microvalue_trainer::dvf::model::{choose_action, ActingConfig, DvfModel};
-use microvalue_trainer::dvf::reward::{task_regions, Reward};
+use microvalue_trainer::dvf::reward::{behaviour_goals, Reward};
 
 use crate::controller::{Controller, TaskSpec};
 use crate::env::{Action, Observation};
@@ -91,10 +92,15 @@ impl Controller for DvfController {
         let goals: Vec<Option<[f32; 3]>> = match task {
             _ if !self.model.uses_goal => vec![None],
             TaskSpec::Reach => vec![Some(obs.desired_goal)],
-            TaskSpec::Regions { regions, task } => task_regions(task, regions)
-                .iter()
-                .map(|r| Some(r.centre))
-                .collect(),
+            TaskSpec::Regions { regions, task } => behaviour_goals(
+                task,
+                regions,
+                obs.achieved_goal,
+                self.acting.behaviour_goals,
+            )
+            .into_iter()
+            .map(Some)
+            .collect(),
         };
         let mut best: Option<(usize, f32)> = None;
         for goal in goals {

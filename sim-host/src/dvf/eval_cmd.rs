@@ -40,11 +40,15 @@ pub struct EvalArgs {
     /// Samples per action N.
     #[arg(long, default_value_t = 8)]
     pub n: usize,
+    /// Regions tasks: behaviour goals a task is valued under, its regions nearest the tool
+    /// (1: the nearest only; each more adds one sampling pass).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..))]
+    pub behaviour_goals: u8,
     /// Reward the controller values futures with.
     #[arg(long, value_enum, default_value_t = DvfReward::Dense)]
     pub reward: DvfReward,
-    /// Act with the Cortex-M4 configuration's N and K (`dvf::device::DEVICE`); overrides --n
-    /// and --k.
+    /// Act with the Cortex-M4 configuration's N, K and behaviour goals (`dvf::device::DEVICE`);
+    /// overrides --n, --k and --behaviour-goals.
     #[arg(long)]
     pub device: bool,
     /// Weight of the exploration bonus (0: off).
@@ -61,10 +65,14 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<Vec<EvalReport>> {
     let dataset =
         Dataset::read(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
     let model = load_model(&args.checkpoint)?;
-    let (samples, k) = if args.device {
-        (DEVICE.samples, DEVICE.sampling_steps)
+    let (samples, k, behaviour_goals) = if args.device {
+        (
+            DEVICE.samples,
+            DEVICE.sampling_steps,
+            DEVICE.behaviour_goals,
+        )
     } else {
-        (args.n, args.k)
+        (args.n, args.k, usize::from(args.behaviour_goals))
     };
     let sampler = model.ddim(k)?;
     let regions = dataset.meta.regions.clone();
@@ -93,6 +101,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<Vec<EvalReport>> {
             let acting = ActingConfig {
                 sampler: sampler.clone(),
                 samples,
+                behaviour_goals,
                 exploration: args.exploration,
                 seed: 0,
             };

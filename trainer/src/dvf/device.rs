@@ -1,20 +1,27 @@
 //! What one DVF control step costs on a microcontroller, and the configuration that fits a
 //! Cortex-M4 (issue 6: at most 6.7 M instructions per control step).
 //!
-//! A control step evaluates, for every goal the controller asks about (1 for reach, the task's
-//! regions for a regions task) and every entry of the action table, one condition projection
-//! and `N x K` denoiser passes, plus `K` timestep projections. The instruction estimate uses
-//! the runtime's measured cost of about [`INSTRUCTIONS_PER_MAC`] instructions per f32
-//! multiply-accumulate (runtime/firmware/measure.sh) and [`INSTRUCTIONS_PER_MISH`] per Mish (one
-//! `exp`); LayerNorm is left out (two per pass, a few percent of the total).
+//! A control step evaluates, for every behaviour goal the controller asks about (1 for reach,
+//! up to `behaviour_goals` of a regions task's regions) and every entry of the action table,
+//! one condition projection and `N x K` denoiser passes, plus `K` timestep projections. The
+//! instruction estimate is fitted to the firmware's counts in qemu
+//! (runtime/firmware/measure-controllers.sh: hidden 16, 24 and 32 at N = K = 2, and hidden 24
+//! at N = 1, 2, 4 and K = 1, 2, 4; the estimate is within 6% of each): [`INSTRUCTIONS_PER_MAC`] per
+//! multiply-accumulate, [`INSTRUCTIONS_PER_ACTIVATION`] per hidden unit of each pass's three
+//! Mish layers (the Mish with its `exp`, the two LayerNorms and the residual add around it),
+//! and [`INSTRUCTIONS_PER_PASS`] for each pass's sampler step, reward and op dispatch.
 use serde::{Deserialize, Serialize};
 
 use crate::dvf::denoiser::DenoiserShape;
 
-/// Instructions per multiply-accumulate on the Cortex-M4 (measured 5.3 to 6.6 for dense layers).
-pub const INSTRUCTIONS_PER_MAC: usize = 6;
-/// Instructions per Mish with one `exp` (estimated 40 to 80).
-pub const INSTRUCTIONS_PER_MISH: usize = 60;
+/// Instructions per f32 multiply-accumulate on the Cortex-M4 (fitted; the 128 x 128 dense
+/// benchmark alone measures 5.5).
+pub const INSTRUCTIONS_PER_MAC: usize = 5;
+/// Instructions per Mish activation and the normalisation around it (fitted).
+pub const INSTRUCTIONS_PER_ACTIVATION: usize = 128;
+/// Instructions per denoiser pass besides its layers: the DDIM step, the reward of the sample
+/// and the network's op dispatch (fitted).
+pub const INSTRUCTIONS_PER_PASS: usize = 6_500;
 /// Issue 6's budget for one DVF control step.
 pub const INSTRUCTION_BUDGET: usize = 6_700_000;
 /// Entries of the default action table.
@@ -29,6 +36,8 @@ pub struct DeviceConfig {
     pub samples: usize,
     /// Sampler steps K.
     pub sampling_steps: usize,
+    /// Behaviour goals a regions task is valued under (its regions nearest the tool).
+    pub behaviour_goals: usize,
 }
 
 impl DeviceConfig {
@@ -48,19 +57,25 @@ impl DeviceConfig {
                 .activations_per_control_step(ACTIONS, self.samples, self.sampling_steps)
     }
 
+    /// Denoiser passes of one control step that asks about `goals` goals.
+    pub fn passes(&self, goals: usize) -> usize {
+        goals * ACTIONS * self.samples * self.sampling_steps
+    }
+
     /// Estimated Cortex-M4 instructions of one control step that asks about `goals` goals.
     pub fn instructions(&self, goals: usize) -> usize {
-        INSTRUCTIONS_PER_MAC * self.macs(goals) + INSTRUCTIONS_PER_MISH * self.activations(goals)
+        INSTRUCTIONS_PER_MAC * self.macs(goals)
+            + INSTRUCTIONS_PER_ACTIVATION * self.activations(goals)
+            + INSTRUCTIONS_PER_PASS * self.passes(goals)
     }
 }
 
 /// The device configuration (`microvalue train dvf --device`, `microvalue dvf eval --device`),
-/// chosen from the measured trade-off in sim-host/docs/dvf.md: success on regions4 was flat
-/// (93.6 to 94.5% mean over the tasks) across every configuration measured; with 500 episodes
-/// per task, width 16 at N = K = 2 left `!A` at 85.0%, width 24 kept every task at 89.6% or
-/// more. Its worst regions4 task (three regions, `!A`) is estimated at 4.4 M instructions,
-/// two thirds of [`INSTRUCTION_BUDGET`], leaving room for small layers costing more per MAC
-/// than the dense benchmark.
+/// chosen from the measured trade-off in README ("DVF on the Cortex-M4"): on regions4 (500
+/// episodes per task) hidden 24 at N = K = 2 with the nearest region as the behaviour goal kept
+/// every task at 90.0% or more for 2.54 M instructions per step; N = 4 (4.8 M) gained 0.8
+/// points on the worst task, K = 1 or hidden 16 lost 9 to 14 points on `C`, and valuing a
+/// three-region task under all its regions cost 7.6 M and lost 6.6 points on `!A`.
 pub const DEVICE: DeviceConfig = DeviceConfig {
     shape: DenoiserShape {
         hidden: 24,
@@ -69,6 +84,7 @@ pub const DEVICE: DeviceConfig = DeviceConfig {
     },
     samples: 2,
     sampling_steps: 2,
+    behaviour_goals: 1,
 };
 
 #[cfg(test)]
@@ -76,15 +92,49 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_device_configuration_fits_the_budget_for_three_goals() {
-        assert!(DEVICE.instructions(3) <= INSTRUCTION_BUDGET);
-        // The default h = 48, N = 8, K = 4 is far over, even for one goal.
+    fn the_device_configuration_fits_the_budget_for_every_task() {
+        assert!(DEVICE.instructions(DEVICE.behaviour_goals) <= INSTRUCTION_BUDGET);
+        // Every region of a three-region task as a behaviour goal does not fit (measured
+        // 7.6 M); nor does the default h = 48, N = 8, K = 4, even for one goal.
+        assert!(DEVICE.instructions(3) > INSTRUCTION_BUDGET);
         let default = DeviceConfig {
             shape: DenoiserShape::default(),
             samples: 8,
             sampling_steps: 4,
+            behaviour_goals: 1,
         };
         assert!(default.instructions(1) > 4 * INSTRUCTION_BUDGET);
+    }
+
+    #[test]
+    fn the_estimate_is_within_a_tenth_of_the_firmwares_counts() {
+        // measure-controllers.sh, f32 blobs, mean instructions per step on regions4 `!A`.
+        let measured = [
+            (16, 2, 2, 1_774_868),
+            (24, 2, 2, 2_540_958),
+            (32, 2, 2, 3_429_278),
+            (24, 1, 2, 1_400_935),
+            (24, 4, 2, 4_824_486),
+            (24, 2, 4, 4_849_342),
+            (24, 2, 1, 1_389_157),
+        ];
+        for (hidden, samples, sampling_steps, count) in measured {
+            let config = DeviceConfig {
+                shape: DenoiserShape {
+                    hidden,
+                    ..DEVICE.shape
+                },
+                samples,
+                sampling_steps,
+                behaviour_goals: 1,
+            };
+            let estimate = config.instructions(1) as f64;
+            let error = (estimate - count as f64).abs() / count as f64;
+            assert!(
+                error < 0.1,
+                "h {hidden} N {samples} K {sampling_steps}: {estimate} vs {count}"
+            );
+        }
     }
 
     #[test]
@@ -97,6 +147,7 @@ mod tests {
             },
             samples: 4,
             sampling_steps: 2,
+            behaviour_goals: 1,
         };
         let pass = 3 * 16 + 2 * 16 * 16 + 16 * 3;
         let condition = crate::dvf::data::COND_DIM * 16;

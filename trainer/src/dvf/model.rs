@@ -86,6 +86,9 @@ pub struct ActingConfig {
     pub sampler: Sampler,
     /// Samples per action (N, default 8).
     pub samples: usize,
+    /// Regions tasks: how many of the task's regions, the nearest to the tool, are behaviour
+    /// goals (`reward::behaviour_goals`; default 1).
+    pub behaviour_goals: usize,
     /// Weight of the exploration bonus `||x - phi(s)||` (0: off).
     pub exploration: f32,
     /// Seed of the sampler's noise; the step number is mixed in.

@@ -54,6 +54,32 @@ pub fn task_regions(task: &TaskExpr, regions: &[Region]) -> Vec<Region> {
         .collect()
 }
 
+/// The centres of `task`'s regions nearest `position` first, at most `count` of them: the
+/// behaviour goals a DVF controller values a task under. Squared distances in the runtime's
+/// operations and order; ties keep scenario order.
+///
+/// Why the nearest and not every region: measured on regions4 (device model, N = K = 2, 500
+/// episodes; README), valuing `!A` under all three regions succeeded 92.0%, under the nearest
+/// 98.6%, at a third of the cost: the far behaviours' values are the least accurate, and the
+/// maximum over them picks their over-estimates.
+pub fn behaviour_goals(
+    task: &TaskExpr,
+    regions: &[Region],
+    position: [f32; GOAL_DIM],
+    count: usize,
+) -> Vec<[f32; GOAL_DIM]> {
+    let squared = |c: [f32; GOAL_DIM]| {
+        let [d0, d1, d2] = [0, 1, 2].map(|k| c[k] - position[k]);
+        d0 * d0 + d1 * d1 + d2 * d2
+    };
+    let mut members: Vec<(f32, [f32; GOAL_DIM])> = task_regions(task, regions)
+        .iter()
+        .map(|r| (squared(r.centre), r.centre))
+        .collect();
+    members.sort_by(|a, b| a.0.total_cmp(&b.0));
+    members.into_iter().take(count).map(|(_, c)| c).collect()
+}
+
 fn distance(a: [f32; GOAL_DIM], b: [f32; GOAL_DIM]) -> f32 {
     a.iter()
         .zip(&b)
