@@ -190,7 +190,7 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
 
     /// The action after the observations in `history` (as in
     /// [`DvfController::q_values`]): the first with the strictly largest Q
-    /// over the behaviour goals of `objective`, goal by goal in region order
+    /// over the behaviour goals of `objective`, goal by goal nearest first
     /// (the trainer's rule). The controller's own history is neither read nor
     /// changed, so a caller that keeps the history itself (the C ABI) acts as
     /// [`Controller::act`] does.
