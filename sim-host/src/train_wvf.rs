@@ -42,9 +42,12 @@ pub struct TrainWvfArgs {
     /// Transitions per step.
     #[arg(long, default_value_t = 256)]
     pub batch: usize,
-    /// Adam learning rate.
+    /// Adam learning rate at step 0.
     #[arg(long, default_value_t = 1e-3)]
     pub lr: f64,
+    /// DQN and BCQ: the learning rate of step t is lr / (1 + t / N) (0: constant).
+    #[arg(long, default_value_t = 10_000)]
+    pub lr_decay_steps: u64,
     /// Hidden widths of every network, comma separated.
     #[arg(long, default_value = "64,64", value_delimiter = ',')]
     pub hidden: Vec<usize>,
@@ -112,6 +115,7 @@ impl TrainWvfArgs {
             seed: self.seed,
             batch: self.batch,
             lr: self.lr,
+            lr_decay_steps: self.lr_decay_steps,
             hidden: self.hidden.clone(),
             bcq_tau: self.bcq_tau,
             goals_per_region: self.goals_per_region,

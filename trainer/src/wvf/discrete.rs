@@ -161,12 +161,13 @@ impl Learner for DiscreteLearner {
                 q_loss.add(self.cross_entropy.forward(logits, targets))
             }
         };
+        let lr = self.config.learning_rate(step);
         let mut grads = loss.backward();
         let q_grads = GradientsParams::from_module(&mut grads, &self.q);
-        self.q = self.q_opt.step(self.config.lr, self.q.clone(), q_grads);
+        self.q = self.q_opt.step(lr, self.q.clone(), q_grads);
         if let Some((model, opt)) = &mut self.behaviour {
             let g = GradientsParams::from_module(&mut grads, model);
-            *model = opt.step(self.config.lr, model.clone(), g);
+            *model = opt.step(lr, model.clone(), g);
         }
         if (step + 1) % self.config.target_every == 0 {
             self.target = self.q.valid();

@@ -106,8 +106,19 @@ pub struct WvfConfig {
     pub hidden: Vec<usize>,
     /// Transitions per step.
     pub batch: usize,
-    /// Adam learning rate.
+    /// Adam learning rate at step 0.
     pub lr: f64,
+    /// Offline DQN and discrete BCQ: the learning rate of step `t` is
+    /// `lr / (1 + t / lr_decay_steps)` (0: constant; checkpoints written before this field
+    /// existed trained with a constant rate).
+    ///
+    /// Measured on regions4 (discrete BCQ, 20k steps, 500 episodes per task, README): with a
+    /// constant rate training seed 0 left task `C` at 81.4% while seed 1 reached
+    /// 91.8%; the final weights of a constant rate still move by the rate's size at every step,
+    /// and which side of the value landscape they stop on is the seed's luck. Decaying to a
+    /// third by 20k steps, every seed measured kept every task at 90% or more.
+    #[serde(default)]
+    pub lr_decay_steps: u64,
     /// Discount.
     pub gamma: f32,
     /// Target networks are copied from the online ones every this many steps.
@@ -136,12 +147,22 @@ impl WvfConfig {
             hidden: vec![64, 64],
             batch: 256,
             lr: 1e-3,
+            lr_decay_steps: 10_000,
             gamma: 0.98,
             target_every: 500,
             bcq_tau: 0.3,
             goal_sampling: GoalSampling { hindsight: 0.5 },
             goals_per_region: 1,
             cbcq: CbcqConfig::default(),
+        }
+    }
+
+    /// The learning rate of step `step` (see [`WvfConfig::lr_decay_steps`]).
+    pub fn learning_rate(&self, step: u64) -> f64 {
+        if self.lr_decay_steps == 0 {
+            self.lr
+        } else {
+            self.lr / (1.0 + step as f64 / self.lr_decay_steps as f64)
         }
     }
 

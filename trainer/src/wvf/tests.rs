@@ -211,3 +211,20 @@ fn a_dataset_without_terminal_states_is_refused() {
     let err = WvfData::new(&data, 0.98).unwrap_err();
     assert!(err.to_string().contains("goal buffer is empty"), "{err}");
 }
+
+#[test]
+fn the_learning_rate_decays_harmonically_and_old_configs_keep_a_constant_one() {
+    let config = WvfConfig::new(Algo::Bcq);
+    assert_eq!(config.learning_rate(0), config.lr);
+    assert_eq!(config.learning_rate(config.lr_decay_steps), config.lr / 2.0);
+    assert_eq!(
+        config.learning_rate(2 * config.lr_decay_steps),
+        config.lr / 3.0
+    );
+    // A manifest written before the field existed trained with a constant rate.
+    let mut old = serde_json::to_value(&config).unwrap();
+    old.as_object_mut().unwrap().remove("lr_decay_steps");
+    let old: WvfConfig = serde_json::from_value(old).unwrap();
+    assert_eq!(old.lr_decay_steps, 0);
+    assert_eq!(old.learning_rate(50_000), config.lr);
+}
