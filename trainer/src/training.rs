@@ -31,6 +31,17 @@ pub trait Learner {
     fn model_info(&self) -> serde_json::Value;
 }
 
+/// The learning rate of step `step` that starts at `lr` and decays harmonically,
+/// `lr / (1 + step / decay_steps)` (`decay_steps` 0: constant). It depends on the step alone,
+/// so a resumed run follows the same schedule.
+pub fn decayed_learning_rate(lr: f64, decay_steps: u64, step: u64) -> f64 {
+    if decay_steps == 0 {
+        lr
+    } else {
+        lr / (1.0 + step as f64 / decay_steps as f64)
+    }
+}
+
 /// The random generator of step `step` of a run seeded with `seed`.
 pub fn step_rng(seed: u64, step: u64) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);

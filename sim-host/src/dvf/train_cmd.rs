@@ -45,6 +45,9 @@ pub struct TrainDvfArgs {
     /// Adam learning rate.
     #[arg(long, default_value_t = DvfConfig::default().lr)]
     pub lr: f64,
+    /// The learning rate of step t is lr / (1 + t / N) (0: constant).
+    #[arg(long, default_value_t = DvfConfig::default().lr_decay_steps)]
+    pub lr_decay_steps: u64,
     /// Discount of the occupancy.
     #[arg(long, default_value_t = DvfConfig::default().gamma)]
     pub gamma: f32,
@@ -103,6 +106,7 @@ impl TrainDvfArgs {
             steps: self.steps,
             batch: self.batch,
             lr: self.lr,
+            lr_decay_steps: self.lr_decay_steps,
             gamma: self.gamma,
             shape,
             goal_dropout: self.goal_dropout,

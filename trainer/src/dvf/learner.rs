@@ -19,7 +19,7 @@ use crate::dvf::model::DvfModel;
 use crate::dvf::sampler::Prediction;
 use crate::dvf::schedule::CosineSchedule;
 use crate::dvf::DvfError;
-use crate::training::step_rng;
+use crate::training::{decayed_learning_rate, step_rng};
 
 /// Everything that defines a DVF training run (a resumed run must have the same).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -32,6 +32,13 @@ pub struct DvfConfig {
     pub batch: usize,
     /// Adam learning rate.
     pub lr: f64,
+    /// Denoiser and reward training: the learning rate of step `t` is
+    /// `lr / (1 + t / lr_decay_steps)` (0, the default and the value of checkpoints written
+    /// before the field existed: constant). Opt-in until every DVF number is re-measured with
+    /// it: on reach (device configuration, 4,000 steps, 2,000 here) it lifted the worst of four
+    /// training seeds from 85.4% to 93.2% (session notes of issue 5).
+    #[serde(default)]
+    pub lr_decay_steps: u64,
     /// Discount of the occupancy (METHOD.md: 0.95).
     pub gamma: f32,
     /// Diffusion training steps `T` (METHOD.md: 100).
@@ -76,6 +83,7 @@ impl Default for DvfConfig {
             steps: 20_000,
             batch: 256,
             lr: 1e-3,
+            lr_decay_steps: 0,
             gamma: 0.95,
             diffusion_steps: crate::dvf::schedule::DEFAULT_TRAIN_STEPS,
             shape: DenoiserShape::default(),
@@ -239,13 +247,12 @@ impl DvfLearner {
             denoise: denoise_loss.clone().into_scalar::<f32>(),
             reward: reward_loss.clone().into_scalar::<f32>(),
         };
+        let lr = decayed_learning_rate(self.config.lr, self.config.lr_decay_steps, step);
         let mut grads = (denoise_loss + reward_loss).backward();
         let g = GradientsParams::from_module(&mut grads, &self.denoiser);
-        self.denoiser = self
-            .denoiser_opt
-            .step(self.config.lr, self.denoiser.clone(), g);
+        self.denoiser = self.denoiser_opt.step(lr, self.denoiser.clone(), g);
         let g = GradientsParams::from_module(&mut grads, &self.reward);
-        self.reward = self.reward_opt.step(self.config.lr, self.reward.clone(), g);
+        self.reward = self.reward_opt.step(lr, self.reward.clone(), g);
         losses
     }
 

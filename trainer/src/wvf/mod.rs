@@ -159,11 +159,7 @@ impl WvfConfig {
 
     /// The learning rate of step `step` (see [`WvfConfig::lr_decay_steps`]).
     pub fn learning_rate(&self, step: u64) -> f64 {
-        if self.lr_decay_steps == 0 {
-            self.lr
-        } else {
-            self.lr / (1.0 + step as f64 / self.lr_decay_steps as f64)
-        }
+        crate::training::decayed_learning_rate(self.lr, self.lr_decay_steps, step)
     }
 
     fn check(&self) -> Result<()> {
