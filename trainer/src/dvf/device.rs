@@ -71,7 +71,7 @@ impl DeviceConfig {
 }
 
 /// The device configuration (`microvalue train dvf --device`, `microvalue dvf eval --device`),
-/// chosen from the measured trade-off in README ("DVF on the Cortex-M4"): on regions4 (500
+/// chosen from the measured trade-off in README ("Instructions per control step"): on regions4 (500
 /// episodes per task) hidden 24 at N = K = 2 with the nearest region as the behaviour goal kept
 /// every task at 90.0% or more for 2.54 M instructions per step; N = 4 (4.8 M) gained 0.8
 /// points on the worst task, K = 1 or hidden 16 lost 9 to 14 points on `C`, and valuing a
