@@ -531,7 +531,7 @@ fn dvf_sampled_futures_match_the_trainers_given_the_same_noise() {
 }
 
 /// The trainer's Q of every action with the runtime's noise (`N` gaussian
-/// triples from `seed`, the same for every action and goal) and its exploration
+/// triples of a Latin hypercube from `seed`, the same for every action and goal) and its exploration
 /// bonus: the maximum over the behaviour `goals`.
 fn trainer_q_values(
     model: &DvfModel,
@@ -540,8 +540,8 @@ fn trainer_q_values(
     reward: &Reward,
     (samples, seed, explore): (usize, u64, f32),
 ) -> Vec<f32> {
-    let mut rng = NoiseRng::new(seed);
-    let noise: Vec<[f32; 3]> = (0..samples).map(|_| rng.gaussian3()).collect();
+    let mut noise = vec![[0.0f32; 3]; samples];
+    NoiseRng::new(seed).fill_latin_hypercube(&mut noise);
     let here = &states[states.len() - 1][..3];
     action_table()
         .iter()

@@ -100,7 +100,8 @@ impl<'m, 'a> DvfNetworks<'m, 'a> {
 /// The condition part of the denoiser's first layer is computed once per
 /// action and the timestep part once per sampler step, and both are reused
 /// across the N samples and K steps ([`DvfController::set_reuse`] turns that
-/// off to measure what it saves). The initial noise comes from [`NoiseRng`].
+/// off to measure what it saves). The initial noise is a Latin hypercube from
+/// [`NoiseRng`] ([`NoiseRng::fill_latin_hypercube`]).
 pub struct DvfController<'m, 'a, 's> {
     model: &'m Model<'a>,
     desc: &'m DvfDesc<'a>,
@@ -276,8 +277,7 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
         let samples = usize::from(self.desc.samples);
         let mut noise = [[0.0f32; 3]; MAX_SAMPLES];
         let noise = noise.get_mut(..samples).ok_or_else(corrupt)?;
-        let mut rng = NoiseRng::new(seed);
-        noise.iter_mut().for_each(|x| *x = rng.gaussian3());
+        NoiseRng::new(seed).fill_latin_hypercube(noise);
         let gamma = self.model.metadata().gamma;
         let (explore, reuse) = (self.explore, self.reuse);
         let mut passes = Passes::open(self.model, self.desc, self.networks, self.scratch)?;

@@ -43,6 +43,12 @@ pub struct MeasureArgs {
     /// Rollouts of the behaviour from each restored state.
     #[arg(long, default_value_t = 64)]
     pub rollouts: usize,
+    /// Samples per Q estimate (N) to measure, comma separated.
+    #[arg(long, value_delimiter = ',', default_values_t = [4, 8, 16])]
+    pub samples: Vec<usize>,
+    /// Independent sampler seed sets per Q estimate; each accuracy is their mean.
+    #[arg(long, default_value_t = 8)]
+    pub repeats: usize,
     /// Seed of the probe episodes (far from the collection seeds).
     #[arg(long, default_value_t = 7_000_000)]
     pub seed: u64,
@@ -55,9 +61,8 @@ pub struct MeasureArgs {
     pub out: PathBuf,
 }
 
-/// The K values and sample counts the issue asks for.
+/// The K values the issue asks for.
 const SAMPLING_STEPS: [usize; 4] = [1, 2, 4, 8];
-const SAMPLE_COUNTS: [usize; 3] = [4, 8, 16];
 /// Model and rollout samples per energy distance.
 const OCCUPANCY_SAMPLES: usize = 64;
 
@@ -207,6 +212,11 @@ fn probes(dataset: &Dataset, args: &MeasureArgs) -> anyhow::Result<Vec<Probe>> {
 pub fn run(args: &MeasureArgs) -> anyhow::Result<()> {
     let dataset =
         Dataset::read(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
+    anyhow::ensure!(
+        !args.samples.is_empty() && !args.samples.contains(&0),
+        "--samples needs at least one count, each at least 1"
+    );
+    anyhow::ensure!(args.repeats > 0, "--repeats must be at least 1");
     let model = load_model(&args.checkpoint)?;
     let probes = probes(&dataset, args)?;
     let mut samplers: Vec<Sampler> = SAMPLING_STEPS
@@ -219,7 +229,7 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<()> {
         &model,
         &probes,
         &samplers,
-        &SAMPLE_COUNTS,
+        (&args.samples, args.repeats),
         OCCUPANCY_SAMPLES,
         &mut rng,
     )?;
@@ -255,18 +265,25 @@ fn table(m: &Measurement, probes: usize, args: &MeasureArgs) -> String {
     }
     let _ = writeln!(
         s,
-        "\n| sampler | N | Spearman dense | rel. RMSE dense | Spearman sparse | rel. RMSE sparse |\n|---|---|---|---|---|---|"
+        "\nValue accuracy: mean over {} sampler seed sets (Spearman ± its standard deviation over them).\n",
+        args.repeats
+    );
+    let _ = writeln!(
+        s,
+        "| sampler | N | Spearman dense | rel. RMSE dense | Spearman sparse | rel. RMSE sparse |\n|---|---|---|---|---|---|"
     );
     for pair in m.accuracy.chunks(2) {
         let (dense, sparse) = (&pair[0], &pair[1]);
         let _ = writeln!(
             s,
-            "| {} | {} | {:.3} | {:.3} | {:.3} | {:.3} |",
+            "| {} | {} | {:.3} ± {:.3} | {:.3} | {:.3} ± {:.3} | {:.3} |",
             dense.sampler,
             dense.samples,
             dense.spearman,
+            dense.spearman_sd,
             dense.relative_rmse,
             sparse.spearman,
+            sparse.spearman_sd,
             sparse.relative_rmse
         );
     }

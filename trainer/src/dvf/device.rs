@@ -73,9 +73,9 @@ impl DeviceConfig {
 /// The device configuration (`microvalue train dvf --device`, `microvalue dvf eval --device`),
 /// chosen from the measured trade-off in README ("Instructions per control step"): on regions4 (500
 /// episodes per task) hidden 24 at N = K = 2 with the nearest region as the behaviour goal kept
-/// every task at 90.0% or more for 2.54 M instructions per step; N = 4 (4.8 M) gained 0.8
-/// points on the worst task, K = 1 or hidden 16 lost 9 to 14 points on `C`, and valuing a
-/// three-region task under all its regions cost 7.6 M and lost 6.6 points on `!A`.
+/// every task at 90.8% or more for 2.54 M instructions per step; N = 4 (4.8 M) gained 0.2
+/// points on the worst task, K = 1 or hidden 16 lost 6 to 12 points on `C`, and valuing a
+/// three-region task under all its regions cost 7.6 M and lost 7.8 points on `!A`.
 pub const DEVICE: DeviceConfig = DeviceConfig {
     shape: DenoiserShape {
         hidden: 24,
@@ -110,13 +110,13 @@ mod tests {
     fn the_estimate_is_within_a_tenth_of_the_firmwares_counts() {
         // measure-controllers.sh, f32 blobs, mean instructions per step on regions4 `!A`.
         let measured = [
-            (16, 2, 2, 1_774_868),
-            (24, 2, 2, 2_540_958),
-            (32, 2, 2, 3_429_278),
-            (24, 1, 2, 1_400_935),
-            (24, 4, 2, 4_824_486),
-            (24, 2, 4, 4_849_342),
-            (24, 2, 1, 1_389_157),
+            (16, 2, 2, 1_779_020),
+            (24, 2, 2, 2_544_678),
+            (32, 2, 2, 3_428_823),
+            (24, 1, 2, 1_401_730),
+            (24, 4, 2, 4_831_932),
+            (24, 2, 4, 4_861_465),
+            (24, 2, 1, 1_388_213),
         ];
         for (hidden, samples, sampling_steps, count) in measured {
             let config = DeviceConfig {

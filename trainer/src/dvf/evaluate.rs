@@ -99,9 +99,12 @@ pub struct AccuracyRow {
     pub samples: usize,
     /// Index of the reward in each probe's `rewards`.
     pub reward: usize,
-    /// Spearman correlation of model Q with rollout Q over the probes.
+    /// Spearman correlation of model Q with rollout Q over the probes, the mean over the
+    /// repeats.
     pub spearman: f64,
-    /// Relative RMSE of model Q against rollout Q.
+    /// Standard deviation of the Spearman correlation over the repeats (0 for one repeat).
+    pub spearman_sd: f64,
+    /// Relative RMSE of model Q against rollout Q, the mean over the repeats.
     pub relative_rmse: f64,
 }
 
@@ -120,14 +123,22 @@ pub struct Measurement {
 
 /// Measures every sampler on every probe: energy distance with `occupancy_samples` model
 /// samples against as many rollout samples, and Q with each of `sample_counts` samples.
+///
+/// An N-sample Q is a random estimate, and with N = 8 its Spearman correlation moves by several
+/// hundredths from one set of sampler seeds to the next; so each accuracy is the mean over
+/// `repeats` independent seed sets (repeat `r` samples probe `i` from seed
+/// `r * probes + i`), with the standard deviation of the Spearman correlation beside it.
 pub fn measure(
     model: &DvfModel,
     probes: &[Probe],
     samplers: &[Sampler],
-    sample_counts: &[usize],
+    (sample_counts, repeats): (&[usize], usize),
     occupancy_samples: usize,
     rng: &mut impl Rng,
 ) -> Result<Measurement, DvfError> {
+    if repeats == 0 {
+        return Err(DvfError::BadInput("at least one repeat is needed".into()));
+    }
     let rewards = probes.first().map_or(0, |p| p.rewards.len());
     if probes
         .iter()
@@ -173,50 +184,67 @@ pub fn measure(
     };
     for sampler in samplers {
         let mut ed = 0.0;
-        // Q estimates for every sample count, reward and probe.
-        let mut q = vec![vec![Vec::with_capacity(probes.len()); rewards]; sample_counts.len()];
         for (i, probe) in probes.iter().enumerate() {
-            let seed = i as u64;
             let samples = model.sample_futures(
                 sampler,
                 &probe.history,
                 &probe.action,
                 probe.goal,
                 occupancy_samples,
-                seed,
+                i as u64,
             )?;
             ed += energy_distance(&samples, &empirical[i]);
-            for (c, &n) in sample_counts.iter().enumerate() {
-                let futures = model.sample_futures(
-                    sampler,
-                    &probe.history,
-                    &probe.action,
-                    probe.goal,
-                    n,
-                    seed,
-                )?;
-                for (r, reward) in probe.rewards.iter().enumerate() {
-                    q[c][r].push(f64::from(model.q_from_futures(&futures, reward)));
-                }
-            }
         }
         measurement.quality.push(QualityRow {
             sampler: sampler.label(),
             energy_distance: ed / probes.len().max(1) as f64,
         });
-        for (c, &n) in sample_counts.iter().enumerate() {
-            for r in 0..rewards {
+        for &n in sample_counts {
+            // Per reward, the Spearman correlation and relative RMSE of each repeat.
+            let mut scores = vec![Vec::with_capacity(repeats); rewards];
+            for repeat in 0..repeats {
+                let mut q = vec![Vec::with_capacity(probes.len()); rewards];
+                for (i, probe) in probes.iter().enumerate() {
+                    let seed = (repeat * probes.len() + i) as u64;
+                    let futures = model.sample_futures(
+                        sampler,
+                        &probe.history,
+                        &probe.action,
+                        probe.goal,
+                        n,
+                        seed,
+                    )?;
+                    for (r, reward) in probe.rewards.iter().enumerate() {
+                        q[r].push(f64::from(model.q_from_futures(&futures, reward)));
+                    }
+                }
+                for r in 0..rewards {
+                    scores[r].push((spearman(&q[r], &truth[r]), relative_rmse(&q[r], &truth[r])));
+                }
+            }
+            for (r, scores) in scores.iter().enumerate() {
+                let (rho, rmse): (Vec<f64>, Vec<f64>) = scores.iter().copied().unzip();
+                let (spearman, spearman_sd) = mean_and_sd(&rho);
                 measurement.accuracy.push(AccuracyRow {
                     sampler: sampler.label(),
                     samples: n,
                     reward: r,
-                    spearman: spearman(&q[c][r], &truth[r]),
-                    relative_rmse: relative_rmse(&q[c][r], &truth[r]),
+                    spearman,
+                    spearman_sd,
+                    relative_rmse: mean_and_sd(&rmse).0,
                 });
             }
         }
     }
     Ok(measurement)
+}
+
+/// Mean and (population) standard deviation.
+fn mean_and_sd(v: &[f64]) -> (f64, f64) {
+    let n = v.len().max(1) as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+    (mean, var.sqrt())
 }
 
 #[cfg(test)]
@@ -225,6 +253,20 @@ mod tests {
     use crate::dvf::data::OccupancyData;
     use crate::dvf::learner::{DvfConfig, DvfLearner};
     use crate::dvf::testdata::{point_reach_dataset, training_device};
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    /// A freshly initialised model of a small point-reach dataset.
+    fn untrained_model() -> DvfModel {
+        let dataset = point_reach_dataset(5, 0.5, 0);
+        DvfLearner::new(
+            OccupancyData::new(&dataset).unwrap(),
+            DvfConfig::default(),
+            training_device(),
+        )
+        .unwrap()
+        .model()
+    }
 
     #[test]
     fn rollout_weights_are_the_training_targets_law() {
@@ -253,16 +295,51 @@ mod tests {
             positions: vec![[0.2, 0.0, 0.1], [0.1, 0.0, 0.1], goal],
             terminated: true,
         };
-        let dataset = point_reach_dataset(5, 0.5, 0);
-        let model = DvfLearner::new(
-            OccupancyData::new(&dataset).unwrap(),
-            DvfConfig::default(),
-            training_device(),
-        )
-        .unwrap()
-        .model();
+        let model = untrained_model();
         let reward = Reward::GoalReached { goal, radius: 0.05 };
         let q = rollout.mean_reward(0.95, &reward, &model) / (1.0 - f64::from(0.95f32));
         assert!((q - (-1.0 - f64::from(0.95f32))).abs() < 1e-9, "{q}");
+    }
+
+    #[test]
+    fn accuracy_is_a_reproducible_mean_over_sampler_seed_sets() {
+        let model = untrained_model();
+        let goal = [0.0, 0.0, 0.1];
+        let probes: Vec<Probe> = (0..6)
+            .map(|i| {
+                let start = [0.05 * i as f32, 0.0, 0.1];
+                Probe {
+                    history: vec![[start[0], start[1], start[2], 0.0, 0.0, 0.0]],
+                    action: [-1.0, 0.0, 0.0],
+                    goal: Some(goal),
+                    rewards: vec![Reward::GoalDistance { goal }],
+                    rollouts: vec![Rollout {
+                        positions: vec![start, goal],
+                        terminated: true,
+                    }],
+                }
+            })
+            .collect();
+        let samplers = [model.ddim(2).unwrap()];
+        let run = |repeats| {
+            let mut rng = ChaCha8Rng::seed_from_u64(1);
+            measure(&model, &probes, &samplers, (&[4], repeats), 8, &mut rng)
+        };
+        assert!(matches!(run(0), Err(DvfError::BadInput(_))));
+        let (a, b) = (run(4).unwrap(), run(4).unwrap());
+        // (The split-half Spearman is NaN here: one rollout per probe has no odd half.)
+        assert_eq!(
+            (&a.quality, &a.accuracy),
+            (&b.quality, &b.accuracy),
+            "a pure function of its inputs and seed"
+        );
+        let row = &a.accuracy[0];
+        assert!(
+            row.spearman.abs() <= 1.0 && row.spearman_sd >= 0.0,
+            "{row:?}"
+        );
+        assert!(row.relative_rmse.is_finite());
+        // One seed set has no spread.
+        assert_eq!(run(1).unwrap().accuracy[0].spearman_sd, 0.0);
     }
 }

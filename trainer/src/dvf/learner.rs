@@ -34,9 +34,10 @@ pub struct DvfConfig {
     pub lr: f64,
     /// Denoiser and reward training: the learning rate of step `t` is
     /// `lr / (1 + t / lr_decay_steps)` (0, the default and the value of checkpoints written
-    /// before the field existed: constant). Opt-in until every DVF number is re-measured with
-    /// it: on reach (device configuration, 4,000 steps, 2,000 here) it lifted the worst of four
-    /// training seeds from 85.4% to 93.2% (README, "Diffusion Value Function").
+    /// before the field existed: constant). Opt-in: on reach (device configuration, 4,000
+    /// steps, 2,000 here) it lifted the worst of four training seeds from 85.4% to 93.2%, but
+    /// it leaves README's noise-predicting regions model under-trained (`C` 49.2% against
+    /// 86.8%; README, "Diffusion Value Function").
     #[serde(default)]
     pub lr_decay_steps: u64,
     /// Discount of the occupancy (METHOD.md: 0.95).

@@ -1,10 +1,13 @@
 //! Sampling future positions from the f32 denoiser: the fixed K-step DDIM sampler (eta = 0,
 //! trailing timesteps) and full ancestral (DDPM) sampling, both seeded so that a sample is a
-//! pure function of (model, condition, seed).
+//! pure function of (model, condition, seed). Both start from the same initial noise, a Latin
+//! hypercube; the ancestral sampler's later noise is independent (ChaCha8 from the seed).
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
+
+use microvalue_runtime::control::NoiseRng;
 
 use crate::dataset::GOAL_DIM;
 use crate::dvf::data::COND_DIM;
@@ -88,7 +91,6 @@ impl Sampler {
         n: usize,
         seed: u64,
     ) -> Vec<[f32; GOAL_DIM]> {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let c_proj = model.condition_projection(c);
         match self {
             Sampler::Ddim(ddim) => {
@@ -97,9 +99,9 @@ impl Sampler {
                     .iter()
                     .map(|s| model.timestep_projection(s.timestep))
                     .collect();
-                (0..n)
-                    .map(|_| {
-                        let mut x = gaussian(&mut rng);
+                initial_noise(seed, n)
+                    .into_iter()
+                    .map(|mut x| {
                         for (step, tp) in ddim.steps().iter().zip(&t_proj) {
                             let o = model.predict_noise(x, tp, &c_proj);
                             let (x0, e) = prediction.split(x, o, step.abar);
@@ -113,9 +115,10 @@ impl Sampler {
                 let t_proj: Vec<Vec<f32>> = (0..schedule.steps())
                     .map(|t| model.timestep_projection(t))
                     .collect();
-                (0..n)
-                    .map(|_| {
-                        let mut x = gaussian(&mut rng);
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                initial_noise(seed, n)
+                    .into_iter()
+                    .map(|mut x| {
                         for t in (0..schedule.steps()).rev() {
                             let o = model.predict_noise(x, &t_proj[t], &c_proj);
                             let (x0, _) = prediction.split(x, o, schedule.abar(t) as f32);
@@ -127,6 +130,16 @@ impl Sampler {
             }
         }
     }
+}
+
+/// The initial noise `x_T` of `n` samples from `seed`: the runtime's Latin hypercube
+/// (`NoiseRng::fill_latin_hypercube`), so that trainer and runtime sample the same futures
+/// from the same seed. Each point is a standard normal draw, so a value stays an unbiased mean;
+/// stratifying each component shrinks its error (README, "Diffusion Value Function").
+fn initial_noise(seed: u64, n: usize) -> Vec<[f32; GOAL_DIM]> {
+    let mut points = vec![[0.0; GOAL_DIM]; n];
+    NoiseRng::new(seed).fill_latin_hypercube(&mut points);
+    points
 }
 
 fn gaussian(rng: &mut ChaCha8Rng) -> [f32; GOAL_DIM] {
