@@ -23,8 +23,9 @@
 //!
 //! Each sample of the hypercube is a standard normal point, so a value (the
 //! mean reward over the N futures) stays unbiased; stratifying every
-//! component makes its error smaller than N independent points' (never more
-//! than `N / (N - 1)` times their variance, Owen 1997). A control step uses
+//! component shrinks its error where the reward varies smoothly with the
+//! noise, and its variance is never more than `N / (N - 1)` times that of N
+//! independent points (Owen 1997). A control step uses
 //! the same N points for every action (common random numbers), as the
 //! trainer's DVF controller does, and the trainer draws its DDIM noise with
 //! this generator too, so both sample the same futures from the same seed.
