@@ -25,10 +25,10 @@
 //! mean reward over the N futures) stays unbiased; stratifying every
 //! component shrinks its error where the reward varies smoothly with the
 //! noise, and its variance is never more than `N / (N - 1)` times that of N
-//! independent points (Owen 1997). A control step uses
-//! the same N points for every action (common random numbers), as the
-//! trainer's DVF controller does, and the trainer draws its DDIM noise with
-//! this generator too, so both sample the same futures from the same seed.
+//! independent points (Owen 1997). A control step uses the same N points for
+//! every action (common random numbers), as the trainer's DVF controller
+//! does, and the trainer draws its DDIM noise with this generator too, so
+//! both sample the same futures from the same seed.
 //!
 //! ```
 //! use microvalue_runtime::control::NoiseRng;
@@ -132,8 +132,8 @@ impl NoiseRng {
 /// Acklam's rational approximation, then one Halley step on `Phi(x) - p`
 /// (the approximation's central polynomial cancels to about two digits near
 /// `p = 0.975`, which in f32 alone leaves errors up to 3.5e-4; after the step
-/// they are below 1e-6, the f32 level). `p` outside (0, 1) is clamped to the nearest value
-/// inside and NaN reads as 0.5, so the result is always finite.
+/// they are below 1e-6, the f32 level). `p` outside (0, 1) is clamped to the
+/// nearest value inside and NaN reads as 0.5, so the result is always finite.
 pub fn standard_normal_quantile(p: f32) -> f32 {
     const A: [f32; 6] = [
         -3.969_683e1,

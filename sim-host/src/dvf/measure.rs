@@ -210,13 +210,13 @@ fn probes(dataset: &Dataset, args: &MeasureArgs) -> anyhow::Result<Vec<Probe>> {
 
 /// Runs the measurement and writes the table and the figure.
 pub fn run(args: &MeasureArgs) -> anyhow::Result<()> {
-    let dataset =
-        Dataset::read(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
     anyhow::ensure!(
         !args.samples.is_empty() && !args.samples.contains(&0),
         "--samples needs at least one count, each at least 1"
     );
     anyhow::ensure!(args.repeats > 0, "--repeats must be at least 1");
+    let dataset =
+        Dataset::read(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
     let model = load_model(&args.checkpoint)?;
     let probes = probes(&dataset, args)?;
     let mut samplers: Vec<Sampler> = SAMPLING_STEPS
