@@ -20,9 +20,10 @@ use crate::acting::agreement;
 use crate::blob::{BlobBuilder, BlobMetadata, ControllerSpec, DvfSpec, WvfSpec};
 use crate::goals::select_goals;
 use crate::graph::Graph;
-use crate::lower::{lower, Mode, Ranges};
+use crate::lower::{lower, Calibration, Mode};
 use crate::networks;
 use crate::probes::{spread, Probe, Probes};
+use crate::quantise::WeightRounding;
 use crate::report::{compare_networks, ExportReport};
 use crate::source::{DvfSource, Source, WvfSource};
 use crate::vectors::GoldenVectors;
@@ -49,6 +50,8 @@ pub struct ExportOptions {
     pub golden_cases: usize,
     /// Held-out states the chosen-action agreement is measured on (0: skip).
     pub agreement_states: usize,
+    /// How int8 weights are rounded when there is calibration data.
+    pub rounding: WeightRounding,
 }
 
 impl Default for ExportOptions {
@@ -63,6 +66,7 @@ impl Default for ExportOptions {
             probes: 2000,
             golden_cases: 3,
             agreement_states: 200,
+            rounding: WeightRounding::default(),
         }
     }
 }
@@ -300,20 +304,20 @@ fn dvf_plan(
     })
 }
 
-/// Activation ranges of every graph on its calibration cases.
-fn calibrate(graphs: &[Graph], cases: &[Cases]) -> Vec<Ranges> {
+/// What every graph's Dense layers see on its calibration cases.
+fn calibrate(graphs: &[Graph], cases: &[Cases], rounding: WeightRounding) -> Vec<Calibration> {
     graphs
         .iter()
         .zip(cases)
         .map(|(graph, cases)| {
-            let mut ranges = Ranges::default();
+            let mut calibration = Calibration::new(rounding);
             for case in cases {
                 let inputs: Vec<&[f32]> = case.iter().map(Vec::as_slice).collect();
                 graph.forward(&inputs, |tap| {
-                    ranges.observe(tap.layer, tap.input, tap.output)
+                    calibration.observe(tap.layer, tap.input, tap.output)
                 });
             }
-            ranges
+            calibration
         })
         .collect()
 }
@@ -386,10 +390,10 @@ impl Plan {
     }
 
     /// The blob in `mode`.
-    pub(crate) fn build(&self, mode: Mode, ranges: Option<&[Ranges]>) -> Result<Vec<u8>> {
+    pub(crate) fn build(&self, mode: Mode, calibration: Option<&[Calibration]>) -> Result<Vec<u8>> {
         let mut builder = BlobBuilder::new(self.metadata.clone());
         for (i, graph) in self.graphs.iter().enumerate() {
-            let network = lower(graph, mode, ranges.and_then(|r| r.get(i)))?;
+            let network = lower(graph, mode, calibration.and_then(|c| c.get(i)))?;
             builder = builder.network(network);
         }
         let schedule: Vec<SchedulePair> = self
@@ -447,8 +451,9 @@ pub fn export(
             dvf_plan(dvf, &probes, regions, options)?
         }
     };
-    let ranges = (options.mode == Mode::W8A8).then(|| calibrate(&plan.graphs, &plan.calibration));
-    let blob = plan.build(options.mode, ranges.as_deref())?;
+    let calibration = (options.mode != Mode::F32 && dataset.is_some())
+        .then(|| calibrate(&plan.graphs, &plan.calibration, options.rounding));
+    let blob = plan.build(options.mode, calibration.as_deref())?;
     let reference = plan.build(Mode::F32, None)?;
     let (networks, golden, scratch_bytes, agreement) = {
         let model = Model::from_bytes(&blob)?;
@@ -469,9 +474,14 @@ pub fn export(
         goals: plan.goals.len(),
         sampler_steps: plan.schedule.len(),
         held_out: probes.origin.clone(),
-        calibration: ranges
+        calibration: calibration
             .is_some()
             .then(|| "even-numbered episodes of the dataset".to_string()),
+        weight_rounding: match (options.mode, &calibration) {
+            (Mode::F32, _) => None,
+            (_, Some(_)) => Some(options.rounding),
+            (_, None) => Some(WeightRounding::Nearest),
+        },
         networks,
         agreement,
     };

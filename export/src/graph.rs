@@ -143,6 +143,11 @@ impl Graph {
         self.outputs.contains(&tensor)
     }
 
+    /// Whether `tensor` is one of the network's inputs.
+    pub fn is_input(&self, tensor: TensorId) -> bool {
+        self.inputs.iter().any(|port| port.tensor == tensor)
+    }
+
     /// Multiply-accumulates of one pass.
     pub fn macs(&self) -> usize {
         let dense = |layer: &Layer| match layer {

@@ -2,15 +2,23 @@
 //!
 //! * `f32`: every tensor an f32 buffer, every Dense an f32 layer.
 //! * `w8`: the same buffers, int8 weights per output channel (METHOD.md section 5).
-//! * `w8a8`: every Dense that does not produce a network output runs integer-only
-//!   between int8 buffers whose scale and zero point come from calibration; a ReLU
-//!   after it is fused into the output clamp, and consecutive integer layers pass
-//!   int8 buffers straight on. The float ops (LayerNorm, Mish, Add, the timestep
-//!   embedding) read f32, so the lowering inserts `Quantize` / `Dequantize` where
-//!   a tensor changes domain. A network's output layers keep int8 weights on
-//!   dequantised input (`W8`): one int8 scale over all Q heads (or noise
+//!   With a [`Calibration`], weights are rounded against the layer's calibration
+//!   inputs ([`quantise_weights_compensated`]) rather than to nearest: same
+//!   scales, same int8 range, same kernels, smaller output error.
+//! * `w8a8`: every Dense between hidden tensors runs integer-only between int8
+//!   buffers whose scale and zero point come from calibration; a ReLU after it
+//!   is fused into the output clamp, and consecutive integer layers pass int8
+//!   buffers straight on; weights are rounded as in `w8`. The float ops
+//!   (LayerNorm, Mish, Add, the timestep embedding) read f32, so the lowering
+//!   inserts `Quantize` / `Dequantize` where a tensor changes domain. A
+//!   network's input and output layers keep int8 weights on f32 activations
+//!   (`W8`). At the output, one int8 scale over all Q heads (or noise
 //!   components) would leave about 255 levels for values whose action-to-action
-//!   differences are a small fraction of their range.
+//!   differences are a small fraction of their range. At the input, one int8
+//!   scale over the raw features (a noisy 3-D position, a state and a goal)
+//!   was the largest single error (README, "Export and inspect": keeping it in
+//!   f32 cut the held-out output error by 19-45%), at the cost of a layer with
+//!   few inputs.
 
 use std::collections::BTreeMap;
 
@@ -19,7 +27,10 @@ use microvalue_trainer::dvf::dense::Affine;
 
 use crate::blob::NetworkBuilder;
 use crate::graph::{Graph, Layer, TensorId};
-use crate::quantise::{quantise_dense_w8a8, quantise_weights, ActivationQuant};
+use crate::quantise::{
+    integer_dense_w8a8, quantise_weights, quantise_weights_compensated, ActivationQuant,
+    InputMoments, WeightRounding,
+};
 use crate::ExportError;
 
 /// How dense layers are stored and computed.
@@ -58,18 +69,30 @@ impl std::str::FromStr for Mode {
     }
 }
 
-/// Observed value ranges `(min, max)`, per Dense layer (by position in the graph's
-/// layers): of its input and of its output after any ReLU.
+/// What calibration inputs showed, per Dense layer (by position in the graph's
+/// layers): the value ranges `(min, max)` of its input and of its output after
+/// any ReLU, for `w8a8`'s activation quantisation, and its inputs' second
+/// moments, for rounding its weights (both int8 modes).
 #[derive(Debug, Clone, Default, PartialEq)]
-pub struct Ranges {
-    dense: BTreeMap<usize, [(f32, f32); 2]>,
+pub struct Calibration {
+    rounding: WeightRounding,
+    ranges: BTreeMap<usize, [(f32, f32); 2]>,
+    moments: BTreeMap<usize, InputMoments>,
 }
 
-impl Ranges {
-    /// Widens the ranges of layer `layer` to include `input` and `output`.
+impl Calibration {
+    /// Nothing observed yet; weights will be rounded as `rounding` says.
+    pub fn new(rounding: WeightRounding) -> Self {
+        Calibration {
+            rounding,
+            ..Calibration::default()
+        }
+    }
+
+    /// Adds one case of layer `layer`'s `input` and `output`.
     pub fn observe(&mut self, layer: usize, input: &[f32], output: &[f32]) {
         let entry = self
-            .dense
+            .ranges
             .entry(layer)
             .or_insert([(f32::INFINITY, f32::NEG_INFINITY); 2]);
         for (range, values) in entry.iter_mut().zip([input, output]) {
@@ -78,11 +101,26 @@ impl Ranges {
                 range.1 = range.1.max(v);
             }
         }
+        if self.rounding == WeightRounding::Compensated {
+            self.moments
+                .entry(layer)
+                .or_insert_with(|| InputMoments::new(input.len()))
+                .observe(input);
+        }
     }
 
     fn quant(&self, layer: usize, which: usize) -> Option<ActivationQuant> {
-        let (min, max) = self.dense.get(&layer)?[which];
+        let (min, max) = self.ranges.get(&layer)?[which];
         (min <= max).then(|| ActivationQuant::from_range(min, max))
+    }
+
+    /// Layer `layer`'s weights in int8: compensated rounding where it saw
+    /// inputs and that rounding was asked for, round to nearest elsewhere.
+    fn weights(&self, layer: usize, affine: &Affine) -> (Vec<i8>, Vec<f32>) {
+        match self.moments.get(&layer) {
+            Some(moments) => quantise_weights_compensated(&affine.weight, affine.inputs, moments),
+            None => quantise_weights(&affine.weight, affine.inputs),
+        }
     }
 }
 
@@ -99,19 +137,21 @@ struct Place {
 
 struct Lowering<'g> {
     graph: &'g Graph,
+    calibration: Option<&'g Calibration>,
     network: NetworkBuilder,
     places: Vec<Place>,
 }
 
-/// The graph as a network of runtime ops in `mode`; `w8a8` needs `ranges`
-/// observed on calibration inputs.
+/// The graph as a network of runtime ops in `mode`; `w8a8` needs a
+/// `calibration`, `w8` rounds its weights to nearest without one.
 pub fn lower(
     graph: &Graph,
     mode: Mode,
-    ranges: Option<&Ranges>,
+    calibration: Option<&Calibration>,
 ) -> Result<NetworkBuilder, ExportError> {
     let mut lowering = Lowering {
         graph,
+        calibration,
         network: NetworkBuilder::new(&graph.name),
         places: vec![Place::default(); graph.lens.len()],
     };
@@ -126,11 +166,13 @@ pub fn lower(
     }
     for (index, layer) in graph.layers.iter().enumerate() {
         match (mode, layer) {
-            (Mode::W8A8, Layer::Dense { output, .. }) if !graph.is_output(*output) => {
-                let ranges = ranges.ok_or(ExportError::NoCalibration)?;
-                lowering.integer_dense(index, layer, ranges)?;
+            (Mode::W8A8, Layer::Dense { input, output, .. })
+                if !graph.is_input(*input) && !graph.is_output(*output) =>
+            {
+                let calibration = calibration.ok_or(ExportError::NoCalibration)?;
+                lowering.integer_dense(index, layer, calibration)?;
             }
-            _ => lowering.float_layer(mode, layer)?,
+            _ => lowering.float_layer(mode, index, layer)?,
         }
     }
     for &tensor in &graph.outputs {
@@ -193,7 +235,7 @@ impl Lowering<'_> {
         self.written_f32(tensor)
     }
 
-    fn float_layer(&mut self, mode: Mode, layer: &Layer) -> Result<(), ExportError> {
+    fn float_layer(&mut self, mode: Mode, index: usize, layer: &Layer) -> Result<(), ExportError> {
         match layer {
             Layer::Dense {
                 input,
@@ -203,7 +245,7 @@ impl Lowering<'_> {
             } => {
                 let x = self.current_f32(*input)?;
                 let y = self.written_f32(*output)?;
-                self.float_dense(mode, x, y, affine)?;
+                self.float_dense(mode, index, x, y, affine)?;
                 if *relu {
                     self.network.activation(y, Activation::Relu)?;
                 }
@@ -251,6 +293,7 @@ impl Lowering<'_> {
     fn float_dense(
         &mut self,
         mode: Mode,
+        index: usize,
         x: u8,
         y: u8,
         affine: &Affine,
@@ -258,7 +301,10 @@ impl Lowering<'_> {
         match mode {
             Mode::F32 => self.network.dense_f32(x, y, &affine.weight, &affine.bias)?,
             Mode::W8 | Mode::W8A8 => {
-                let (weights, scales) = quantise_weights(&affine.weight, affine.inputs);
+                let (weights, scales) = match self.calibration {
+                    Some(calibration) => calibration.weights(index, affine),
+                    None => quantise_weights(&affine.weight, affine.inputs),
+                };
                 self.network
                     .dense_w8(x, y, &weights, &scales, &affine.bias)?
             }
@@ -279,7 +325,7 @@ impl Lowering<'_> {
         &mut self,
         index: usize,
         layer: &Layer,
-        ranges: &Ranges,
+        calibration: &Calibration,
     ) -> Result<(), ExportError> {
         let Layer::Dense {
             input,
@@ -297,7 +343,7 @@ impl Lowering<'_> {
         let (x_quant, x) = match self.places[*input].int8_buffer {
             Some((buffer, quant)) => (quant, buffer),
             None => {
-                let quant = ranges.quant(index, 0).ok_or_else(uncalibrated)?;
+                let quant = calibration.quant(index, 0).ok_or_else(uncalibrated)?;
                 let source = self.current_f32(*input)?;
                 let len = len16(self.graph.lens[*input])?;
                 let buffer = self.network.i8_buffer(len, quant.scale, quant.zero_point)?;
@@ -309,13 +355,14 @@ impl Lowering<'_> {
                 (quant, buffer)
             }
         };
-        let y_quant = ranges.quant(index, 1).ok_or_else(uncalibrated)?;
+        let y_quant = calibration.quant(index, 1).ok_or_else(uncalibrated)?;
         let y = self.network.i8_buffer(
             len16(self.graph.lens[*output])?,
             y_quant.scale,
             y_quant.zero_point,
         )?;
-        let quantised = quantise_dense_w8a8(&affine.weight, &affine.bias, x_quant, y_quant, *relu);
+        let weights = calibration.weights(index, affine);
+        let quantised = integer_dense_w8a8(weights, &affine.bias, x_quant, y_quant, *relu);
         self.network.dense_w8a8(x, y, &quantised)?;
         self.places[*output] = Place {
             f32_buffer: self.places[*output].f32_buffer,

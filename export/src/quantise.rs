@@ -1,6 +1,9 @@
 //! Quantisation of dense layers, TFLite-Micro compatible (METHOD.md section 5):
 //! symmetric per-channel int8 weights, asymmetric per-tensor int8 activations,
-//! int32 bias and a Q31 multiplier with shift per output channel.
+//! int32 bias and a Q31 multiplier with shift per output channel. Weights are
+//! rounded to nearest ([`quantise_weights`]) or, given the layer's calibration
+//! inputs, so as to disturb its outputs least ([`quantise_weights_compensated`]);
+//! the scales, and so the format and kernels, are the same either way.
 
 use crate::blob::W8A8Layer;
 
@@ -27,6 +30,169 @@ pub fn quantise_weights(weights: &[f32], in_len: usize) -> (Vec<i8>, Vec<f32>) {
                 (w / scale).round().clamp(-127.0, 127.0) as i8
             }
         }));
+    }
+    (quantised, scales)
+}
+
+/// How int8 weights are rounded, given calibration inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum WeightRounding {
+    /// [`quantise_weights_compensated`] where the layer saw calibration inputs.
+    #[default]
+    Compensated,
+    /// [`quantise_weights`] always: METHOD.md's rule, as TFLite's converter rounds.
+    Nearest,
+}
+
+impl std::str::FromStr for WeightRounding {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, String> {
+        match text {
+            "compensated" => Ok(WeightRounding::Compensated),
+            "nearest" => Ok(WeightRounding::Nearest),
+            other => Err(format!(
+                "unknown weight rounding {other:?}: use compensated or nearest"
+            )),
+        }
+    }
+}
+
+/// Second moments `sum x x^T` of a layer's inputs over calibration cases: what
+/// [`quantise_weights_compensated`] needs to know which rounding errors the
+/// layer's outputs feel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InputMoments {
+    len: usize,
+    sum: Vec<f64>,
+    cases: usize,
+}
+
+impl InputMoments {
+    /// No cases yet, inputs of length `len`.
+    pub fn new(len: usize) -> Self {
+        InputMoments {
+            len,
+            sum: vec![0.0; len * len],
+            cases: 0,
+        }
+    }
+
+    /// Adds one input of the length given to [`InputMoments::new`]; one of
+    /// another length is ignored. Non-finite inputs make the moments unusable,
+    /// and the rounding falls back to nearest.
+    pub fn observe(&mut self, x: &[f32]) {
+        if x.len() != self.len {
+            return;
+        }
+        for (i, &xi) in x.iter().enumerate() {
+            let row = &mut self.sum[i * self.len..(i + 1) * self.len];
+            for (s, &xj) in row.iter_mut().zip(x) {
+                *s += f64::from(xi) * f64::from(xj);
+            }
+        }
+        self.cases += 1;
+    }
+
+    /// Upper Cholesky factor `U` of `H^-1` (`H^-1 = U^T U`), `H` the mean second
+    /// moment damped by 1% of its mean diagonal so that constant or collinear
+    /// inputs leave it invertible; `None` without cases.
+    fn inverse_factor(&self) -> Option<Vec<f64>> {
+        let n = self.len;
+        if self.cases == 0 || n == 0 {
+            return None;
+        }
+        let mut h: Vec<f64> = self.sum.iter().map(|s| s / self.cases as f64).collect();
+        let mean_diagonal = (0..n).map(|i| h[i * n + i]).sum::<f64>() / n as f64;
+        let damping = 0.01 * mean_diagonal.max(f64::MIN_POSITIVE);
+        (0..n).for_each(|i| h[i * n + i] += damping);
+        let inverse = invert_spd(&lower_cholesky(&h, n)?, n);
+        let lower = lower_cholesky(&inverse, n)?;
+        Some(transpose(&lower, n))
+    }
+}
+
+/// `L` with `a = L L^T` for a symmetric positive definite `n x n` matrix.
+fn lower_cholesky(a: &[f64], n: usize) -> Option<Vec<f64>> {
+    let mut l = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..=i {
+            let dot: f64 = (0..j).map(|k| l[i * n + k] * l[j * n + k]).sum();
+            let v = a[i * n + j] - dot;
+            if i == j {
+                if v <= 0.0 || !v.is_finite() {
+                    return None;
+                }
+                l[i * n + i] = v.sqrt();
+            } else {
+                l[i * n + j] = v / l[j * n + j];
+            }
+        }
+    }
+    Some(l)
+}
+
+/// `(L L^T)^-1` from the lower Cholesky factor `L`.
+fn invert_spd(l: &[f64], n: usize) -> Vec<f64> {
+    // Columns of L^-1 by forward substitution, then (L L^T)^-1 = L^-T L^-1.
+    let mut inv_l = vec![0.0; n * n];
+    for c in 0..n {
+        for i in c..n {
+            let rhs = if i == c { 1.0 } else { 0.0 };
+            let dot: f64 = (c..i).map(|k| l[i * n + k] * inv_l[k * n + c]).sum();
+            inv_l[i * n + c] = (rhs - dot) / l[i * n + i];
+        }
+    }
+    let mut inverse = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            inverse[i * n + j] = (i.max(j)..n)
+                .map(|k| inv_l[k * n + i] * inv_l[k * n + j])
+                .sum();
+        }
+    }
+    inverse
+}
+
+fn transpose(a: &[f64], n: usize) -> Vec<f64> {
+    (0..n * n).map(|k| a[(k % n) * n + k / n]).collect()
+}
+
+/// Per-channel int8 weights with the scales of [`quantise_weights`], rounded so
+/// that the layer's outputs on the calibration inputs move as little as
+/// possible (the optimal-brain-quantiser update, as GPTQ computes it): each
+/// row's weights are rounded in turn and the error of each is spread over the
+/// weights not yet rounded, in proportion to how the inputs correlate. With
+/// one case per input direction this is least squares on `||(W - W_q) X||`;
+/// without moments it is round to nearest.
+pub fn quantise_weights_compensated(
+    weights: &[f32],
+    in_len: usize,
+    moments: &InputMoments,
+) -> (Vec<i8>, Vec<f32>) {
+    let (nearest, scales) = quantise_weights(weights, in_len);
+    let factor = match moments.inverse_factor() {
+        Some(u) if moments.len == in_len => u,
+        _ => return (nearest, scales),
+    };
+    let n = in_len;
+    let mut quantised = Vec::with_capacity(weights.len());
+    for (row, &scale) in weights.chunks(n.max(1)).zip(&scales) {
+        if scale == 0.0 {
+            quantised.extend(std::iter::repeat_n(0i8, row.len()));
+            continue;
+        }
+        let scale = f64::from(scale);
+        let mut w: Vec<f64> = row.iter().map(|&v| f64::from(v)).collect();
+        for i in 0..n {
+            let q = (w[i] / scale).round().clamp(-127.0, 127.0);
+            quantised.push(q as i8);
+            let error = (w[i] - q * scale) / factor[i * n + i];
+            for j in i + 1..n {
+                w[j] -= error * factor[i * n + j];
+            }
+        }
     }
     (quantised, scales)
 }
@@ -91,7 +257,8 @@ const BIAS_LIMIT: f64 = 16_777_216.0;
 
 /// An f32 dense layer (`out x in` row-major weights, bias per output)
 /// quantised for integer-only execution between `input` and `output`
-/// quantisations; `relu` fuses a ReLU into the output clamp.
+/// quantisations, weights rounded to nearest; `relu` fuses a ReLU into the
+/// output clamp.
 pub fn quantise_dense_w8a8(
     weights: &[f32],
     bias: &[f32],
@@ -100,7 +267,18 @@ pub fn quantise_dense_w8a8(
     relu: bool,
 ) -> W8A8Layer {
     let in_len = weights.len().checked_div(bias.len()).unwrap_or(0);
-    let (weights, weight_scales) = quantise_weights(weights, in_len);
+    integer_dense_w8a8(quantise_weights(weights, in_len), bias, input, output, relu)
+}
+
+/// [`quantise_dense_w8a8`] of weights already in int8 (`(weights, scales)` as
+/// [`quantise_weights`] returns them).
+pub fn integer_dense_w8a8(
+    (weights, weight_scales): (Vec<i8>, Vec<f32>),
+    bias: &[f32],
+    input: ActivationQuant,
+    output: ActivationQuant,
+    relu: bool,
+) -> W8A8Layer {
     let mut layer = W8A8Layer {
         weights,
         bias: Vec::new(),
@@ -152,6 +330,150 @@ mod tests {
                 let scale = scales[i / in_len];
                 prop_assert!((f32::from(q) * scale - w).abs() <= scale * 0.5001);
             }
+        }
+    }
+
+    /// Inputs `x = A z + n/20` with `z` of `rank` components and `n` of `len`,
+    /// uniform on [-1, 1]: hidden activations' kind of correlation (a few
+    /// directions carry most of the variance); the same stream for every call.
+    fn correlated_inputs(len: usize, rank: usize, cases: usize) -> Vec<Vec<f32>> {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut uniform = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 23) as f32 - 1.0
+        };
+        let mixing: Vec<f32> = (0..len * rank).map(|_| uniform()).collect();
+        (0..cases)
+            .map(|_| {
+                let z: Vec<f32> = (0..rank).map(|_| uniform()).collect();
+                (0..len)
+                    .map(|i| {
+                        (0..rank).map(|k| mixing[i * rank + k] * z[k]).sum::<f32>()
+                            + uniform() / 20.0
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// `sum over cases and outputs of ((W - W_q) x)^2`.
+    fn output_error(
+        weights: &[f32],
+        (q, scales): &(Vec<i8>, Vec<f32>),
+        inputs: &[Vec<f32>],
+    ) -> f64 {
+        let len = inputs[0].len();
+        let mut total = 0.0;
+        for x in inputs {
+            for (j, row) in weights.chunks(len).enumerate() {
+                let e: f64 = (0..len)
+                    .map(|i| {
+                        f64::from(row[i] - f32::from(q[j * len + i]) * scales[j]) * f64::from(x[i])
+                    })
+                    .sum();
+                total += e * e;
+            }
+        }
+        total
+    }
+
+    fn moments_of(inputs: &[Vec<f32>]) -> InputMoments {
+        let mut moments = InputMoments::new(inputs[0].len());
+        inputs.iter().for_each(|x| moments.observe(x));
+        moments
+    }
+
+    /// On correlated inputs the compensated rounding moves the layer's outputs
+    /// less than rounding to nearest, on the calibration cases and on fresh ones,
+    /// with the same scales and int8 range. 16 inputs spanning 4 directions plus
+    /// small noise: round to nearest leaves an independent error per weight, all
+    /// of which the outputs feel along the 4 strong directions; the compensated
+    /// rounding pushes it into the weak ones (the exported networks' held-out
+    /// output errors fell by about half, README), so half is a loose bound here.
+    #[test]
+    fn compensation_moves_outputs_less_than_nearest() {
+        let (len, outs) = (16, 8);
+        let all = correlated_inputs(len, 4, 1200);
+        let (calibration, fresh) = all.split_at(800);
+        let weights: Vec<f32> = correlated_inputs(len, len, outs).concat();
+        let nearest = quantise_weights(&weights, len);
+        let compensated = quantise_weights_compensated(&weights, len, &moments_of(calibration));
+        assert_eq!(compensated.1, nearest.1);
+        assert!(compensated.0.iter().all(|&q| q >= -127));
+        for inputs in [calibration, fresh] {
+            let (c, n) = (
+                output_error(&weights, &compensated, inputs),
+                output_error(&weights, &nearest, inputs),
+            );
+            assert!(c < 0.5 * n, "compensated {c} vs nearest {n}");
+        }
+    }
+
+    /// Uncorrelated inputs of equal variance leave nothing to compensate: the
+    /// update along the other inputs is zero and the rounding is to nearest.
+    #[test]
+    fn uncorrelated_inputs_round_to_nearest() {
+        let len = 4;
+        let mut moments = InputMoments::new(len);
+        for i in 0..len {
+            for sign in [-1.0, 1.0] {
+                let mut x = vec![0.0; len];
+                x[i] = sign;
+                moments.observe(&x);
+            }
+        }
+        let weights = [0.31, -0.77, 0.05, 0.52, -0.13, 0.9, 0.44, -0.28];
+        let compensated = quantise_weights_compensated(&weights, len, &moments);
+        assert_eq!(compensated, quantise_weights(&weights, len));
+    }
+
+    /// Without cases, or with moments of the wrong length, rounding is to nearest.
+    #[test]
+    fn no_moments_round_to_nearest() {
+        let weights = [0.31, -0.77, 0.05, 0.52];
+        let nearest = quantise_weights(&weights, 2);
+        assert_eq!(
+            quantise_weights_compensated(&weights, 2, &InputMoments::new(2)),
+            nearest
+        );
+        let mut other = InputMoments::new(3);
+        other.observe(&[1.0, 2.0, 3.0]);
+        assert_eq!(quantise_weights_compensated(&weights, 2, &other), nearest);
+    }
+
+    /// A non-finite calibration input leaves nothing to compensate with.
+    #[test]
+    fn non_finite_moments_round_to_nearest() {
+        let weights = [0.31, -0.77, 0.05, 0.52];
+        let mut moments = moments_of(&correlated_inputs(2, 2, 20));
+        moments.observe(&[f32::NAN, 1.0]);
+        let nearest = quantise_weights(&weights, 2);
+        assert_eq!(quantise_weights_compensated(&weights, 2, &moments), nearest);
+    }
+
+    #[test]
+    fn inverse_factor_inverts() {
+        let inputs = correlated_inputs(5, 5, 50);
+        let moments = moments_of(&inputs);
+        let u = moments.inverse_factor().expect("positive definite");
+        let n = 5;
+        let mut h: Vec<f64> = moments.sum.iter().map(|s| s / 50.0).collect();
+        let damping = 0.01 * (0..n).map(|i| h[i * n + i]).sum::<f64>() / n as f64;
+        (0..n).for_each(|i| h[i * n + i] += damping);
+        // (U^T U) H = I
+        for i in 0..n {
+            for j in 0..n {
+                let v: f64 = (0..n)
+                    .map(|k| {
+                        (0..n).map(|m| u[m * n + i] * u[m * n + k]).sum::<f64>() * h[k * n + j]
+                    })
+                    .sum();
+                let expected = if i == j { 1.0 } else { 0.0 };
+                assert!((v - expected).abs() < 1e-9, "({i},{j}) = {v}");
+            }
+            assert!((0..i).all(|m| u[i * n + m] == 0.0), "U is upper triangular");
         }
     }
 

@@ -9,6 +9,7 @@ use crate::acting::first_argmax;
 use crate::export::{Cases, Plan};
 use crate::lower::Mode;
 use crate::networks;
+use crate::quantise::WeightRounding;
 use crate::Result;
 
 /// One network of the exported blob against its f32 twin.
@@ -69,8 +70,10 @@ pub struct ExportReport {
     pub sampler_steps: usize,
     /// Where the held-out inputs came from.
     pub held_out: String,
-    /// Where the w8a8 calibration inputs came from.
+    /// Where the calibration inputs came from (w8a8 activation ranges, weight rounding).
     pub calibration: Option<String>,
+    /// How the int8 weights were rounded (none in f32).
+    pub weight_rounding: Option<WeightRounding>,
     /// Every network.
     pub networks: Vec<NetworkReport>,
     /// Chosen-action agreement of the controller with the f32 blob's.
@@ -174,6 +177,13 @@ impl fmt::Display for ExportReport {
         writeln!(f, "held-out inputs: {}", self.held_out)?;
         if let Some(calibration) = &self.calibration {
             writeln!(f, "calibration: {calibration}")?;
+        }
+        match self.weight_rounding {
+            Some(WeightRounding::Compensated) => {
+                writeln!(f, "int8 weights: rounded against the calibration inputs")?
+            }
+            Some(WeightRounding::Nearest) => writeln!(f, "int8 weights: rounded to nearest")?,
+            None => {}
         }
         writeln!(
             f,

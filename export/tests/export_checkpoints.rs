@@ -2,7 +2,9 @@
 //! networks, the quantised blobs stay close to it, w8a8 refuses to run without
 //! calibration data, and the golden vectors check against the blob they belong to.
 use microvalue_export::probes::Probes;
+use microvalue_export::quantise::WeightRounding;
 use microvalue_export::report::run_network;
+use microvalue_export::report::ExportReport;
 use microvalue_export::samples::{dataset, dvf_source, wvf_source};
 use microvalue_export::source::Source;
 use microvalue_export::{export, ExportError, ExportOptions, Mode};
@@ -85,6 +87,42 @@ fn quantised_wvf_blobs_stay_close_to_f32() {
     }
 }
 
+/// Rounding the weights against the calibration inputs lowers the error on the
+/// held-out inputs (different episodes) below rounding to nearest, in both int8
+/// modes, for every network of both kinds; the report says which was used.
+#[test]
+fn compensated_rounding_beats_nearest_on_held_out_inputs() {
+    let data = dataset(40);
+    for source in [Source::Wvf(wvf_source(true)), Source::Dvf(dvf_source())] {
+        for mode in [Mode::W8, Mode::W8A8] {
+            let report = |rounding| {
+                let options = ExportOptions {
+                    rounding,
+                    ..options(mode)
+                };
+                export(&source, Some(&data), &options).unwrap().report
+            };
+            let (compensated, nearest) = (
+                report(WeightRounding::Compensated),
+                report(WeightRounding::Nearest),
+            );
+            assert_eq!(
+                compensated.weight_rounding,
+                Some(WeightRounding::Compensated)
+            );
+            assert_eq!(nearest.weight_rounding, Some(WeightRounding::Nearest));
+            let error =
+                |r: &ExportReport| -> f32 { r.networks.iter().map(|n| n.mean_abs_diff).sum() };
+            assert!(
+                error(&compensated) < error(&nearest),
+                "{mode:?}: {:?} vs {:?}",
+                compensated.networks,
+                nearest.networks
+            );
+        }
+    }
+}
+
 #[test]
 fn w8a8_without_calibration_data_is_refused_and_w8_uses_synthetic_states() {
     let source = Source::Wvf(wvf_source(false));
@@ -99,6 +137,11 @@ fn w8a8_without_calibration_data_is_refused_and_w8_uses_synthetic_states() {
         report.held_out
     );
     assert!(report.networks[0].cases > 0);
+    assert_eq!(
+        report.weight_rounding,
+        Some(WeightRounding::Nearest),
+        "nothing to round against"
+    );
 }
 
 #[test]

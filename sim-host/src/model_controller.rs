@@ -23,10 +23,21 @@ pub fn step_seed(seed: u64, step: u64) -> u64 {
     seed ^ step.wrapping_mul(0x9E37_79B9_7F4A_7C15)
 }
 
+/// What an evaluation of a blob is seeded with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct EvalSeeds {
+    /// Episode `i` starts from `(episodes, i)`: the same episodes for every blob.
+    pub episodes: u64,
+    /// Re-draws a stochastic controller's noise (the DVF's sampled futures) on the
+    /// same episodes; 0 draws what the firmware and `microvalue act` draw.
+    pub controller: u64,
+}
+
 /// A runtime controller driving the simulation.
 pub struct BlobController<'c> {
     inner: &'c mut dyn RuntimeController,
     seed: u64,
+    controller_seed: u64,
     step: u64,
     /// The first error the runtime reported, if any (the action was "stay" then).
     pub first_error: Option<String>,
@@ -38,8 +49,17 @@ impl<'c> BlobController<'c> {
         BlobController {
             inner,
             seed: 0,
+            controller_seed: 0,
             step: 0,
             first_error: None,
+        }
+    }
+
+    /// The same controller with its noise re-drawn by `seed` (0: unchanged).
+    pub fn with_controller_seed(self, seed: u64) -> Self {
+        BlobController {
+            controller_seed: seed,
+            ..self
         }
     }
 }
@@ -52,7 +72,9 @@ impl Controller for BlobController<'_> {
     }
 
     fn act(&mut self, obs: &Observation, task: &TaskSpec) -> Action {
-        let seed = step_seed(self.seed, self.step);
+        // An odd multiplier keeps distinct controller seeds distinct and 0 a no-op.
+        let episode = self.seed ^ self.controller_seed.wrapping_mul(0xD1B5_4A32_D192_ED03);
+        let seed = step_seed(episode, self.step);
         self.step += 1;
         match self.inner.act(&obs.observation, objective(obs, task), seed) {
             Ok(action) => action.vector,
@@ -64,9 +86,9 @@ impl Controller for BlobController<'_> {
     }
 }
 
-/// Evaluates `blob` for `episodes` episodes from `seed`, split over the available
+/// Evaluates `blob` for `episodes` episodes from `seeds`, split over the available
 /// cores, each thread with its own runtime controller; episode `i` depends on
-/// `(seed, i)` only, so the outcomes do not depend on the thread count. Fails if the
+/// `(seeds, i)` only, so the outcomes do not depend on the thread count. Fails if the
 /// blob does not load or any control step fails.
 pub fn evaluate_blob(
     blob: &[u8],
@@ -75,7 +97,7 @@ pub fn evaluate_blob(
     scenario: &Scenario,
     task: &TaskSpec,
     episodes: u64,
-    seed: u64,
+    seeds: EvalSeeds,
 ) -> anyhow::Result<Vec<EpisodeOutcome>> {
     let model = Model::from_bytes(blob)?;
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get() as u64);
@@ -93,9 +115,12 @@ pub fn evaluate_blob(
                     with_controller(model, reward, |inner| {
                         let mut env = ReachEnv::new(config.clone(), scenario.clone());
                         env.set_task(env_task);
-                        let mut controller = BlobController::new(inner);
+                        let mut controller =
+                            BlobController::new(inner).with_controller_seed(seeds.controller);
                         let outcomes: Vec<EpisodeOutcome> = (start..(start + chunk).min(episodes))
-                            .map(|i| run_episode(&mut env, &mut controller, task, seed, i))
+                            .map(|i| {
+                                run_episode(&mut env, &mut controller, task, seeds.episodes, i)
+                            })
                             .collect();
                         Ok((outcomes, controller.first_error))
                     })
@@ -119,4 +144,61 @@ pub fn evaluate_blob(
         outcomes.extend(part);
     }
     Ok(outcomes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::panda::JOINTS;
+    use microvalue_runtime::control::Action as RuntimeAction;
+
+    /// Records the seed of every call.
+    struct Seeds(Vec<u64>);
+
+    impl RuntimeController for Seeds {
+        fn reset(&mut self) {}
+
+        fn act(
+            &mut self,
+            _: &[f32],
+            _: Objective<'_>,
+            seed: u64,
+        ) -> microvalue_runtime::Result<RuntimeAction> {
+            self.0.push(seed);
+            Ok(RuntimeAction {
+                index: 0,
+                vector: [0.0; 3],
+                value: 0.0,
+            })
+        }
+    }
+
+    fn seeds_of(controller_seed: u64, episode_seed: u64) -> Vec<u64> {
+        let mut inner = Seeds(Vec::new());
+        let mut controller = BlobController::new(&mut inner).with_controller_seed(controller_seed);
+        controller.reset(episode_seed);
+        let observation = Observation {
+            observation: [0.0; 6],
+            achieved_goal: [0.0; 3],
+            desired_goal: [0.1; 3],
+            joint_positions: [0.0; JOINTS],
+            joint_velocities: [0.0; JOINTS],
+        };
+        for _ in 0..3 {
+            controller.act(&observation, &TaskSpec::Reach);
+        }
+        inner.0
+    }
+
+    /// Controller seed 0 draws the firmware's seeds (`step_seed` of the episode's),
+    /// others draw different ones, the same on every run.
+    #[test]
+    fn controller_seed_redraws_noise_and_zero_keeps_it() {
+        let default: Vec<u64> = (0..3).map(|step| step_seed(77, step)).collect();
+        assert_eq!(seeds_of(0, 77), default);
+        let redrawn = seeds_of(5, 77);
+        assert_eq!(redrawn, seeds_of(5, 77));
+        assert!(redrawn.iter().zip(&default).all(|(a, b)| a != b));
+        assert_ne!(redrawn, seeds_of(6, 77));
+    }
 }

@@ -3,9 +3,10 @@
 //! runtime-controller tests compare the runtime with the trainer on them; the
 //! control-step benchmark times them.
 //!
-//! The `w8a8` variants are for timing: their activation ranges are bounds
-//! propagated through each layer from the inputs' box (wide, so they never
-//! saturate, and coarse), not a calibration on data.
+//! The `w8a8` variants are for timing, laid out as the exporter lowers a
+//! network (integer hidden layers, `w8` input and output layers); their
+//! activation ranges are bounds propagated through each layer from the inputs'
+//! box (wide, so they never saturate, and coarse), not a calibration on data.
 
 use microvalue_export::blob::{
     BlobBuilder, BlobMetadata, ControllerSpec, DvfSpec, NetworkBuilder, WvfSpec,
@@ -47,6 +48,15 @@ impl Mode {
             Mode::F32 => "f32",
             Mode::W8 => "w8",
             Mode::W8A8 => "w8a8",
+        }
+    }
+
+    /// The mode of a network's input and output layers: the exporter keeps them
+    /// in `w8` when the hidden ones are `w8a8` (export/src/lower.rs).
+    pub fn at_edge(self) -> Mode {
+        match self {
+            Mode::W8A8 => Mode::W8,
+            other => other,
         }
     }
 }
@@ -288,6 +298,20 @@ fn to_affine(layer: &DenseLayer) -> Affine {
     }
 }
 
+/// A new int8 buffer of `len` elements in `quant`, and the op that quantises
+/// f32 buffer `x` into it.
+fn quantised(net: &mut NetworkBuilder, x: u8, len: usize, quant: ActivationQuant) -> u8 {
+    let q = net
+        .i8_buffer(len as u16, quant.scale, quant.zero_point)
+        .unwrap();
+    net.op(&Op::Quantize {
+        input: x,
+        output: q,
+    })
+    .unwrap();
+    q
+}
+
 /// One dense layer between f32 buffers `x` and `y` in `mode`; for `w8a8` it is
 /// quantise, integer layer, dequantise, with ranges from the input bounds.
 /// Returns the output bounds.
@@ -309,17 +333,10 @@ fn dense(
         }
         Mode::W8A8 => {
             let (quant_in, quant_out) = (total_range(lo, hi), total_range(&bounds.0, &bounds.1));
-            let qx = net
-                .i8_buffer(a.inputs as u16, quant_in.scale, quant_in.zero_point)
-                .unwrap();
+            let qx = quantised(net, x, a.inputs, quant_in);
             let qy = net
                 .i8_buffer(a.outputs as u16, quant_out.scale, quant_out.zero_point)
                 .unwrap();
-            net.op(&Op::Quantize {
-                input: x,
-                output: qx,
-            })
-            .unwrap();
             let layer = quantise_dense_w8a8(&a.weight, &a.bias, quant_in, quant_out, false);
             net.dense_w8a8(qx, qy, &layer).unwrap();
             net.op(&Op::Dequantize {
@@ -332,8 +349,10 @@ fn dense(
     bounds
 }
 
-/// An MLP with ReLU: f32 and w8 on f32 buffers; w8a8 integer throughout
-/// (quantise once, fused ReLU, int8 output).
+/// An MLP with ReLU, laid out as the exporter lowers it: f32 and w8 on f32
+/// buffers; in w8a8 the first and last layers w8 on f32 buffers and the hidden
+/// ones integer between int8 buffers (fused ReLU, one quantise in, one
+/// dequantise out).
 fn mlp_network(
     name: &str,
     mlp: &DenseNetwork,
@@ -347,19 +366,20 @@ fn mlp_network(
     let last = mlp.layers.len() - 1;
     let mut lo: Vec<f32> = input_bound.iter().map(|b| -b).collect();
     let mut hi: Vec<f32> = input_bound.to_vec();
-    if mode == Mode::W8A8 {
-        let mut quant = total_range(&lo, &hi);
-        let mut current = net
-            .i8_buffer(mlp.inputs() as u16, quant.scale, quant.zero_point)
-            .unwrap();
-        net.op(&Op::Quantize {
-            input: x,
-            output: current,
-        })
-        .unwrap();
-        for (i, layer) in mlp.layers.iter().enumerate() {
+    // The current value: its f32 buffer, or its int8 buffer and quantisation.
+    let mut current = x;
+    let mut integer: Option<(u8, ActivationQuant)> = None;
+    for (i, layer) in mlp.layers.iter().enumerate() {
+        let relu = i < last;
+        if mode == Mode::W8A8 && i != 0 && i != last {
+            let (input, quant) = match integer {
+                Some(int8) => int8,
+                None => {
+                    let quant = total_range(&lo, &hi);
+                    (quantised(&mut net, current, layer.inputs, quant), quant)
+                }
+            };
             let (l, mut h) = affine_bounds(&to_affine(layer), &lo, &hi);
-            let relu = i < last;
             let l = if relu { vec![0.0; l.len()] } else { l };
             if relu {
                 h.iter_mut().for_each(|v| *v = v.max(0.0));
@@ -368,25 +388,33 @@ fn mlp_network(
             let next = net
                 .i8_buffer(layer.outputs as u16, out_quant.scale, out_quant.zero_point)
                 .unwrap();
-            let integer = quantise_dense_w8a8(&layer.weight, &layer.bias, quant, out_quant, relu);
-            net.dense_w8a8(current, next, &integer).unwrap();
-            (current, quant, lo, hi) = (next, out_quant, l, h);
+            let quantised = quantise_dense_w8a8(&layer.weight, &layer.bias, quant, out_quant, relu);
+            net.dense_w8a8(input, next, &quantised).unwrap();
+            integer = Some((next, out_quant));
+            (lo, hi) = (l, h);
+            continue;
         }
-        net.output(current);
-        return net;
-    }
-    let mut current = x;
-    for (i, layer) in mlp.layers.iter().enumerate() {
+        if let Some((int8, _)) = integer.take() {
+            let f32_input = net.f32_buffer(layer.inputs as u16).unwrap();
+            net.op(&Op::Dequantize {
+                input: int8,
+                output: f32_input,
+            })
+            .unwrap();
+            current = f32_input;
+        }
         let next = net.f32_buffer(layer.outputs as u16).unwrap();
         (lo, hi) = dense(
             &mut net,
-            mode,
+            mode.at_edge(),
             (current, next),
             &to_affine(layer),
             (&lo, &hi),
         );
-        if i < last {
+        if relu {
             net.activation(next, Activation::Relu).unwrap();
+            lo.iter_mut().for_each(|v| *v = v.max(0.0));
+            hi.iter_mut().for_each(|v| *v = v.max(0.0));
         }
         current = next;
     }
@@ -481,7 +509,7 @@ pub fn dvf_blob(model: &DvfModel, acting: DvfActing, mode: Mode) -> Vec<u8> {
     let lo: Vec<f32> = condition_bound.iter().map(|b| -b).collect();
     dense(
         &mut condition,
-        mode,
+        mode.at_edge(),
         (c, hc),
         &first_layer,
         (&lo, &condition_bound),
@@ -501,7 +529,13 @@ pub fn dvf_blob(model: &DvfModel, acting: DvfActing, mode: Mode) -> Vec<u8> {
         .unwrap();
     let unit = vec![1.0; d.shape.time_embedding];
     let minus: Vec<f32> = unit.iter().map(|v| -v).collect();
-    dense(&mut timestep, mode, (e, ht), &d.t_in, (&minus, &unit));
+    dense(
+        &mut timestep,
+        mode.at_edge(),
+        (e, ht),
+        &d.t_in,
+        (&minus, &unit),
+    );
 
     let mut denoiser = NetworkBuilder::new("denoiser");
     let x = denoiser.f32_buffer(GOAL_DIM as u16).unwrap();
@@ -523,7 +557,13 @@ pub fn dvf_blob(model: &DvfModel, acting: DvfActing, mode: Mode) -> Vec<u8> {
     let box3 = vec![1.0f32; GOAL_DIM];
     let minus3: Vec<f32> = box3.iter().map(|v| -4.0 * v).collect();
     let plus3: Vec<f32> = box3.iter().map(|v| 4.0 * v).collect();
-    dense(&mut denoiser, mode, (x, hidden), &x_part, (&minus3, &plus3));
+    dense(
+        &mut denoiser,
+        mode.at_edge(),
+        (x, hidden),
+        &x_part,
+        (&minus3, &plus3),
+    );
     for input in [dc, dt] {
         denoiser
             .op(&Op::Add {
@@ -594,7 +634,13 @@ pub fn dvf_blob(model: &DvfModel, acting: DvfActing, mode: Mode) -> Vec<u8> {
         .unwrap();
     denoiser.activation(hidden, Activation::Mish).unwrap();
     let (o_lo, o_hi) = norm_bounds(out);
-    dense(&mut denoiser, mode, (hidden, eps), &d.out, (&o_lo, &o_hi));
+    dense(
+        &mut denoiser,
+        mode.at_edge(),
+        (hidden, eps),
+        &d.out,
+        (&o_lo, &o_hi),
+    );
 
     let mut reward = NetworkBuilder::new("reward");
     let layers = &model.reward.layers;
@@ -610,7 +656,9 @@ pub fn dvf_blob(model: &DvfModel, acting: DvfActing, mode: Mode) -> Vec<u8> {
     let (mut lo, mut hi) = (vec![-1.5; REWARD_INPUT], vec![1.5; REWARD_INPUT]);
     for (i, layer) in layers.iter().enumerate() {
         let next = reward.f32_buffer(layer.outputs as u16).unwrap();
-        (lo, hi) = dense(&mut reward, mode, (current, next), layer, (&lo, &hi));
+        let edge = i == 0 || i + 1 == layers.len();
+        let layer_mode = if edge { mode.at_edge() } else { mode };
+        (lo, hi) = dense(&mut reward, layer_mode, (current, next), layer, (&lo, &hi));
         if i + 1 < layers.len() {
             reward.activation(next, Activation::Mish).unwrap();
             (lo, hi) = mish_floor((lo, hi));

@@ -13,7 +13,7 @@ use microvalue_runtime::Model;
 use microvalue_sim::collect::play_episode;
 use microvalue_sim::controller::{Controller, TaskSpec};
 use microvalue_sim::env::{EnvConfig, ReachEnv};
-use microvalue_sim::model_controller::{evaluate_blob, BlobController};
+use microvalue_sim::model_controller::{evaluate_blob, BlobController, EvalSeeds};
 use microvalue_sim::pil::controller::{InProcessController, PilController};
 use microvalue_sim::pil::firmware::start_qemu;
 use microvalue_sim::pil::link::Link;
@@ -90,7 +90,19 @@ fn assert_identical(
     assert_eq!(direct, device);
 
     let config = EnvConfig::default();
-    let outcomes = evaluate_blob(blob, SERIAL_REWARD, &config, scenario, task, episodes, SEED);
+    let seeds = EvalSeeds {
+        episodes: SEED,
+        controller: 0,
+    };
+    let outcomes = evaluate_blob(
+        blob,
+        SERIAL_REWARD,
+        &config,
+        scenario,
+        task,
+        episodes,
+        seeds,
+    );
     let successes: Vec<bool> = outcomes.unwrap().iter().map(|o| o.success).collect();
     assert_eq!(successes, device.1);
     (device, record.instructions.clone())

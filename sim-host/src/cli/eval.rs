@@ -7,7 +7,7 @@ use microvalue_runtime::task::TaskExpr;
 use microvalue_sim::controller::{ControllerKind, TaskSpec};
 use microvalue_sim::env::EnvConfig;
 use microvalue_sim::evaluate::{evaluate, EvalReport};
-use microvalue_sim::model_controller::evaluate_blob;
+use microvalue_sim::model_controller::{evaluate_blob, EvalSeeds};
 use microvalue_sim::pil::controller::{evaluate_in_turn, PilController};
 use microvalue_sim::pil::firmware::{build_serial_firmware, start_qemu};
 use microvalue_sim::pil::link::{Link, LinkSettings, LinkStats};
@@ -46,6 +46,11 @@ pub struct EvalArgs {
     /// Seed of the evaluation (episode i depends on (seed, i) only).
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// --model blobs: re-draws the controller's own noise (a DVF's sampled futures) on the
+    /// same episodes, to see how much of a success difference is that noise (0: the draws
+    /// of the firmware and of `microvalue act`).
+    #[arg(long, default_value_t = 0, requires = "model", conflicts_with = "pil")]
+    controller_seed: u64,
     /// Print the report as one JSON object.
     #[arg(long)]
     json: bool,
@@ -116,7 +121,10 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
                 &scenario,
                 &task,
                 args.episodes,
-                args.seed,
+                EvalSeeds {
+                    episodes: args.seed,
+                    controller: args.controller_seed,
+                },
             )
             .with_context(|| format!("model {}", path.display()))?;
             (format!("blob:{}", path.display()), outcomes)
@@ -148,9 +156,15 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         if let (Some(summary), Some(object)) = (&pil_summary, json.as_object_mut()) {
             object.insert("pil".to_owned(), serde_json::to_value(summary)?);
         }
+        if let (true, Some(object)) = (args.controller_seed != 0, json.as_object_mut()) {
+            object.insert("controller_seed".to_owned(), args.controller_seed.into());
+        }
         println!("{json}");
     } else {
         println!("{report}");
+        if args.controller_seed != 0 {
+            println!("controller seed {}", args.controller_seed);
+        }
         if let Some(summary) = &pil_summary {
             println!("{summary}");
         }

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 use microvalue_export::goals::DEFAULT_GOALS;
+use microvalue_export::quantise::WeightRounding;
 use microvalue_export::source::Source;
 use microvalue_export::vectors::vectors_path;
 use microvalue_export::{export, ExportOptions, Mode};
@@ -21,10 +22,18 @@ pub struct ExportArgs {
     #[arg(long, value_parser = clap::value_parser!(Mode))]
     mode: Mode,
     /// The training dataset: even-numbered episodes calibrate w8a8 activations (required for
-    /// w8a8), odd-numbered ones are the report's held-out states, and a DVF takes its regions
-    /// from it. Without it the report uses states drawn from the checkpoint's normaliser.
+    /// w8a8) and the rounding of int8 weights (w8, w8a8: rounded so that the layers' outputs
+    /// on them move least; without it, to nearest), odd-numbered ones are the report's
+    /// held-out states, and a DVF takes its regions from it. Without it the report uses
+    /// states drawn from the checkpoint's normaliser.
     #[arg(long)]
     calibration: Option<PathBuf>,
+    /// How int8 weights are rounded given --calibration: compensated (each weight's rounding
+    /// error spread over the weights not yet rounded, as the layer's calibration inputs
+    /// correlate: about half the output error of nearest) or nearest (METHOD.md's rule, as
+    /// TFLite's converter rounds). Same scales, format and kernels either way.
+    #[arg(long, default_value = "compensated", value_parser = clap::value_parser!(WeightRounding))]
+    weight_rounding: WeightRounding,
     /// Blob file to write (and BLOB.golden.json beside it).
     #[arg(long)]
     out: PathBuf,
@@ -70,6 +79,7 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
         sampler_steps: args.sampler_steps,
         explore: args.explore,
         probes: args.probes,
+        rounding: args.weight_rounding,
         ..ExportOptions::default()
     };
     let exported = export(&source, dataset.as_ref(), &options)?;
