@@ -77,7 +77,10 @@ impl Plan {
             Plan {
                 collect_episodes: 4_000,
                 wvf_steps: 10_000,
-                dvf_steps: 4_000,
+                // 4,000 left the DVF under-trained: 16,000 raised regions4 `C` from 81.7 to
+                // 85.5% and cut the w8 blob's loss on `B` and `C` from 1.7 and 1.3 points to
+                // 0.6 and 0.4 (means over 6 controller seeds, README).
+                dvf_steps: 16_000,
                 eval_episodes: 500,
                 pil_episodes: 30,
                 pil_modes: MODES.map(String::from).to_vec(),
