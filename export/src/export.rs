@@ -451,7 +451,13 @@ pub fn export(
             dvf_plan(dvf, &probes, regions, options)?
         }
     };
-    let calibration = (options.mode != Mode::F32 && dataset.is_some())
+    // w8a8 needs activation ranges; w8 needs moments only to round against them.
+    let calibrated = match options.mode {
+        Mode::F32 => false,
+        Mode::W8 => options.rounding == WeightRounding::Compensated,
+        Mode::W8A8 => true,
+    };
+    let calibration = (calibrated && dataset.is_some())
         .then(|| calibrate(&plan.graphs, &plan.calibration, options.rounding));
     let blob = plan.build(options.mode, calibration.as_deref())?;
     let reference = plan.build(Mode::F32, None)?;

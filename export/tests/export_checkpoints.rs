@@ -111,6 +111,8 @@ fn compensated_rounding_beats_nearest_on_held_out_inputs() {
                 Some(WeightRounding::Compensated)
             );
             assert_eq!(nearest.weight_rounding, Some(WeightRounding::Nearest));
+            // Rounding to nearest in w8 reads no calibration data, and the report says so.
+            assert_eq!(nearest.calibration.is_some(), mode == Mode::W8A8);
             let error =
                 |r: &ExportReport| -> f32 { r.networks.iter().map(|n| n.mean_abs_diff).sum() };
             assert!(

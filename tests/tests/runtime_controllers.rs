@@ -531,8 +531,8 @@ fn dvf_sampled_futures_match_the_trainers_given_the_same_noise() {
 }
 
 /// The trainer's Q of every action with the runtime's noise (`N` gaussian
-/// triples of a Latin hypercube from `seed`, the same for every action and goal) and its exploration
-/// bonus: the maximum over the behaviour `goals`.
+/// triples of a Latin hypercube from `seed`, the same for every action and
+/// goal) and its exploration bonus: the maximum over the behaviour `goals`.
 fn trainer_q_values(
     model: &DvfModel,
     ddim: &DdimSchedule,
