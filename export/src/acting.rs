@@ -8,7 +8,7 @@ use microvalue_runtime::task::TaskExpr;
 use microvalue_runtime::Model;
 
 use crate::probes::Probe;
-use crate::report::Agreement;
+use crate::report::{Agreement, Regret};
 use crate::{ExportError, Result};
 
 /// Runs `body` with the controller the blob's controller section names, in a
@@ -55,11 +55,60 @@ pub(crate) fn first_argmax(values: &[f32]) -> usize {
     best
 }
 
+/// The values a controller gives every action for one decision.
+enum Valuer<'m, 'a, 's> {
+    Wvf(WvfController<'m, 'a, 's>),
+    // Boxed: the DVF controller carries its observation history inline.
+    Dvf(Box<DvfController<'m, 'a, 's>>),
+}
+
+impl Valuer<'_, '_, '_> {
+    /// `Q` of each of `actions` actions for `objective` at `probe` (a WVF reads
+    /// the current observation, a DVF the whole history and the sampler `seed`).
+    fn values(
+        &mut self,
+        probe: &Probe,
+        objective: Objective<'_>,
+        seed: u64,
+        actions: usize,
+    ) -> Result<Vec<f32>> {
+        let mut values = vec![0.0; actions];
+        match self {
+            Valuer::Wvf(wvf) => wvf.q_values(probe.observation(), objective, &mut values)?,
+            Valuer::Dvf(dvf) => {
+                let history: Vec<f32> = probe.history.iter().flatten().copied().collect();
+                dvf.q_values(&history, objective, seed, &mut values)?;
+            }
+        }
+        Ok(values)
+    }
+}
+
+/// What choosing `chosen` instead of the best action gives up by `values`, as a
+/// share of their spread over the allowed (finite) actions; `None` for an
+/// action they forbid (`-inf`).
+fn regret(values: &[f32], chosen: usize) -> Option<f64> {
+    let finite = values.iter().copied().filter(|v| v.is_finite());
+    let (low, high) = finite.fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), v| {
+        (l.min(v), h.max(v))
+    });
+    let v = values.get(chosen).copied().filter(|v| v.is_finite())?;
+    Some(if high > low {
+        f64::from((high - v) / (high - low))
+    } else {
+        0.0
+    })
+}
+
+/// Sampler noise of the f32 blob's second opinion (any seed the decisions never use).
+const OTHER_NOISE: u64 = 0x5851_F42D_4C95_7F2D;
+
 /// How often `model` chooses the action `reference` (its f32 twin) chooses, over
 /// `probes` and, with regions, every task of [`agreement_tasks`] (else each
 /// probe's own goal); both draw the same sampler noise (seed = decision number).
-/// A WVF acts on the probe's current observation, a DVF values the actions on
-/// the probe's whole observation history.
+/// Where they differ, the reference's values say what the choice gives up; a
+/// DVF's reference also decides again with other noise, the agreement its own
+/// sampling allows.
 pub fn agreement(
     model: &Model<'_>,
     reference: &Model<'_>,
@@ -74,15 +123,16 @@ pub fn agreement(
         vec![0u8; required_scratch(reference)?],
     ];
     let [a, b] = &mut scratch;
-    let (mut wvf, mut dvf) = (Vec::new(), Vec::new());
-    for (m, s) in [(model, a), (reference, b)] {
-        if is_dvf {
-            dvf.push(DvfController::new(m, s, reward)?);
+    let valuer = |m, s| -> Result<Valuer<'_, '_, '_>> {
+        Ok(if is_dvf {
+            Valuer::Dvf(Box::new(DvfController::new(m, s, reward)?))
         } else {
-            wvf.push(WvfController::new(m, s)?);
-        }
-    }
-    let (mut decisions, mut agreed) = (0usize, 0usize);
+            Valuer::Wvf(WvfController::new(m, s)?)
+        })
+    };
+    let (mut quantised, mut f32_blob) = (valuer(model, a)?, valuer(reference, b)?);
+    let (mut decisions, mut agreed, mut other_noise_agreed) = (0usize, 0usize, 0usize);
+    let (mut regret_sum, mut regret_max, mut forbidden) = (0.0f64, 0.0f64, 0usize);
     for probe in probes {
         let goal = [Objective::Goal(probe.goal)];
         let task_objectives: Vec<Objective<'_>> = tasks.iter().map(Objective::Task).collect();
@@ -93,24 +143,24 @@ pub fn agreement(
         };
         for objective in objectives {
             let seed = decisions as u64;
-            let mut chosen = [0usize; 2];
-            for (i, slot) in chosen.iter_mut().enumerate() {
-                *slot = match (dvf.get_mut(i), wvf.get_mut(i)) {
-                    (Some(d), _) => {
-                        let history: Vec<f32> = probe.history.iter().flatten().copied().collect();
-                        let mut values = vec![0.0; actions];
-                        d.q_values(&history, *objective, seed, &mut values)?;
-                        first_argmax(&values)
-                    }
-                    (None, Some(w)) => {
-                        w.reset();
-                        w.act(probe.observation(), *objective, seed)?.index
-                    }
-                    (None, None) => return Err(ExportError::Internal("no controller")),
-                };
+            let values = f32_blob.values(probe, *objective, seed, actions)?;
+            let best = first_argmax(&values);
+            let chosen = first_argmax(&quantised.values(probe, *objective, seed, actions)?);
+            if is_dvf {
+                let again = f32_blob.values(probe, *objective, seed ^ OTHER_NOISE, actions)?;
+                other_noise_agreed += usize::from(first_argmax(&again) == best);
             }
             decisions += 1;
-            agreed += usize::from(chosen[0] == chosen[1]);
+            if chosen == best {
+                agreed += 1;
+            } else {
+                let r = regret(&values, chosen).unwrap_or_else(|| {
+                    forbidden += 1;
+                    1.0
+                });
+                regret_sum += r;
+                regret_max = regret_max.max(r);
+            }
         }
     }
     let over = if tasks.is_empty() {
@@ -126,9 +176,35 @@ pub fn agreement(
             names.join(", ")
         )
     };
+    let differing = decisions - agreed;
     Ok(Agreement {
         over,
         decisions,
         agreed,
+        regret: Regret {
+            mean: if differing == 0 {
+                0.0
+            } else {
+                regret_sum / differing as f64
+            },
+            max: regret_max,
+        },
+        forbidden,
+        f32_other_noise_agreed: is_dvf.then_some(other_noise_agreed),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn regret_is_the_share_of_the_spread_given_up() {
+        let values = [1.0, 3.0, f32::NEG_INFINITY, 2.0];
+        assert_eq!(regret(&values, 1), Some(0.0), "the best gives up nothing");
+        assert_eq!(regret(&values, 0), Some(1.0), "the worst allowed action");
+        assert_eq!(regret(&values, 3), Some(0.5));
+        assert_eq!(regret(&values, 2), None, "a forbidden action");
+        assert_eq!(regret(&[2.0, 2.0], 1), Some(0.0), "a tie");
+    }
 }

@@ -44,6 +44,27 @@ pub struct Agreement {
     pub decisions: usize,
     /// Decisions where both chose the same action.
     pub agreed: usize,
+    /// Where the choices differ, what the blob's choice gives up by the f32
+    /// blob's own values: `(best - value of the blob's choice) / (best - worst)`
+    /// over the actions the f32 blob allows (0: a tie, 1: its worst action; an
+    /// action it forbids counts 1), the mean and the largest over those decisions.
+    pub regret: Regret,
+    /// Differing decisions whose choice the f32 blob forbids (a WVF-BCQ
+    /// behaviour filter that int8 moved across its threshold).
+    pub forbidden: usize,
+    /// DVF: decisions where the f32 blob with other sampler noise chooses what
+    /// it chooses with the shared noise, the agreement its own sampling allows
+    /// (`None` for a WVF, which draws no noise).
+    pub f32_other_noise_agreed: Option<usize>,
+}
+
+/// What disagreeing choices give up (see [`Agreement::regret`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+pub struct Regret {
+    /// Mean over the differing decisions (0 when there are none).
+    pub mean: f64,
+    /// Largest over the differing decisions (0 when there are none).
+    pub max: f64,
 }
 
 impl Agreement {
@@ -209,14 +230,34 @@ impl fmt::Display for ExportReport {
             )?;
         }
         match &self.agreement {
-            Some(a) => write!(
-                f,
-                "chosen action agrees with f32: {}/{} = {:.2}% ({})",
-                a.agreed,
-                a.decisions,
-                100.0 * a.rate(),
-                a.over
-            ),
+            Some(a) => {
+                write!(
+                    f,
+                    "chosen action agrees with f32: {}/{} = {:.2}% ({})",
+                    a.agreed,
+                    a.decisions,
+                    100.0 * a.rate(),
+                    a.over
+                )?;
+                if a.agreed < a.decisions {
+                    write!(
+                        f,
+                        "\nwhere it differs, it gives up {:.1}% of the f32 values' spread on average, {:.1}% at most ({} choices the f32 filter forbids)",
+                        100.0 * a.regret.mean,
+                        100.0 * a.regret.max,
+                        a.forbidden
+                    )?;
+                }
+                match a.f32_other_noise_agreed {
+                    Some(same) => write!(
+                        f,
+                        "\nf32 with other sampler noise agrees with itself: {same}/{} = {:.2}%",
+                        a.decisions,
+                        100.0 * same as f64 / a.decisions.max(1) as f64
+                    ),
+                    None => Ok(()),
+                }
+            }
             None => write!(f, "chosen action agreement: not measured"),
         }
     }

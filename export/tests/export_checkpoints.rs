@@ -84,6 +84,23 @@ fn quantised_wvf_blobs_stay_close_to_f32() {
         assert!(q.max_abs_diff < 0.1, "{mode:?}: {q:?}");
         assert!(q.mean_abs_diff < 0.02, "{mode:?}: {q:?}");
         assert!(q.argmax_agreement.unwrap() > 0.8, "{mode:?}: {q:?}");
+        let agreement = report.agreement.unwrap();
+        assert_eq!(
+            agreement.decisions,
+            10 * 4,
+            "10 states x tasks A, B, A|B, !A"
+        );
+        assert!(agreement.agreed <= agreement.decisions);
+        let regret = agreement.regret;
+        assert!((0.0..=regret.max).contains(&regret.mean), "{regret:?}");
+        assert!(regret.max <= 1.0, "{regret:?}");
+        if agreement.agreed == agreement.decisions {
+            assert_eq!(regret.max, 0.0, "nothing given up without a difference");
+        }
+        assert_eq!(
+            agreement.f32_other_noise_agreed, None,
+            "a WVF draws no noise"
+        );
     }
 }
 
@@ -221,6 +238,11 @@ fn quantised_dvf_blobs_stay_close_to_f32() {
             assert!(network.max_abs_diff < 0.15, "{mode:?}: {network:?}");
             assert!(network.mean_abs_diff < 0.03, "{mode:?}: {network:?}");
         }
+        // The f32 blob decides each case a second time with other sampler noise.
+        let agreement = report.agreement.unwrap();
+        let other_noise = agreement.f32_other_noise_agreed.unwrap();
+        assert!(other_noise <= agreement.decisions, "{agreement:?}");
+        assert_eq!(agreement.forbidden, 0, "a DVF forbids no action");
     }
 }
 

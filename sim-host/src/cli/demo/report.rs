@@ -313,19 +313,35 @@ impl Report {
              Instructions per control step are counted by the firmware in qemu (`-icount \
              shift=0`) over the in-the-loop episodes; time assumes one instruction per cycle at \
              168 MHz (a lower bound). Agreement: how often the blob's controller chooses the f32 \
-             blob's action on held-out dataset states.\n\n\
-             | model | scenario | mode | blob bytes | scratch bytes | agreement | M4 instructions \
-             per step (mean / max) | M4 ms per step | success in the loop |\n\
-             |---|---|---|---:|---:|---:|---:|---:|---:|"
+             blob's action on held-out dataset states, with the same sampler noise; for a DVF, in \
+             brackets, how often the f32 blob agrees with itself under other sampler noise. Given \
+             up: where the choices differ, the f32 values' loss from its best action to the \
+             blob's choice as a share of their spread over the actions (mean / largest; an action \
+             the f32 BCQ filter forbids counts 100%).\n\n\
+             | model | scenario | mode | blob bytes | scratch bytes | agreement | given up | M4 \
+             instructions per step (mean / max) | M4 ms per step | success in the loop |\n\
+             |---|---|---|---:|---:|---:|---:|---:|---:|---:|"
         );
         for e in &self.exports {
             let r = &e.report;
-            let agreement = match (
-                r["agreement"]["agreed"].as_f64(),
-                r["agreement"]["decisions"].as_f64(),
-            ) {
-                (Some(a), Some(d)) if d > 0.0 => format!("{:.1}%", 100.0 * a / d),
-                _ => "-".into(),
+            let a = &r["agreement"];
+            let (agreement, given_up) = match (a["agreed"].as_f64(), a["decisions"].as_f64()) {
+                (Some(agreed), Some(d)) if d > 0.0 => {
+                    let noise = a["f32_other_noise_agreed"]
+                        .as_f64()
+                        .map_or(String::new(), |n| format!(" ({:.1}%)", 100.0 * n / d));
+                    let regret = &a["regret"];
+                    let share = |v: &serde_json::Value| 100.0 * v.as_f64().unwrap_or(f64::NAN);
+                    (
+                        format!("{:.1}%{noise}", 100.0 * agreed / d),
+                        format!(
+                            "{:.1} / {:.1}%",
+                            share(&regret["mean"]),
+                            share(&regret["max"])
+                        ),
+                    )
+                }
+                _ => ("-".into(), "-".into()),
             };
             let (instructions, ms, success) = match self.in_the_loop(e) {
                 Some((row, p)) => {
@@ -341,7 +357,7 @@ impl Report {
             };
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {} | {} | {agreement} | {instructions} | {ms} | {success} |",
+                "| {} | {} | {} | {} | {} | {agreement} | {given_up} | {instructions} | {ms} | {success} |",
                 e.model, e.scenario, e.mode, r["blob_bytes"], r["scratch_bytes"]
             );
         }
