@@ -56,7 +56,7 @@ pub struct MeasureArgs {
     /// what knowing it is worth.
     #[arg(long)]
     pub hide_goal: bool,
-    /// Where to write `dvf-measure.md` and `dvf-futures.png`.
+    /// Where to write `dvf-measure.md`, `dvf-probe-values.csv` and `dvf-futures.png`.
     #[arg(long, default_value = "sim-host/docs")]
     pub out: PathBuf,
 }
@@ -238,11 +238,53 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<()> {
     let table = table(&measurement, probes.len(), args);
     let md = args.out.join("dvf-measure.md");
     std::fs::write(&md, &table).with_context(|| format!("writing {}", md.display()))?;
+    let csv = args.out.join("dvf-probe-values.csv");
+    std::fs::write(&csv, probe_values(&measurement, &probes, args.actions))
+        .with_context(|| format!("writing {}", csv.display()))?;
     let png = args.out.join("dvf-futures.png");
     plot_futures(&model, &probes, &samplers[2], &png)?;
     print!("{table}");
-    println!("wrote {} and {}", md.display(), png.display());
+    println!(
+        "wrote {}, {} and {}",
+        md.display(),
+        csv.display(),
+        png.display()
+    );
     Ok(())
+}
+
+/// One CSV row per sampler, N and probe: the rollout values beside the model's (the mean
+/// over the sampler seed sets), with the tool's distance to the goal at the probe state, to
+/// see which probes a model misvalues.
+fn probe_values(m: &Measurement, probes: &[Probe], actions: usize) -> String {
+    let mut s = String::from(
+        "sampler,samples,probe,state,action,distance_to_goal_m,rollout_dense,model_dense,rollout_sparse,model_sparse\n",
+    );
+    for pair in m.accuracy.chunks(2) {
+        let (dense, sparse) = (&pair[0], &pair[1]);
+        for (i, probe) in probes.iter().enumerate() {
+            let distance = match (probe.history.last(), probe.rewards.first()) {
+                (Some(o), Some(Reward::GoalDistance { goal })) => (0..GOAL_DIM)
+                    .map(|d| (o[d] - goal[d]).powi(2))
+                    .sum::<f32>()
+                    .sqrt(),
+                _ => f32::NAN,
+            };
+            let _ = writeln!(
+                s,
+                "{},{},{i},{},{},{distance:.4},{:.4},{:.4},{:.4},{:.4}",
+                dense.sampler,
+                dense.samples,
+                i / actions.max(1),
+                i % actions.max(1),
+                m.truth[0][i],
+                dense.values[i],
+                m.truth[1][i],
+                sparse.values[i]
+            );
+        }
+    }
+    s
 }
 
 fn table(m: &Measurement, probes: usize, args: &MeasureArgs) -> String {

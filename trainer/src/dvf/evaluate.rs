@@ -106,6 +106,8 @@ pub struct AccuracyRow {
     pub spearman_sd: f64,
     /// Relative RMSE of model Q against rollout Q, the mean over the repeats.
     pub relative_rmse: f64,
+    /// The model's Q of every probe, the mean over the repeats.
+    pub values: Vec<f64>,
 }
 
 /// Everything [`measure`] found.
@@ -119,6 +121,8 @@ pub struct Measurement {
     /// odd rollouts: how well the rollouts themselves rank the probes, the ceiling a model's
     /// Spearman is measured against.
     pub split_half_spearman: Vec<f64>,
+    /// Per reward, the rollout value of every probe (what the model's Q is measured against).
+    pub truth: Vec<Vec<f64>>,
 }
 
 /// Measures every sampler on every probe: energy distance with `occupancy_samples` model
@@ -181,6 +185,7 @@ pub fn measure(
         quality: Vec::new(),
         accuracy: Vec::new(),
         split_half_spearman,
+        truth: truth.clone(),
     };
     for sampler in samplers {
         let mut ed = 0.0;
@@ -200,8 +205,10 @@ pub fn measure(
             energy_distance: ed / probes.len().max(1) as f64,
         });
         for &n in sample_counts {
-            // Per reward, the Spearman correlation and relative RMSE of each repeat.
+            // Per reward, the Spearman correlation and relative RMSE of each repeat, and the
+            // sum of each probe's Q over the repeats.
             let mut scores = vec![Vec::with_capacity(repeats); rewards];
+            let mut sums = vec![vec![0.0; probes.len()]; rewards];
             for repeat in 0..repeats {
                 let mut q = vec![Vec::with_capacity(probes.len()); rewards];
                 for (i, probe) in probes.iter().enumerate() {
@@ -220,6 +227,7 @@ pub fn measure(
                 }
                 for r in 0..rewards {
                     scores[r].push((spearman(&q[r], &truth[r]), relative_rmse(&q[r], &truth[r])));
+                    sums[r].iter_mut().zip(&q[r]).for_each(|(s, v)| *s += v);
                 }
             }
             for (r, scores) in scores.iter().enumerate() {
@@ -232,6 +240,7 @@ pub fn measure(
                     spearman,
                     spearman_sd,
                     relative_rmse: mean_and_sd(&rmse).0,
+                    values: sums[r].iter().map(|s| s / repeats as f64).collect(),
                 });
             }
         }
@@ -339,6 +348,12 @@ mod tests {
             "{row:?}"
         );
         assert!(row.relative_rmse.is_finite());
+        // The rollout values beside the model's: one step at distance 0.05 i, then the goal.
+        for (i, truth) in a.truth[0].iter().enumerate() {
+            assert!((truth + 0.05 * i as f64).abs() < 1e-6, "{i}: {truth}");
+        }
+        assert_eq!(row.values.len(), probes.len());
+        assert!(row.values.iter().all(|v| v.is_finite()));
         // One seed set has no spread.
         assert_eq!(run(1).unwrap().accuracy[0].spearman_sd, 0.0);
     }
