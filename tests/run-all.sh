@@ -12,12 +12,7 @@ trap report_disk EXIT
 report_disk
 
 echo "== toolchain"
-rustup target add thumbv7em-none-eabihf thumbv6m-none-eabi
-rustup component add llvm-tools
-if ! command -v qemu-system-arm >/dev/null 2>&1; then
-  apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq qemu-system-arm
-fi
+bash runtime/firmware/install-toolchain.sh
 
 echo "== runtime on bare metal (Cortex-M4F and Cortex-M0), no-panic lints"
 cargo build -p microvalue-runtime --target thumbv7em-none-eabihf

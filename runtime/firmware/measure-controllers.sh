@@ -9,6 +9,7 @@
 # Usage: bash runtime/firmware/measure-controllers.sh [EPISODES] (default 4)
 set -euo pipefail
 cd "$(dirname "$0")"
+bash install-toolchain.sh
 episodes=${1:-4}
 out=target/controllers
 build=target/controllers-build

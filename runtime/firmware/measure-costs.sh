@@ -7,6 +7,7 @@
 # Usage: bash runtime/firmware/measure-costs.sh
 set -euo pipefail
 cd "$(dirname "$0")"
+bash install-toolchain.sh
 out=target/costs
 mkdir -p "$out"
 (cd ../.. && cargo run -q -p microvalue-tests --example cost_blobs -- "runtime/firmware/$out")

@@ -6,6 +6,7 @@
 # Usage: bash runtime/firmware/measure.sh
 set -euo pipefail
 cd "$(dirname "$0")"
+bash install-toolchain.sh
 
 cargo build --release --target-dir target --quiet
 cargo build --release --bin minimal --config 'profile.release.opt-level="s"' --target-dir target/opt-s --quiet
@@ -13,9 +14,6 @@ elf=target/thumbv7em-none-eabihf/release/microvalue-firmware
 minimal=target/thumbv7em-none-eabihf/release/minimal
 minimal_s=target/opt-s/thumbv7em-none-eabihf/release/minimal
 llvm_bin="$(rustc --print sysroot)/lib/rustlib/$(rustc -vV | sed -n 's/^host: //p')/bin"
-if [ ! -x "$llvm_bin/llvm-size" ]; then
-  rustup component add llvm-tools >/dev/null
-fi
 
 section() { "$llvm_bin/llvm-size" -A "${2:-$elf}" | awk -v s="$1" '$1 == s { print $2 }'; }
 text=$(section .text)

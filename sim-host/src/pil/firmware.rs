@@ -13,9 +13,38 @@ pub fn firmware_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../runtime/firmware")
 }
 
+/// What building and running the firmware needs, the target installed and qemu on the
+/// path: an error that says how to install them, so that a long run fails at its start
+/// rather than at its first firmware.
+pub fn check_toolchain() -> anyhow::Result<()> {
+    const HINT: &str = "bash runtime/firmware/install-toolchain.sh installs it";
+    let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".to_owned());
+    let libdir = Command::new(rustc)
+        .args([
+            "--print",
+            "target-libdir",
+            "--target",
+            "thumbv7em-none-eabihf",
+        ])
+        .output()
+        .context("cannot run rustc to find the thumbv7em-none-eabihf target")?;
+    let libdir = PathBuf::from(String::from_utf8_lossy(&libdir.stdout).trim());
+    if !libdir.is_dir() {
+        bail!("the Rust target thumbv7em-none-eabihf is not installed ({HINT})");
+    }
+    let qemu = Command::new("qemu-system-arm")
+        .arg("--version")
+        .stdout(Stdio::null())
+        .status();
+    if !qemu.is_ok_and(|status| status.success()) {
+        bail!("qemu-system-arm is not on the path ({HINT})");
+    }
+    Ok(())
+}
+
 /// Builds the serial firmware embedding `blob`; returns the ELF's path.
-/// Needs cargo and the `thumbv7em-none-eabihf` target (tests/run-all.sh
-/// installs it).
+/// Needs cargo and the `thumbv7em-none-eabihf` target
+/// (`runtime/firmware/install-toolchain.sh` installs it).
 pub fn build_serial_firmware(blob: &Path) -> anyhow::Result<PathBuf> {
     let bytes =
         std::fs::read(blob).with_context(|| format!("cannot read blob {}", blob.display()))?;
@@ -38,7 +67,10 @@ pub fn build_serial_firmware(blob: &Path) -> anyhow::Result<PathBuf> {
         .status()
         .context("cannot start cargo to build the firmware")?;
     if !status.success() {
-        bail!("building the serial firmware failed ({status})");
+        bail!(
+            "building the serial firmware failed ({status}); it needs the thumbv7em-none-eabihf \
+             target and qemu-system-arm: bash runtime/firmware/install-toolchain.sh"
+        );
     }
     Ok(target.join("thumbv7em-none-eabihf/release/serial"))
 }

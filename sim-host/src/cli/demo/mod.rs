@@ -422,6 +422,9 @@ impl<'a> JobPlan<'a> {
 /// Runs `microvalue demo`.
 pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let plan = Plan::new(args);
+    if !plan.pil_modes.is_empty() {
+        microvalue_sim::pil::firmware::check_toolchain()?;
+    }
     let exe = std::env::current_exe().context("locating the microvalue executable")?;
     for dir in ["evaluations", "exports", "blobs"] {
         let dir = args.out.join(dir);
