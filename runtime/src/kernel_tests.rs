@@ -13,6 +13,9 @@ use crate::kernels::{self, f32s, W8A8Params, W8A8Weights};
 
 const EPS: f64 = f32::EPSILON as f64;
 
+/// An f64 reference of an f32 kernel's function.
+type Reference = fn(f64) -> f64;
+
 fn bytes_of(values: &[f32]) -> Vec<u8> {
     values.iter().flat_map(|v| v.to_le_bytes()).collect()
 }
@@ -117,7 +120,7 @@ proptest! {
     /// with an absolute floor of 1e-30 for results near zero.
     #[test]
     fn activations_match_f64(x in values(33, 30.0)) {
-        let functions: [(Activation, fn(f64) -> f64); 4] = [
+        let functions: [(Activation, Reference); 4] = [
             (Activation::Relu, |x| x.max(0.0)),
             (Activation::Silu, |x| x / (1.0 + (-x).exp())),
             (Activation::Mish, |x| x * x.exp().ln_1p().tanh()),

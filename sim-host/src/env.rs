@@ -323,6 +323,11 @@ fn to_dvec(p: &[f32; 3]) -> DVec3 {
     DVec3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))
 }
 
+/// The action [`ReachEnv::step`] executes for `action`: clipped to [-1, 1], NaN as 0.
+pub fn executed_action(action: Action) -> Action {
+    action.map(|a| if a.is_nan() { 0.0 } else { a.clamp(-1.0, 1.0) })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -449,9 +454,4 @@ mod tests {
         let step = env.step([0.3, -0.2, 0.1]);
         assert_eq!(step.reward, -step.info.distance);
     }
-}
-
-/// The action [`ReachEnv::step`] executes for `action`: clipped to [-1, 1], NaN as 0.
-pub fn executed_action(action: Action) -> Action {
-    action.map(|a| if a.is_nan() { 0.0 } else { a.clamp(-1.0, 1.0) })
 }

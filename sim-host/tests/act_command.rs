@@ -58,7 +58,7 @@ fn a_wvf_blob_answers_every_line_and_survives_bad_ones() {
     let lines = [
         format!(r#"{{"observation": {OBS}, "task": "A|B"}}"#),
         "this is not json".to_string(),
-        format!(r#"{{"observation": [1.0, 2.0], "task": "A"}}"#),
+        r#"{"observation": [1.0, 2.0], "task": "A"}"#.to_string(),
         format!(r#"{{"observation": {OBS}, "task": "A&&"}}"#),
         format!(r#"{{"observation": {OBS}}}"#),
         format!(r#"{{"observation": {OBS}, "task": "!A", "seed": 3}}"#),

@@ -554,7 +554,7 @@ pub fn dvf_blob(model: &DvfModel, acting: DvfActing, mode: Mode) -> Vec<u8> {
         bias: vec![0.0; d.shape.hidden],
         ..d.x_in.clone()
     };
-    let box3 = vec![1.0f32; GOAL_DIM];
+    let box3 = [1.0f32; GOAL_DIM];
     let minus3: Vec<f32> = box3.iter().map(|v| -4.0 * v).collect();
     let plus3: Vec<f32> = box3.iter().map(|v| 4.0 * v).collect();
     dense(

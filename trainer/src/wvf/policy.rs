@@ -51,7 +51,8 @@ enum Networks {
         actor: DenseNetwork,
         decoder: DenseNetwork,
         config: CbcqConfig,
-        rng: ChaCha8Rng,
+        // Boxed: the generator's state is larger than every other field of both variants.
+        rng: Box<ChaCha8Rng>,
     },
 }
 
@@ -107,7 +108,7 @@ impl WvfPolicy {
                 actor: w.network("actor")?,
                 decoder: w.network("decoder")?,
                 config: info.cbcq.clone().unwrap_or_default(),
-                rng: ChaCha8Rng::seed_from_u64(seed),
+                rng: Box::new(ChaCha8Rng::seed_from_u64(seed)),
             },
         };
         Ok(WvfPolicy { info, networks })
@@ -116,7 +117,7 @@ impl WvfPolicy {
     /// Reseeds continuous BCQ's candidate sampling (discrete models are deterministic).
     pub fn reseed(&mut self, seed: u64) {
         if let Networks::Continuous { rng, .. } = &mut self.networks {
-            *rng = ChaCha8Rng::seed_from_u64(seed);
+            **rng = ChaCha8Rng::seed_from_u64(seed);
         }
     }
 
