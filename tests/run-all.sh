@@ -31,6 +31,9 @@ python3 -m venv "$npz_venv"
 "$npz_venv/bin/pip" install -q numpy
 export MICROVALUE_PYTHON="$npz_venv/bin/python"
 
+echo "== clippy, every crate and target of the workspace"
+cargo clippy --workspace --all-targets -- -D warnings
+
 echo "== workspace tests (the firmware in qemu against the host: tests/tests/firmware_qemu.rs)"
 cargo test --workspace
 
