@@ -143,6 +143,13 @@ impl Graph {
         self.outputs.contains(&tensor)
     }
 
+    /// Whether `tensor` is added into another tensor (a residual branch's output).
+    pub fn is_residual_branch(&self, tensor: TensorId) -> bool {
+        self.layers
+            .iter()
+            .any(|layer| matches!(layer, Layer::Add { input, .. } if *input == tensor))
+    }
+
     /// Whether `tensor` is one of the network's inputs.
     pub fn is_input(&self, tensor: TensorId) -> bool {
         self.inputs.iter().any(|port| port.tensor == tensor)

@@ -18,7 +18,12 @@
 //!   scale over the raw features (a noisy 3-D position, a state and a goal)
 //!   was the largest single error (README, "Export and inspect": keeping it in
 //!   f32 cut the held-out output error by 19-45%), at the cost of a layer with
-//!   few inputs.
+//!   few inputs. A Dense whose output is added into a residual stream (the second
+//!   layer of a DVF denoiser block) keeps them too: its int8 output's rounding
+//!   went straight into the stream, and it was the larger of the two integer
+//!   layers' errors (README, "Export and inspect": in f32 activations the
+//!   device DVF's chosen action agreed with f32's 77.5% / 83.6% on reach /
+//!   regions4, against 66.0% / 75.8% all-integer).
 
 use std::collections::BTreeMap;
 
@@ -167,7 +172,9 @@ pub fn lower(
     for (index, layer) in graph.layers.iter().enumerate() {
         match (mode, layer) {
             (Mode::W8A8, Layer::Dense { input, output, .. })
-                if !graph.is_input(*input) && !graph.is_output(*output) =>
+                if !graph.is_input(*input)
+                    && !graph.is_output(*output)
+                    && !graph.is_residual_branch(*output) =>
             {
                 let calibration = calibration.ok_or(ExportError::NoCalibration)?;
                 lowering.integer_dense(index, layer, calibration)?;

@@ -1,6 +1,7 @@
 //! Exporting WVF and DVF models: the f32 blob reproduces the trainer's f32
 //! networks, the quantised blobs stay close to it, w8a8 refuses to run without
 //! calibration data, and the golden vectors check against the blob they belong to.
+use microvalue_export::inspect::BlobSummary;
 use microvalue_export::probes::Probes;
 use microvalue_export::quantise::WeightRounding;
 use microvalue_export::report::run_network;
@@ -244,6 +245,35 @@ fn quantised_dvf_blobs_stay_close_to_f32() {
         assert!(other_noise <= agreement.decisions, "{agreement:?}");
         assert_eq!(agreement.forbidden, 0, "a DVF forbids no action");
     }
+}
+
+/// In w8a8 a denoiser block's first Dense runs integer-only; its second, whose output is added
+/// into the residual stream, keeps f32 activations, as the input and output layers do.
+#[test]
+fn w8a8_keeps_residual_branch_outputs_in_f32_activations() {
+    let exported = export(
+        &Source::Dvf(dvf_source()),
+        Some(&dataset(20)),
+        &options(Mode::W8A8),
+    )
+    .unwrap();
+    let summary = BlobSummary::of(&exported.blob).unwrap();
+    let denoiser = summary
+        .networks
+        .iter()
+        .find(|n| n.name == "denoiser")
+        .expect("a denoiser network");
+    let modes: Vec<&str> = denoiser
+        .dense
+        .iter()
+        .map(|d| d.rsplit(' ').next().unwrap())
+        .collect();
+    let blocks = dvf_source().model.denoiser.blocks.len();
+    assert!(blocks > 0);
+    let mut expected = vec!["w8"];
+    (0..blocks).for_each(|_| expected.extend(["w8a8", "w8"]));
+    expected.push("w8");
+    assert_eq!(modes, expected, "{:?}", denoiser.dense);
 }
 
 #[test]

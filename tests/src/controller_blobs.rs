@@ -4,7 +4,8 @@
 //! control-step benchmark times them.
 //!
 //! The `w8a8` variants are for timing, laid out as the exporter lowers a
-//! network (integer hidden layers, `w8` input and output layers); their
+//! network (integer hidden layers; `w8` input and output layers and those
+//! whose output is added into a residual stream); their
 //! activation ranges are bounds propagated through each layer from the inputs'
 //! box (wide, so they never saturate, and coarse), not a calibration on data.
 
@@ -51,8 +52,9 @@ impl Mode {
         }
     }
 
-    /// The mode of a network's input and output layers: the exporter keeps them
-    /// in `w8` when the hidden ones are `w8a8` (export/src/lower.rs).
+    /// The mode of a network's input and output layers and of its residual
+    /// branches' last layers: the exporter keeps them in `w8` when the hidden
+    /// ones are `w8a8` (export/src/lower.rs).
     pub fn at_edge(self) -> Mode {
         match self {
             Mode::W8A8 => Mode::W8,
@@ -614,9 +616,10 @@ pub fn dvf_blob(model: &DvfModel, acting: DvfActing, mode: Mode) -> Vec<u8> {
         );
         denoiser.activation(inner, Activation::Mish).unwrap();
         let (m_lo, m_hi) = mish_floor(first);
+        // Added into the residual stream: f32 activations in w8a8 too, as the exporter does.
         dense(
             &mut denoiser,
-            mode,
+            mode.at_edge(),
             (inner, normed),
             &block.second,
             (&m_lo, &m_hi),
