@@ -50,7 +50,7 @@ pub enum ExportError {
     #[error("runtime: {0}")]
     Runtime(#[from] microvalue_runtime::Error),
     /// A file could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         /// The file.
         path: PathBuf,

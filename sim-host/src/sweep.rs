@@ -227,7 +227,7 @@ fn sweep_data(args: &SweepArgs) -> anyhow::Result<Dataset> {
         .clone()
         .unwrap_or_else(|| args.out.join("data.mvd"));
     if path.exists() {
-        return Dataset::read(&path).with_context(|| format!("reading {}", path.display()));
+        return Ok(Dataset::read(&path)?);
     }
     if args.data.is_some() {
         bail!("{} does not exist", path.display());

@@ -126,8 +126,7 @@ impl TrainWvfArgs {
 
 /// Runs `microvalue train wvf`.
 pub fn run(args: &TrainWvfArgs) -> anyhow::Result<()> {
-    let dataset =
-        Dataset::read(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
+    let dataset = Dataset::read(&args.data)?;
     let report = train(&dataset, args)?;
     println!(
         "wrote {}: {} {} steps on {} transitions in {:.1} s ({:.2} ms per step this run)",

@@ -111,7 +111,7 @@ pub const HEADER_LEN: usize = 8 + 4 + 8 + 4;
 #[non_exhaustive]
 pub enum DatasetError {
     /// The file system refused.
-    #[error("{action} {path}: {source}")]
+    #[error("{action} {path}")]
     Io {
         /// What was being done (`reading`, `writing`, ...).
         action: &'static str,
@@ -119,6 +119,14 @@ pub enum DatasetError {
         path: PathBuf,
         /// The operating system's error.
         source: std::io::Error,
+    },
+    /// The file [`Dataset::read`] read holds no readable dataset; `source` says why.
+    #[error("{path}")]
+    InFile {
+        /// The file.
+        path: PathBuf,
+        /// Why its bytes were refused.
+        source: Box<DatasetError>,
     },
     /// The bytes do not start with [`MAGIC`]: not a microvalue dataset.
     #[error("not a microvalue dataset (first bytes {found:02x?}, expected {MAGIC:02x?})")]
@@ -246,7 +254,10 @@ impl Dataset {
             path: path.to_owned(),
             source,
         })?;
-        Self::from_bytes(&bytes)
+        Self::from_bytes(&bytes).map_err(|source| DatasetError::InFile {
+            path: path.to_owned(),
+            source: Box::new(source),
+        })
     }
 
     /// Writes the transitions as a NumPy `.npz` archive with D4RL-style keys
@@ -573,6 +584,16 @@ mod tests {
         assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
         let missing = Dataset::read(&dir.join("missing.mvd")).unwrap_err();
         assert!(missing.to_string().contains("missing.mvd"), "{missing}");
+        // A file that is not a dataset: the error names the file, its source says why.
+        let garbage = dir.join("garbage.mvd");
+        std::fs::write(&garbage, b"garbage!garbage!garbage!garbage!").unwrap();
+        match Dataset::read(&garbage).unwrap_err() {
+            DatasetError::InFile { path, source } => {
+                assert_eq!(path, garbage);
+                assert!(matches!(*source, DatasetError::BadMagic { .. }), "{source}");
+            }
+            other => panic!("expected InFile, got {other}"),
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -2,7 +2,6 @@
 //! golden vectors.
 use std::path::PathBuf;
 
-use anyhow::Context;
 use clap::Args;
 use microvalue_export::goals::DEFAULT_GOALS;
 use microvalue_export::quantise::WeightRounding;
@@ -66,9 +65,7 @@ pub struct ExportArgs {
 pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
     let source = Source::load(&args.checkpoint)?;
     let dataset = match &args.calibration {
-        Some(path) => {
-            Some(Dataset::read(path).with_context(|| format!("reading {}", path.display()))?)
-        }
+        Some(path) => Some(Dataset::read(path)?),
         None => None,
     };
     let options = ExportOptions {

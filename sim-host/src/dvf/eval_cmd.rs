@@ -2,7 +2,6 @@
 //! task, on episodes whose seeds were never used in collection.
 use std::path::PathBuf;
 
-use anyhow::Context;
 use clap::Args;
 use microvalue_runtime::task::TaskExpr;
 use microvalue_trainer::dataset::Dataset;
@@ -62,8 +61,7 @@ pub struct EvalArgs {
 
 /// Runs the evaluation and prints one line per task.
 pub fn run(args: &EvalArgs) -> anyhow::Result<Vec<EvalReport>> {
-    let dataset =
-        Dataset::read(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
+    let dataset = Dataset::read(&args.data)?;
     let model = load_model(&args.checkpoint)?;
     let (samples, k, behaviour_goals) = if args.device {
         (

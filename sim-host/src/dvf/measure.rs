@@ -215,8 +215,7 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<()> {
         "--samples needs at least one count, each at least 1"
     );
     anyhow::ensure!(args.repeats > 0, "--repeats must be at least 1");
-    let dataset =
-        Dataset::read(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
+    let dataset = Dataset::read(&args.data)?;
     let model = load_model(&args.checkpoint)?;
     let probes = probes(&dataset, args)?;
     let mut samplers: Vec<Sampler> = SAMPLING_STEPS

@@ -1,7 +1,6 @@
 //! `microvalue train dvf`: trains the occupancy denoiser and reward model on a dataset file.
 use std::path::PathBuf;
 
-use anyhow::Context;
 use clap::Args;
 use microvalue_trainer::dataset::Dataset;
 use microvalue_trainer::dvf::data::OccupancyData;
@@ -124,8 +123,7 @@ impl TrainDvfArgs {
 
 /// Runs `microvalue train dvf`.
 pub fn run(args: &TrainDvfArgs) -> anyhow::Result<()> {
-    let dataset =
-        Dataset::read(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
+    let dataset = Dataset::read(&args.data)?;
     let data = OccupancyData::new(&dataset)?;
     let config = args.config();
     let device = microvalue_trainer::backend::training_device();
