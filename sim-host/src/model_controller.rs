@@ -139,7 +139,11 @@ pub fn evaluate_blob(
     for result in results {
         let (part, error) = result??;
         if let Some(error) = error {
-            anyhow::bail!("the runtime controller failed during the evaluation: {error}");
+            let objective = match task {
+                TaskSpec::Reach => "the episodes' goals".to_string(),
+                TaskSpec::Regions { task, .. } => format!("task {task}"),
+            };
+            anyhow::bail!("the runtime controller failed on {objective}: {error}");
         }
         outcomes.extend(part);
     }
