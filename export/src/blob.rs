@@ -17,7 +17,7 @@ use microvalue_runtime::Model;
 #[derive(Debug, thiserror::Error)]
 pub enum BlobError {
     /// postcard could not encode a record.
-    #[error("encoding the blob failed: {0}")]
+    #[error("encoding the blob failed")]
     Encode(#[from] postcard::Error),
     /// More entries than the format holds.
     #[error("too many {what}: the format holds at most {capacity}")]
@@ -28,7 +28,7 @@ pub enum BlobError {
         capacity: usize,
     },
     /// The blob does not load in the runtime (the runtime's error says why).
-    #[error("the blob written does not load: {0}")]
+    #[error("the blob written does not load")]
     Invalid(#[from] microvalue_runtime::Error),
 }
 

@@ -8,10 +8,10 @@ use crate::blob::BlobError;
 #[non_exhaustive]
 pub enum ExportError {
     /// The checkpoint could not be read (the trainer's error says why).
-    #[error("{0}")]
+    #[error(transparent)]
     Checkpoint(#[from] microvalue_trainer::TrainerError),
     /// The DVF checkpoint could not be read.
-    #[error("{0}")]
+    #[error(transparent)]
     Dvf(#[from] microvalue_trainer::dvf::DvfError),
     /// The checkpoint holds something the runtime cannot run.
     #[error("checkpoint {path}: {reason}")]
@@ -47,7 +47,7 @@ pub enum ExportError {
     #[error(transparent)]
     Blob(#[from] BlobError),
     /// The runtime refused a blob or an input.
-    #[error("runtime: {0}")]
+    #[error("the runtime refused the blob or an input")]
     Runtime(#[from] microvalue_runtime::Error),
     /// A file could not be read or written.
     #[error("{path}")]

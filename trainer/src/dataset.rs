@@ -163,7 +163,7 @@ pub enum DatasetError {
         actual: u32,
     },
     /// The payload passed its checksum but does not decode: written by a buggy writer.
-    #[error("dataset payload does not decode: {0}")]
+    #[error("dataset payload does not decode")]
     Decode(#[from] postcard::Error),
     /// The dataset is too large for one `.npz` member (4 GiB, no zip64).
     #[error("array {name} is {bytes} bytes, more than an .npz member without zip64 can hold")]
