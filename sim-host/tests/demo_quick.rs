@@ -98,26 +98,15 @@ fn the_quick_demo_writes_a_report_whose_figures_clear_their_thresholds() {
 fn the_demo_without_qemu_stops_at_once_and_says_how_to_install_it() {
     let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("demo-no-qemu");
     let _ = std::fs::remove_dir_all(&out);
-    // A path with the Rust toolchain's own folder only: rustc but no qemu-system-arm.
-    let rustc = Command::new("rustup")
-        .args(["which", "rustc"])
-        .output()
-        .map(|o| PathBuf::from(String::from_utf8_lossy(&o.stdout).trim()))
-        .expect("rustup which rustc");
     let output = Command::new(env!("CARGO_BIN_EXE_microvalue"))
         .args(["demo", "--quick", "--out"])
         .arg(&out)
-        .env("PATH", rustc.parent().expect("rustc's folder"))
-        .env("RUSTC", &rustc)
+        .env("MICROVALUE_QEMU", out.join("no-such-qemu"))
         .output()
         .expect("run microvalue demo");
     assert!(!output.status.success());
     let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(
-        stderr.contains("qemu-system-arm is not on the path")
-            && stderr.contains("install-toolchain.sh"),
-        "{stderr}"
-    );
+    assert!(stderr.contains("install-toolchain.sh"), "{stderr}");
     assert!(
         !out.exists(),
         "the demo wrote {} before stopping",

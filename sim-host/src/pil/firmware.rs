@@ -13,13 +13,21 @@ pub fn firmware_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../runtime/firmware")
 }
 
-/// What building and running the firmware needs, the target installed and qemu on the
-/// path: an error that says how to install them, so that a long run fails at its start
-/// rather than at its first firmware.
+/// The qemu that runs the firmware: `MICROVALUE_QEMU` if set (a qemu outside the path),
+/// else `qemu-system-arm` from the path.
+pub fn qemu_program() -> String {
+    std::env::var("MICROVALUE_QEMU").unwrap_or_else(|_| "qemu-system-arm".to_owned())
+}
+
+/// What building and running the firmware needs, the target installed and qemu
+/// ([`qemu_program`]): an error that says how to install them, so that a long run fails at
+/// its start rather than at its first firmware. rustc runs in the firmware's folder, where
+/// cargo builds it, so that a toolchain override there is the one checked.
 pub fn check_toolchain() -> anyhow::Result<()> {
     const HINT: &str = "bash runtime/firmware/install-toolchain.sh installs it";
     let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".to_owned());
     let libdir = Command::new(rustc)
+        .current_dir(firmware_dir())
         .args([
             "--print",
             "target-libdir",
@@ -28,16 +36,24 @@ pub fn check_toolchain() -> anyhow::Result<()> {
         ])
         .output()
         .context("cannot run rustc to find the thumbv7em-none-eabihf target")?;
+    if !libdir.status.success() {
+        bail!(
+            "rustc cannot find the thumbv7em-none-eabihf target ({HINT}): {}",
+            String::from_utf8_lossy(&libdir.stderr).trim()
+        );
+    }
     let libdir = PathBuf::from(String::from_utf8_lossy(&libdir.stdout).trim());
     if !libdir.is_dir() {
         bail!("the Rust target thumbv7em-none-eabihf is not installed ({HINT})");
     }
-    let qemu = Command::new("qemu-system-arm")
+    let qemu = qemu_program();
+    let runs = Command::new(&qemu)
         .arg("--version")
         .stdout(Stdio::null())
+        .stderr(Stdio::null())
         .status();
-    if !qemu.is_ok_and(|status| status.success()) {
-        bail!("qemu-system-arm is not on the path ({HINT})");
+    if !runs.is_ok_and(|status| status.success()) {
+        bail!("cannot run {qemu} ({HINT}, or set MICROVALUE_QEMU to a qemu-system-arm)");
     }
     Ok(())
 }
@@ -68,8 +84,8 @@ pub fn build_serial_firmware(blob: &Path) -> anyhow::Result<PathBuf> {
         .context("cannot start cargo to build the firmware")?;
     if !status.success() {
         bail!(
-            "building the serial firmware failed ({status}); it needs the thumbv7em-none-eabihf \
-             target and qemu-system-arm: bash runtime/firmware/install-toolchain.sh"
+            "building the serial firmware failed ({status}); if the thumbv7em-none-eabihf \
+             target is missing, bash runtime/firmware/install-toolchain.sh installs it"
         );
     }
     Ok(target.join("thumbv7em-none-eabihf/release/serial"))
@@ -78,7 +94,7 @@ pub fn build_serial_firmware(blob: &Path) -> anyhow::Result<PathBuf> {
 /// Starts `elf` on qemu's mps2-an386 (Cortex-M4) with UART0 on stdio and
 /// `-icount shift=0`, so SysTick counts instructions (shared/PLATFORM.md).
 pub fn start_qemu(elf: &Path) -> anyhow::Result<QemuTransport> {
-    let child = Command::new("qemu-system-arm")
+    let child = Command::new(qemu_program())
         .args(["-machine", "mps2-an386", "-cpu", "cortex-m4"])
         .args(["-display", "none", "-monitor", "none", "-serial", "stdio"])
         .args(["-semihosting-config", "enable=on,target=native"])
@@ -88,6 +104,11 @@ pub fn start_qemu(elf: &Path) -> anyhow::Result<QemuTransport> {
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
-        .context("cannot start qemu-system-arm (Debian: apt-get install qemu-system-arm)")?;
+        .with_context(|| {
+            format!(
+                "cannot start {} (Debian: apt-get install qemu-system-arm)",
+                qemu_program()
+            )
+        })?;
     Ok(QemuTransport::new(child)?)
 }
