@@ -23,7 +23,7 @@
 //!   went straight into the stream, and it was the larger of the two integer
 //!   layers' errors (README, "Export and inspect": in f32 activations the
 //!   device DVF's chosen action agreed with f32's 77.5% / 83.6% on reach /
-//!   regions4, against 66.0% / 75.8% all-integer).
+//!   regions4, against 66.0% / 75.8% with both block layers integer).
 
 use std::collections::BTreeMap;
 

@@ -55,7 +55,7 @@ impl Mode {
     /// The mode of a network's input and output layers and of its residual
     /// branches' last layers: the exporter keeps them in `w8` when the hidden
     /// ones are `w8a8` (export/src/lower.rs).
-    pub fn at_edge(self) -> Mode {
+    pub fn with_f32_activations(self) -> Mode {
         match self {
             Mode::W8A8 => Mode::W8,
             other => other,
@@ -408,7 +408,7 @@ fn mlp_network(
         let next = net.f32_buffer(layer.outputs as u16).unwrap();
         (lo, hi) = dense(
             &mut net,
-            mode.at_edge(),
+            mode.with_f32_activations(),
             (current, next),
             &to_affine(layer),
             (&lo, &hi),
@@ -511,7 +511,7 @@ pub fn dvf_blob(model: &DvfModel, acting: DvfActing, mode: Mode) -> Vec<u8> {
     let lo: Vec<f32> = condition_bound.iter().map(|b| -b).collect();
     dense(
         &mut condition,
-        mode.at_edge(),
+        mode.with_f32_activations(),
         (c, hc),
         &first_layer,
         (&lo, &condition_bound),
@@ -533,7 +533,7 @@ pub fn dvf_blob(model: &DvfModel, acting: DvfActing, mode: Mode) -> Vec<u8> {
     let minus: Vec<f32> = unit.iter().map(|v| -v).collect();
     dense(
         &mut timestep,
-        mode.at_edge(),
+        mode.with_f32_activations(),
         (e, ht),
         &d.t_in,
         (&minus, &unit),
@@ -561,7 +561,7 @@ pub fn dvf_blob(model: &DvfModel, acting: DvfActing, mode: Mode) -> Vec<u8> {
     let plus3: Vec<f32> = box3.iter().map(|v| 4.0 * v).collect();
     dense(
         &mut denoiser,
-        mode.at_edge(),
+        mode.with_f32_activations(),
         (x, hidden),
         &x_part,
         (&minus3, &plus3),
@@ -619,7 +619,7 @@ pub fn dvf_blob(model: &DvfModel, acting: DvfActing, mode: Mode) -> Vec<u8> {
         // Added into the residual stream: f32 activations in w8a8 too, as the exporter does.
         dense(
             &mut denoiser,
-            mode.at_edge(),
+            mode.with_f32_activations(),
             (inner, normed),
             &block.second,
             (&m_lo, &m_hi),
@@ -639,7 +639,7 @@ pub fn dvf_blob(model: &DvfModel, acting: DvfActing, mode: Mode) -> Vec<u8> {
     let (o_lo, o_hi) = norm_bounds(out);
     dense(
         &mut denoiser,
-        mode.at_edge(),
+        mode.with_f32_activations(),
         (hidden, eps),
         &d.out,
         (&o_lo, &o_hi),
@@ -660,7 +660,11 @@ pub fn dvf_blob(model: &DvfModel, acting: DvfActing, mode: Mode) -> Vec<u8> {
     for (i, layer) in layers.iter().enumerate() {
         let next = reward.f32_buffer(layer.outputs as u16).unwrap();
         let edge = i == 0 || i + 1 == layers.len();
-        let layer_mode = if edge { mode.at_edge() } else { mode };
+        let layer_mode = if edge {
+            mode.with_f32_activations()
+        } else {
+            mode
+        };
         (lo, hi) = dense(&mut reward, layer_mode, (current, next), layer, (&lo, &hi));
         if i + 1 < layers.len() {
             reward.activation(next, Activation::Mish).unwrap();

@@ -51,7 +51,8 @@ enum Networks {
         actor: DenseNetwork,
         decoder: DenseNetwork,
         config: CbcqConfig,
-        // Boxed: the generator's state is larger than every other field of both variants.
+        // Boxed: the generator's state would make this variant hundreds of bytes larger than
+        // the other (clippy::large_enum_variant), and every policy would carry it.
         rng: Box<ChaCha8Rng>,
     },
 }
