@@ -64,10 +64,11 @@ enum Valuer<'m, 'a, 's> {
 
 impl Valuer<'_, '_, '_> {
     /// `Q` of each of `actions` actions for `objective` at `probe` (a WVF reads
-    /// the current observation, a DVF the whole history and the sampler `seed`).
+    /// the current observation, a DVF the whole `history`, the probe's
+    /// observations end to end, and the sampler `seed`).
     fn values(
         &mut self,
-        probe: &Probe,
+        (probe, history): (&Probe, &[f32]),
         objective: Objective<'_>,
         seed: u64,
         actions: usize,
@@ -75,10 +76,7 @@ impl Valuer<'_, '_, '_> {
         let mut values = vec![0.0; actions];
         match self {
             Valuer::Wvf(wvf) => wvf.q_values(probe.observation(), objective, &mut values)?,
-            Valuer::Dvf(dvf) => {
-                let history: Vec<f32> = probe.history.iter().flatten().copied().collect();
-                dvf.q_values(&history, objective, seed, &mut values)?;
-            }
+            Valuer::Dvf(dvf) => dvf.q_values(history, objective, seed, &mut values)?,
         }
         Ok(values)
     }
@@ -134,6 +132,8 @@ pub fn agreement(
     let (mut decisions, mut agreed, mut other_noise_agreed) = (0usize, 0usize, 0usize);
     let (mut regret_sum, mut regret_max, mut forbidden) = (0.0f64, 0.0f64, 0usize);
     for probe in probes {
+        let history: Vec<f32> = probe.history.iter().flatten().copied().collect();
+        let at = (probe, history.as_slice());
         let goal = [Objective::Goal(probe.goal)];
         let task_objectives: Vec<Objective<'_>> = tasks.iter().map(Objective::Task).collect();
         let objectives = if tasks.is_empty() {
@@ -143,11 +143,11 @@ pub fn agreement(
         };
         for objective in objectives {
             let seed = decisions as u64;
-            let values = f32_blob.values(probe, *objective, seed, actions)?;
+            let values = f32_blob.values(at, *objective, seed, actions)?;
             let best = first_argmax(&values);
-            let chosen = first_argmax(&quantised.values(probe, *objective, seed, actions)?);
+            let chosen = first_argmax(&quantised.values(at, *objective, seed, actions)?);
             if is_dvf {
-                let again = f32_blob.values(probe, *objective, seed ^ OTHER_NOISE, actions)?;
+                let again = f32_blob.values(at, *objective, seed ^ OTHER_NOISE, actions)?;
                 other_noise_agreed += usize::from(first_argmax(&again) == best);
             }
             decisions += 1;

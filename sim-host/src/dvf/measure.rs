@@ -259,16 +259,21 @@ fn probe_values(m: &Measurement, probes: &[Probe], actions: usize) -> String {
     let mut s = String::from(
         "sampler,samples,probe,state,action,distance_to_goal_m,rollout_dense,model_dense,rollout_sparse,model_sparse\n",
     );
-    for pair in m.accuracy.chunks(2) {
-        let (dense, sparse) = (&pair[0], &pair[1]);
-        for (i, probe) in probes.iter().enumerate() {
-            let distance = match (probe.history.last(), probe.rewards.first()) {
+    let distances: Vec<f32> = probes
+        .iter()
+        .map(
+            |probe| match (probe.history.last(), probe.rewards.first()) {
                 (Some(o), Some(Reward::GoalDistance { goal })) => (0..GOAL_DIM)
                     .map(|d| (o[d] - goal[d]).powi(2))
                     .sum::<f32>()
                     .sqrt(),
                 _ => f32::NAN,
-            };
+            },
+        )
+        .collect();
+    for pair in m.accuracy.chunks(2) {
+        let (dense, sparse) = (&pair[0], &pair[1]);
+        for (i, distance) in distances.iter().enumerate() {
             let _ = writeln!(
                 s,
                 "{},{},{i},{},{},{distance:.4},{:.4},{:.4},{:.4},{:.4}",
