@@ -19,6 +19,14 @@ cargo build -p microvalue-runtime --target thumbv7em-none-eabihf
 cargo build -p microvalue-runtime --target thumbv6m-none-eabi
 cargo clippy -p microvalue-runtime --lib --target thumbv7em-none-eabihf -- -D warnings
 
+echo "== runtime and C ABI with their minimum Rust (rust-version of runtime/Cargo.toml)"
+msrv=$(sed -n 's/^rust-version = "\(.*\)"/\1/p' runtime/Cargo.toml)
+toolchains=$(rustup toolchain list)
+grep -q "^$msrv-" <<<"$toolchains" || rustup toolchain install "$msrv" --profile minimal
+rustup target add --toolchain "$msrv" thumbv7em-none-eabihf
+cargo "+$msrv" check -p microvalue-runtime -p microvalue-capi --target thumbv7em-none-eabihf \
+  --target-dir "$target_dir/msrv"
+
 echo "== C ABI static library on bare metal (Cortex-M4F)"
 cargo build -p microvalue-capi --release --target thumbv7em-none-eabihf
 

@@ -107,7 +107,7 @@ fn points(bytes: &[u8], dim: u16) -> Check {
         return expect_len(bytes, 0);
     }
     ensure(
-        bytes.len() % row == 0,
+        bytes.len().is_multiple_of(row),
         Invalid::LengthMismatch {
             expected: bytes.len() / row * row,
             found: bytes.len(),

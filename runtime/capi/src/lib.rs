@@ -404,7 +404,7 @@ fn act(
                 expected: dim,
                 found: observations.len(),
             };
-            if dim == 0 || observations.len() % dim != 0 {
+            if dim == 0 || !observations.len().is_multiple_of(dim) {
                 return Err(wrong());
             }
             let current = observations.chunks_exact(dim).last().ok_or_else(wrong)?;

@@ -445,7 +445,7 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
     fn condition_history(&self, history: &[f32], condition: &mut [f32]) -> Result<[f32; 3]> {
         let dim = usize::from(self.model.metadata().observation_dim);
         let count = history.len() / dim.max(1);
-        if count == 0 || history.len() % dim.max(1) != 0 {
+        if count == 0 || !history.len().is_multiple_of(dim.max(1)) {
             return Err(Error::WrongLength {
                 expected: dim * (count + 1),
                 found: history.len(),

@@ -165,7 +165,10 @@ fn tensor2(values: Vec<f32>, cols: usize, device: &Device) -> Tensor<2> {
 impl DvfLearner {
     /// A learner with freshly initialised networks on `device` (which must have autodiff).
     pub fn new(data: OccupancyData, config: DvfConfig, device: Device) -> Result<Self, DvfError> {
-        if config.batch == 0 || config.shape.hidden == 0 || config.shape.time_embedding % 2 != 0 {
+        if config.batch == 0
+            || config.shape.hidden == 0
+            || !config.shape.time_embedding.is_multiple_of(2)
+        {
             return Err(DvfError::BadConfig(format!(
                 "batch {} and hidden width {} must be positive and the timestep embedding {} even",
                 config.batch, config.shape.hidden, config.shape.time_embedding

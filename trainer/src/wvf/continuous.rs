@@ -287,7 +287,7 @@ impl Learner for ContinuousLearner {
         let g = GradientsParams::from_module(&mut grads, &self.actor);
         self.actor = self.actor_opt.step(self.config.lr, self.actor.clone(), g);
 
-        if (step + 1) % self.config.target_every == 0 {
+        if (step + 1).is_multiple_of(self.config.target_every) {
             self.actor_target = self.actor.valid();
             self.critics_target = self.critics.valid();
         }

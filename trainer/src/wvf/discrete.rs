@@ -169,7 +169,7 @@ impl Learner for DiscreteLearner {
             let g = GradientsParams::from_module(&mut grads, model);
             *model = opt.step(lr, model.clone(), g);
         }
-        if (step + 1) % self.config.target_every == 0 {
+        if (step + 1).is_multiple_of(self.config.target_every) {
             self.target = self.q.valid();
         }
         Ok(loss_value)
