@@ -27,6 +27,9 @@ rustup target add --toolchain "$msrv" thumbv7em-none-eabihf
 cargo "+$msrv" check -p microvalue-runtime -p microvalue-capi --target thumbv7em-none-eabihf \
   --target-dir "$target_dir/msrv"
 
+echo "== runtime and C ABI API docs, warnings (broken links) as errors"
+RUSTDOCFLAGS="-D warnings" cargo doc -p microvalue-runtime -p microvalue-capi --no-deps
+
 echo "== C ABI static library on bare metal (Cortex-M4F)"
 cargo build -p microvalue-capi --release --target thumbv7em-none-eabihf
 

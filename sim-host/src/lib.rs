@@ -3,7 +3,7 @@
 //! * [`panda`]: the Panda's modified-DH kinematics, limits and inverse kinematics;
 //! * [`arm`]: the rapier3d multibody built from the same table, with joint servos;
 //! * [`scenario`]: single-goal reach and multi-goal region layouts;
-//! * [`env`]: the gym-like environment (`reset`, `step`, state save / restore);
+//! * [`env`](mod@env): the gym-like environment (`reset`, `step`, state save / restore);
 //! * [`controller`]: the `Controller` interface and the behaviour policies;
 //! * [`collect`]: datasets from behaviour policies, parallel and thread-count independent;
 //! * [`evaluate`]: success rates with confidence intervals;
