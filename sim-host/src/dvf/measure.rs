@@ -253,7 +253,8 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<()> {
 }
 
 /// One CSV row per sampler, N and probe: the rollout values beside the model's (the mean
-/// over the sampler seed sets), with the tool's distance to the goal at the probe state, to
+/// over the sampler seed sets; in the `exact (independent)` rows, the N-draw estimate from
+/// the rollouts' own occupancy), with the tool's distance to the goal at the probe state, to
 /// see which probes a model misvalues.
 fn probe_values(m: &Measurement, probes: &[Probe], actions: usize) -> String {
     let mut s = String::from(

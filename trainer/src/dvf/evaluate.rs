@@ -13,7 +13,8 @@
 //!
 //! with `p` the (conditioned) geometric law of the offset: for rollouts that end in an
 //! absorbing state this is exactly their discounted return `sum_k gamma^(k-1) r`.
-use rand::Rng;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 use crate::dataset::{ACTION_DIM, GOAL_DIM, OBS_DIM};
 use crate::dvf::data::geometric_offset;
@@ -22,6 +23,11 @@ use crate::dvf::model::DvfModel;
 use crate::dvf::reward::Reward;
 use crate::dvf::sampler::Sampler;
 use crate::dvf::DvfError;
+
+/// The sampler label of the accuracy rows whose futures are drawn independently from the
+/// rollouts' own occupancy: what N futures of an exact occupancy model, without the
+/// samplers' Latin hypercube, would give.
+pub const EXACT_OCCUPANCY: &str = "exact (independent)";
 
 /// The positions one rollout reached after `(s, a)`: `phi(s_{t+1}), phi(s_{t+2}), ...`.
 #[derive(Clone, Debug, PartialEq)]
@@ -115,7 +121,9 @@ pub struct AccuracyRow {
 pub struct Measurement {
     /// One row per sampler.
     pub quality: Vec<QualityRow>,
-    /// One row per sampler, sample count and reward.
+    /// One row per sampler, sample count and reward; then, per sample count and reward, the
+    /// rows labelled [`EXACT_OCCUPANCY`]: the same N-future estimate from independent draws
+    /// of the rollouts' own occupancy, the accuracy an exact model sampled independently has.
     pub accuracy: Vec<AccuracyRow>,
     /// Per reward, the Spearman correlation between the rollout values of the even and of the
     /// odd rollouts: how well the rollouts themselves rank the probes, the ceiling a model's
@@ -126,7 +134,9 @@ pub struct Measurement {
 }
 
 /// Measures every sampler on every probe: energy distance with `occupancy_samples` model
-/// samples against as many rollout samples, and Q with each of `sample_counts` samples.
+/// samples against as many rollout samples, and Q with each of `sample_counts` samples; and
+/// the same Q from the rollouts' own occupancy ([`EXACT_OCCUPANCY`]), which separates what N
+/// samples cost from what the model gets wrong.
 ///
 /// An N-sample Q is a random estimate, and with N = 8 its Spearman correlation moves by several
 /// hundredths from one set of sampler seeds to the next; so each accuracy is the mean over
@@ -205,47 +215,95 @@ pub fn measure(
             energy_distance: ed / probes.len().max(1) as f64,
         });
         for &n in sample_counts {
-            // Per reward, the Spearman correlation and relative RMSE of each repeat, and the
-            // sum of each probe's Q over the repeats.
-            let mut scores = vec![Vec::with_capacity(repeats); rewards];
-            let mut sums = vec![vec![0.0; probes.len()]; rewards];
-            for repeat in 0..repeats {
-                let mut q = vec![Vec::with_capacity(probes.len()); rewards];
-                for (i, probe) in probes.iter().enumerate() {
-                    let seed = (repeat * probes.len() + i) as u64;
-                    let futures = model.sample_futures(
+            let rows = accuracy(
+                model,
+                sampler.label(),
+                (n, repeats),
+                probes,
+                &truth,
+                |i, seed| {
+                    let probe = &probes[i];
+                    model.sample_futures(
                         sampler,
                         &probe.history,
                         &probe.action,
                         probe.goal,
                         n,
                         seed,
-                    )?;
-                    for (r, reward) in probe.rewards.iter().enumerate() {
-                        q[r].push(f64::from(model.q_from_futures(&futures, reward)));
-                    }
-                }
-                for r in 0..rewards {
-                    scores[r].push((spearman(&q[r], &truth[r]), relative_rmse(&q[r], &truth[r])));
-                    sums[r].iter_mut().zip(&q[r]).for_each(|(s, v)| *s += v);
-                }
-            }
-            for (r, scores) in scores.iter().enumerate() {
-                let (rho, rmse): (Vec<f64>, Vec<f64>) = scores.iter().copied().unzip();
-                let (spearman, spearman_sd) = mean_and_sd(&rho);
-                measurement.accuracy.push(AccuracyRow {
-                    sampler: sampler.label(),
-                    samples: n,
-                    reward: r,
-                    spearman,
-                    spearman_sd,
-                    relative_rmse: mean_and_sd(&rmse).0,
-                    values: sums[r].iter().map(|s| s / repeats as f64).collect(),
-                });
-            }
+                    )
+                },
+            )?;
+            measurement.accuracy.extend(rows);
         }
     }
+    for &n in sample_counts {
+        let rows = accuracy(
+            model,
+            EXACT_OCCUPANCY.into(),
+            (n, repeats),
+            probes,
+            &truth,
+            |i, seed| {
+                let rollouts = &probes[i].rollouts;
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                Ok((0..n)
+                    .map(|_| {
+                        rollouts[rng.random_range(0..rollouts.len())].sample(model.gamma, &mut rng)
+                    })
+                    .collect())
+            },
+        )?;
+        measurement.accuracy.extend(rows);
+    }
     Ok(measurement)
+}
+
+/// The accuracy rows (one per reward) of the `n`-future value estimate whose futures for
+/// probe `i` and a seed `draw` gives, over `repeats` seed sets (repeat `r` draws probe `i` from
+/// seed `r * probes + i`).
+fn accuracy(
+    model: &DvfModel,
+    label: String,
+    (n, repeats): (usize, usize),
+    probes: &[Probe],
+    truth: &[Vec<f64>],
+    mut draw: impl FnMut(usize, u64) -> Result<Vec<[f32; GOAL_DIM]>, DvfError>,
+) -> Result<Vec<AccuracyRow>, DvfError> {
+    let rewards = truth.len();
+    // Per reward, the Spearman correlation and relative RMSE of each repeat, and the sum of
+    // each probe's Q over the repeats.
+    let mut scores = vec![Vec::with_capacity(repeats); rewards];
+    let mut sums = vec![vec![0.0; probes.len()]; rewards];
+    for repeat in 0..repeats {
+        let mut q = vec![Vec::with_capacity(probes.len()); rewards];
+        for (i, probe) in probes.iter().enumerate() {
+            let futures = draw(i, (repeat * probes.len() + i) as u64)?;
+            for (r, reward) in probe.rewards.iter().enumerate() {
+                q[r].push(f64::from(model.q_from_futures(&futures, reward)));
+            }
+        }
+        for r in 0..rewards {
+            scores[r].push((spearman(&q[r], &truth[r]), relative_rmse(&q[r], &truth[r])));
+            sums[r].iter_mut().zip(&q[r]).for_each(|(s, v)| *s += v);
+        }
+    }
+    Ok(scores
+        .iter()
+        .enumerate()
+        .map(|(r, scores)| {
+            let (rho, rmse): (Vec<f64>, Vec<f64>) = scores.iter().copied().unzip();
+            let (spearman, spearman_sd) = mean_and_sd(&rho);
+            AccuracyRow {
+                sampler: label.clone(),
+                samples: n,
+                reward: r,
+                spearman,
+                spearman_sd,
+                relative_rmse: mean_and_sd(&rmse).0,
+                values: sums[r].iter().map(|s| s / repeats as f64).collect(),
+            }
+        })
+        .collect())
 }
 
 /// Mean and (population) standard deviation.
@@ -337,9 +395,10 @@ mod tests {
         assert!(matches!(run(0), Err(DvfError::BadInput(_))));
         let (a, b) = (run(4).unwrap(), run(4).unwrap());
         // (The split-half Spearman is NaN here: one rollout per probe has no odd half.)
+        // (The exact row's Spearman is NaN: its few draws value most probes alike.)
         assert_eq!(
-            (&a.quality, &a.accuracy),
-            (&b.quality, &b.accuracy),
+            (&a.quality, &a.accuracy[0], &a.accuracy[1].values),
+            (&b.quality, &b.accuracy[0], &b.accuracy[1].values),
             "a pure function of its inputs and seed"
         );
         let row = &a.accuracy[0];
@@ -356,5 +415,40 @@ mod tests {
         assert!(row.values.iter().all(|v| v.is_finite()));
         // One seed set has no spread.
         assert_eq!(run(1).unwrap().accuracy[0].spearman_sd, 0.0);
+    }
+
+    #[test]
+    fn exact_occupancy_rows_converge_to_the_rollout_values() {
+        let model = untrained_model();
+        let goal = [0.0, 0.0, 0.1];
+        // Probe i stays 5 i cm from the goal for 10 steps, then enters it: its occupancy is
+        // there with probability 1 - gamma^10 = 0.40, so its dense value is -0.02 i / (1 - gamma).
+        let probes: Vec<Probe> = (1..7)
+            .map(|i| {
+                let start = [0.05 * i as f32, 0.0, 0.1];
+                let mut positions = vec![start; 10];
+                positions.push(goal);
+                Probe {
+                    history: vec![[start[0], start[1], start[2], 0.0, 0.0, 0.0]],
+                    action: [-1.0, 0.0, 0.0],
+                    goal: Some(goal),
+                    rewards: vec![Reward::GoalDistance { goal }],
+                    rollouts: vec![Rollout {
+                        positions,
+                        terminated: true,
+                    }],
+                }
+            })
+            .collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let m = measure(&model, &probes, &[], (&[4000], 2), 8, &mut rng).unwrap();
+        let [exact] = &m.accuracy[..] else {
+            panic!("one exact row per N and reward: {:?}", m.accuracy);
+        };
+        assert_eq!(exact.sampler, EXACT_OCCUPANCY);
+        // 4,000 draws estimate a probability of 0.40 to within 2% (one sd): the ranks are
+        // exact and the relative error well under 5%.
+        assert!(exact.spearman > 0.99, "{exact:?}");
+        assert!(exact.relative_rmse < 0.05, "{exact:?}");
     }
 }
