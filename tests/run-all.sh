@@ -20,11 +20,20 @@ cargo build -p microvalue-runtime --target thumbv6m-none-eabi
 cargo clippy -p microvalue-runtime --lib --target thumbv7em-none-eabihf -- -D warnings
 
 echo "== runtime and C ABI with their minimum Rust (rust-version of runtime/Cargo.toml)"
-msrv=$(sed -n 's/^rust-version = "\(.*\)"/\1/p' runtime/Cargo.toml)
+rust_version() { sed -n 's/^rust-version = "\([0-9.]*\)".*/\1/p' "$1"; }
+msrv=$(rust_version runtime/Cargo.toml)
+[[ $msrv =~ ^[0-9]+\.[0-9]+$ ]] || { echo "runtime/Cargo.toml: no rust-version = \"X.Y\"" >&2; exit 1; }
+[[ $(rust_version runtime/capi/Cargo.toml) == "$msrv" ]] ||
+  { echo "runtime/capi/Cargo.toml: rust-version differs from the runtime's $msrv" >&2; exit 1; }
 toolchains=$(rustup toolchain list)
 grep -q "^$msrv-" <<<"$toolchains" || rustup toolchain install "$msrv" --profile minimal
-rustup target add --toolchain "$msrv" thumbv7em-none-eabihf
-cargo "+$msrv" check -p microvalue-runtime -p microvalue-capi --target thumbv7em-none-eabihf \
+msrv_targets=$(rustup +"$msrv" target list --installed)
+for target in thumbv7em-none-eabihf thumbv6m-none-eabi; do
+  grep -qx "$target" <<<"$msrv_targets" || rustup target add --toolchain "$msrv" "$target"
+done
+rustup run "$msrv" cargo check -p microvalue-runtime -p microvalue-capi \
+  --target thumbv7em-none-eabihf --target-dir "$target_dir/msrv"
+rustup run "$msrv" cargo check -p microvalue-runtime --target thumbv6m-none-eabi \
   --target-dir "$target_dir/msrv"
 
 echo "== runtime and C ABI API docs, warnings (broken links) as errors"

@@ -1,8 +1,9 @@
 //! `microvalue dvf measure`: what few sampling steps cost. Occupancy quality (energy distance
 //! to the futures of simulator rollouts from the exact same state) and value accuracy
 //! (Spearman, relative RMSE of Q against the rollouts' discounted returns) for the DDIM
-//! sampler at K in {1, 2, 4, 8} and 100-step ancestral sampling, N in {4, 8, 16}; a markdown
-//! table and a PNG of sampled beside rollout futures.
+//! sampler at K in {1, 2, 4, 8} and 100-step ancestral sampling, N in {4, 8, 16}, beside the
+//! value accuracy of N independent draws of the rollouts' own occupancy; a markdown table, a
+//! CSV of every probe's values and a PNG of sampled beside rollout futures.
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -253,8 +254,8 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<()> {
 }
 
 /// One CSV row per sampler, N and probe: the rollout values beside the model's (the mean
-/// over the sampler seed sets; in the `exact (independent)` rows, the N-draw estimate from
-/// the rollouts' own occupancy), with the tool's distance to the goal at the probe state, to
+/// over the sampler seed sets; in the `exact (independent)` rows, that of the N-draw estimate
+/// from the rollouts' own occupancy), with the tool's distance to the goal at the probe state, to
 /// see which probes a model misvalues.
 fn probe_values(m: &Measurement, probes: &[Probe], actions: usize) -> String {
     let mut s = String::from(

@@ -135,8 +135,8 @@ pub struct Measurement {
 
 /// Measures every sampler on every probe: energy distance with `occupancy_samples` model
 /// samples against as many rollout samples, and Q with each of `sample_counts` samples; and
-/// the same Q from the rollouts' own occupancy ([`EXACT_OCCUPANCY`]), which separates what N
-/// samples cost from what the model gets wrong.
+/// the same Q from N independent draws of the rollouts' own occupancy ([`EXACT_OCCUPANCY`]),
+/// a reference for what N independent samples cost when the occupancy is exact.
 ///
 /// An N-sample Q is a random estimate, and with N = 8 its Spearman correlation moves by several
 /// hundredths from one set of sampler seeds to the next; so each accuracy is the mean over
@@ -258,9 +258,9 @@ pub fn measure(
     Ok(measurement)
 }
 
-/// The accuracy rows (one per reward) of the `n`-future value estimate whose futures for
-/// probe `i` and a seed `draw` gives, over `repeats` seed sets (repeat `r` draws probe `i` from
-/// seed `r * probes + i`).
+/// The accuracy rows (one per reward) of an `n`-future value estimate over `repeats` seed
+/// sets: `draw(i, seed)` gives the `n` futures of probe `i`, and repeat `r` draws probe `i`
+/// from seed `r * probes + i`.
 fn accuracy(
     model: &DvfModel,
     label: String,
@@ -320,8 +320,6 @@ mod tests {
     use crate::dvf::data::OccupancyData;
     use crate::dvf::learner::{DvfConfig, DvfLearner};
     use crate::dvf::testdata::{point_reach_dataset, training_device};
-    use rand::SeedableRng;
-    use rand_chacha::ChaCha8Rng;
 
     /// A freshly initialised model of a small point-reach dataset.
     fn untrained_model() -> DvfModel {
@@ -395,10 +393,12 @@ mod tests {
         assert!(matches!(run(0), Err(DvfError::BadInput(_))));
         let (a, b) = (run(4).unwrap(), run(4).unwrap());
         // (The split-half Spearman is NaN here: one rollout per probe has no odd half.)
-        // (The exact row's Spearman is NaN: its few draws value most probes alike.)
+        // Compared as text: a Spearman correlation may be NaN (a repeat in which every draw
+        // lands on the goal values all probes alike).
+        assert_eq!(a.accuracy.len(), 2, "the sampler's row and the exact one");
         assert_eq!(
-            (&a.quality, &a.accuracy[0], &a.accuracy[1].values),
-            (&b.quality, &b.accuracy[0], &b.accuracy[1].values),
+            format!("{:?}", (&a.quality, &a.accuracy)),
+            format!("{:?}", (&b.quality, &b.accuracy)),
             "a pure function of its inputs and seed"
         );
         let row = &a.accuracy[0];
