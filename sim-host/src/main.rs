@@ -38,6 +38,18 @@ enum Command {
     /// Describe a model blob: header, networks, sizes, scratch, sampler, controller.
     Inspect(cli::inspect::InspectArgs),
     /// Act with a model blob: one JSON observation per stdin line, one JSON action per line.
+    ///
+    /// Each input line is one request: `{"observation": [x, y, z, vx, vy, vz], "goal": [gx,
+    /// gy, gz]}` for reach, or `{"observation": [...], "task": "A|B"}` for a region expression
+    /// (`A`, `A|B`, `A&!C`, `{A,B}&{B,C}`), with an optional `"seed"` (a DVF's sampler noise;
+    /// default: the step number since the last reset) and `"reset": true` (start a new episode
+    /// first: a DVF remembers its last observations). Each answer is one line, `{"index": 9,
+    /// "action": [0.0, -1.0, -1.0], "value": -3.13}` (the action table's entry, its vector and
+    /// its value), or `{"error": "..."}` for a line that cannot be acted on; then the next line
+    /// is read.
+    ///
+    /// Example: echo '{"observation":[0,0,0.1,0,0,0],"task":"A|B"}' | microvalue act --model
+    /// bcq-regions4-w8a8.mvb
     Act(cli::act::ActArgs),
 }
 

@@ -73,6 +73,10 @@ fn a_wvf_blob_answers_every_line_and_survives_bad_ones() {
             answers[bad]
         );
     }
+    assert_eq!(
+        answers[2]["error"], "the observation has 2 numbers, the model needs 6",
+        "the short observation's answer says what is wrong with it"
+    );
     // The process's answers are the runtime controller's own choices.
     let model = Model::from_bytes(&blob).unwrap();
     let obs = [0.02, -0.03, 0.12, 0.1, 0.0, -0.2];

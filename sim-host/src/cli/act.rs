@@ -20,7 +20,7 @@ use microvalue_export::acting::with_controller;
 use microvalue_export::ExportError;
 use microvalue_runtime::control::{Controller, DvfReward, Objective};
 use microvalue_runtime::task::TaskExpr;
-use microvalue_runtime::Model;
+use microvalue_runtime::{Error, Model};
 use serde::Deserialize;
 
 use super::RewardArg;
@@ -76,6 +76,11 @@ fn answer(controller: &mut dyn Controller, line: &str, step: &mut u64) -> serde_
         Ok(action) => {
             *step += 1;
             serde_json::json!({ "index": action.index, "action": action.vector, "value": action.value })
+        }
+        Err(Error::WrongLength { expected, found }) if found == request.observation.len() => {
+            serde_json::json!({
+                "error": format!("the observation has {found} numbers, the model needs {expected}")
+            })
         }
         Err(e) => serde_json::json!({ "error": e.to_string() }),
     }
