@@ -1,10 +1,15 @@
 //! `Model::from_bytes` on arbitrary bytes, twice: as given (the header
 //! checks) and behind a valid header and CRC-32 (the payload decoder and
-//! validator). A model that loads is run; nothing may panic.
+//! validator). A model that loads is run, and its controller, if it has one,
+//! acts towards a goal and on a task; nothing may panic.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use microvalue_runtime::format::{FORMAT_VERSION, HEADER_LEN, MAGIC};
+use microvalue_runtime::control::{
+    required_scratch, Controller, DvfController, DvfReward, Objective, WvfController,
+};
+use microvalue_runtime::format::{ControllerDesc, FORMAT_VERSION, HEADER_LEN, MAGIC};
+use microvalue_runtime::task::TaskExpr;
 use microvalue_runtime::Model;
 
 fuzz_target!(|data: &[u8]| {
@@ -42,6 +47,30 @@ fn load_and_run(blob: &[u8]) {
         for port in 0..network.output_count() {
             let mut out = vec![0.0; network.output_len(port).expect("port exists")];
             let _ = executor.read_output(port, &mut out);
+        }
+    }
+    act(&model);
+}
+
+/// The model's controller, if any, acts once towards a goal and once on a
+/// task: an action from the table or a typed error.
+fn act(model: &Model<'_>) {
+    let Ok(needed) = required_scratch(model) else {
+        return;
+    };
+    let mut scratch = vec![0u8; needed];
+    let task = TaskExpr::parse("(A | B) & !C").expect("a valid task");
+    let observation = [0.05, -0.1, 0.15, 0.0, 0.0, 0.0];
+    for objective in [Objective::Goal([0.1, 0.0, 0.1]), Objective::Task(&task)] {
+        let acted = match model.controller() {
+            ControllerDesc::Wvf(_) => WvfController::new(model, &mut scratch)
+                .and_then(|mut c| c.act(&observation, objective, 7)),
+            ControllerDesc::Dvf(_) => DvfController::new(model, &mut scratch, DvfReward::Dense)
+                .and_then(|mut c| c.act(&observation, objective, 7)),
+            ControllerDesc::None => return,
+        };
+        if let Ok(action) = acted {
+            assert!(action.index < model.actions().len(), "an action of the table");
         }
     }
 }
