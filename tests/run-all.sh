@@ -39,6 +39,9 @@ rustup run "$msrv" cargo check -p microvalue-runtime --target thumbv6m-none-eabi
 echo "== runtime and C ABI API docs, warnings (broken links) as errors"
 RUSTDOCFLAGS="-D warnings" cargo doc -p microvalue-runtime -p microvalue-capi --no-deps
 
+echo "== fuzz target compiles (fuzzing itself needs nightly and cargo-fuzz: README)"
+cargo check --manifest-path runtime/fuzz/Cargo.toml --target-dir "$target_dir/fuzz-check"
+
 echo "== C ABI static library on bare metal (Cortex-M4F)"
 cargo build -p microvalue-capi --release --target thumbv7em-none-eabihf
 
