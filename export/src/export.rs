@@ -24,7 +24,7 @@ use crate::lower::{lower, Calibration, Mode};
 use crate::networks;
 use crate::probes::{spread, Probe, Probes};
 use crate::quantise::WeightRounding;
-use crate::report::{compare_networks, ExportReport};
+use crate::report::{compare_networks, ExportReport, PrecisionRow};
 use crate::source::{DvfSource, Source, WvfSource};
 use crate::vectors::GoldenVectors;
 use crate::{ExportError, Result};
@@ -52,7 +52,14 @@ pub struct ExportOptions {
     pub agreement_states: usize,
     /// How int8 weights are rounded when there is calibration data.
     pub rounding: WeightRounding,
+    /// Weight widths to also measure the agreement with (`ExportReport::precision`;
+    /// empty: none). `microvalue export --precision-sweep` asks for
+    /// [`PRECISION_SWEEP_BITS`].
+    pub precision_bits: Vec<u32>,
 }
+
+/// The weight widths of `microvalue export --precision-sweep`.
+pub const PRECISION_SWEEP_BITS: [u32; 5] = [8, 10, 12, 14, 16];
 
 impl Default for ExportOptions {
     fn default() -> Self {
@@ -67,6 +74,7 @@ impl Default for ExportOptions {
             golden_cases: 3,
             agreement_states: 200,
             rounding: WeightRounding::default(),
+            precision_bits: Vec::new(),
         }
     }
 }
@@ -391,8 +399,27 @@ impl Plan {
 
     /// The blob in `mode`.
     pub(crate) fn build(&self, mode: Mode, calibration: Option<&[Calibration]>) -> Result<Vec<u8>> {
+        self.build_graphs(&self.graphs, mode, calibration)
+    }
+
+    /// The f32 blob with every dense layer's weights rounded to `bits` bits.
+    fn build_rounded(&self, bits: u32) -> Result<Vec<u8>> {
+        let graphs: Vec<Graph> = self
+            .graphs
+            .iter()
+            .map(|g| g.with_rounded_weights(bits))
+            .collect();
+        self.build_graphs(&graphs, Mode::F32, None)
+    }
+
+    fn build_graphs(
+        &self,
+        graphs: &[Graph],
+        mode: Mode,
+        calibration: Option<&[Calibration]>,
+    ) -> Result<Vec<u8>> {
         let mut builder = BlobBuilder::new(self.metadata.clone());
-        for (i, graph) in self.graphs.iter().enumerate() {
+        for (i, graph) in graphs.iter().enumerate() {
             let network = lower(graph, mode, calibration.and_then(|c| c.get(i)))?;
             builder = builder.network(network);
         }
@@ -461,7 +488,7 @@ pub fn export(
         .then(|| calibrate(&plan.graphs, &plan.calibration, options.rounding));
     let blob = plan.build(options.mode, calibration.as_deref())?;
     let reference = plan.build(Mode::F32, None)?;
-    let (networks, golden, scratch_bytes, agreement) = {
+    let (networks, golden, scratch_bytes, agreement, precision) = {
         let model = Model::from_bytes(&blob)?;
         let reference_model = Model::from_bytes(&reference)?;
         let networks = compare_networks(&plan, &model, &reference_model)?;
@@ -470,7 +497,16 @@ pub fn export(
         let agreement = (options.agreement_states > 0)
             .then(|| agreement(&model, &reference_model, &states, DvfReward::Dense))
             .transpose()?;
-        (networks, golden, required_scratch(&model)?, agreement)
+        let precision = (!options.precision_bits.is_empty() && options.agreement_states > 0)
+            .then(|| precision_sweep(&plan, &reference_model, &states, &options.precision_bits))
+            .transpose()?;
+        (
+            networks,
+            golden,
+            required_scratch(&model)?,
+            agreement,
+            precision,
+        )
     };
     let report = ExportReport {
         kind: source.kind().into(),
@@ -490,6 +526,7 @@ pub fn export(
         },
         networks,
         agreement,
+        precision,
     };
     Ok(Exported {
         blob,
@@ -497,4 +534,29 @@ pub fn export(
         report,
         golden,
     })
+}
+
+/// The chosen-action agreement with the f32 blob of f32 blobs whose weights are
+/// rounded to each of `widths` bits, activations in f32: how many weight bits
+/// the model's decisions need, beside what int8 gives.
+fn precision_sweep(
+    plan: &Plan,
+    reference: &Model<'_>,
+    states: &[Probe],
+    widths: &[u32],
+) -> Result<Vec<PrecisionRow>> {
+    widths
+        .iter()
+        .map(|&bits| {
+            let blob = plan.build_rounded(bits)?;
+            let model = Model::from_bytes(&blob)?;
+            let a = agreement(&model, reference, states, DvfReward::Dense)?;
+            Ok(PrecisionRow {
+                weight_bits: bits,
+                agreed: a.agreed,
+                decisions: a.decisions,
+                regret_mean: a.regret.mean,
+            })
+        })
+        .collect()
 }

@@ -9,6 +9,8 @@
 
 use microvalue_trainer::dvf::dense::Affine;
 
+use crate::quantise::round_weights;
+
 /// Index of a tensor of a [`Graph`].
 pub type TensorId = usize;
 
@@ -153,6 +155,18 @@ impl Graph {
     /// Whether `tensor` is one of the network's inputs.
     pub fn is_input(&self, tensor: TensorId) -> bool {
         self.inputs.iter().any(|port| port.tensor == tensor)
+    }
+
+    /// The same graph with every dense layer's weights rounded to `bits` bits
+    /// ([`round_weights`]).
+    pub fn with_rounded_weights(&self, bits: u32) -> Graph {
+        let mut graph = self.clone();
+        for layer in &mut graph.layers {
+            if let Layer::Dense { affine, .. } = layer {
+                affine.weight = round_weights(&affine.weight, affine.inputs, bits);
+            }
+        }
+        graph
     }
 
     /// Multiply-accumulates of one pass.

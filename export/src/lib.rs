@@ -30,5 +30,5 @@ pub mod source;
 pub mod vectors;
 
 pub use error::{ExportError, Result};
-pub use export::{export, ExportOptions, Exported};
+pub use export::{export, ExportOptions, Exported, PRECISION_SWEEP_BITS};
 pub use lower::Mode;

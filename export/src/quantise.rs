@@ -34,6 +34,29 @@ pub fn quantise_weights(weights: &[f32], in_len: usize) -> (Vec<i8>, Vec<f32>) {
     (quantised, scales)
 }
 
+/// Weights rounded to nearest on the per-channel symmetric grid of a `bits`-bit
+/// integer (`2^(bits - 1) - 1` steps on each side of 0, the row's largest
+/// magnitude the last), back in f32: for 8 bits, exactly the values the int8
+/// weights of [`quantise_weights`] stand for. The export report's precision
+/// sweep builds f32 blobs from them to see how many bits a model's decisions
+/// need.
+pub fn round_weights(weights: &[f32], in_len: usize, bits: u32) -> Vec<f32> {
+    let levels = ((1u64 << bits.clamp(2, 24).saturating_sub(1)) - 1) as f32;
+    weights
+        .chunks(in_len.max(1))
+        .flat_map(|row| {
+            let scale = row.iter().fold(0.0f32, |m, w| m.max(w.abs())) / levels;
+            row.iter().map(move |&w| {
+                if scale == 0.0 {
+                    0.0
+                } else {
+                    (w / scale).round().clamp(-levels, levels) * scale
+                }
+            })
+        })
+        .collect()
+}
+
 /// How int8 weights are rounded, given calibration inputs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -329,6 +352,32 @@ mod tests {
             for (i, (&w, &q)) in weights.iter().zip(&q).enumerate() {
                 let scale = scales[i / in_len];
                 prop_assert!((f32::from(q) * scale - w).abs() <= scale * 0.5001);
+            }
+        }
+
+        /// At 8 bits the rounded weights are the int8 weights' values; at any width they
+        /// are within half a step of the originals (the step: the row's largest magnitude
+        /// over `2^(bits - 1) - 1`).
+        #[test]
+        fn rounded_weights_are_int8_at_8_bits_and_half_a_step_off_at_any(
+            weights in proptest::collection::vec(-3.0f32..3.0, 1..64),
+            bits in 2u32..=16,
+        ) {
+            let in_len = weights.len().div_ceil(3);
+            let (q, scales) = quantise_weights(&weights, in_len);
+            let at_8 = round_weights(&weights, in_len, 8);
+            for (i, (&r, &q)) in at_8.iter().zip(&q).enumerate() {
+                prop_assert_eq!(r, f32::from(q) * scales[i / in_len]);
+            }
+            let levels = ((1u32 << (bits - 1)) - 1) as f32;
+            let rounded = round_weights(&weights, in_len, bits);
+            for (row, rounded) in weights.chunks(in_len).zip(rounded.chunks(in_len)) {
+                let step = row.iter().fold(0.0f32, |m, w| m.max(w.abs())) / levels;
+                for (&w, &r) in row.iter().zip(rounded) {
+                    // Plus f32's own rounding of the product, 2^-24 relative.
+                    let tolerance = step * 0.5 + w.abs() * 1e-7;
+                    prop_assert!((r - w).abs() <= tolerance, "{} -> {} (step {})", w, r, step);
+                }
             }
         }
     }

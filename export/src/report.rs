@@ -99,6 +99,22 @@ pub struct ExportReport {
     pub networks: Vec<NetworkReport>,
     /// Chosen-action agreement of the controller with the f32 blob's.
     pub agreement: Option<Agreement>,
+    /// With `--precision-sweep`: the same agreement for f32 blobs whose weights
+    /// are rounded to 8, 10, ... bits (per channel, to nearest), activations in f32.
+    pub precision: Option<Vec<PrecisionRow>>,
+}
+
+/// One weight width of the precision sweep.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PrecisionRow {
+    /// Bits per weight (per-channel symmetric grid, rounded to nearest).
+    pub weight_bits: u32,
+    /// Decisions where the controller chose the f32 blob's action.
+    pub agreed: usize,
+    /// Decisions compared (those of [`Agreement`]).
+    pub decisions: usize,
+    /// Mean regret of the differing decisions (see [`Agreement::regret`]).
+    pub regret_mean: f64,
 }
 
 /// Runs network `name` of `model` on one case, giving its outputs.
@@ -256,9 +272,24 @@ impl fmt::Display for ExportReport {
                         100.0 * same as f64 / a.decisions.max(1) as f64
                     ),
                     None => Ok(()),
-                }
+                }?
             }
-            None => write!(f, "chosen action agreement: not measured"),
+            None => write!(f, "chosen action agreement: not measured")?,
         }
+        if let Some(rows) = &self.precision {
+            let rows: Vec<String> = rows
+                .iter()
+                .map(|r| {
+                    let rate = 100.0 * r.agreed as f64 / r.decisions.max(1) as f64;
+                    format!("{} bits {rate:.1}%", r.weight_bits)
+                })
+                .collect();
+            write!(
+                f,
+                "\nagreement with weights rounded to nearest per channel, f32 activations: {}",
+                rows.join(", ")
+            )?;
+        }
+        Ok(())
     }
 }

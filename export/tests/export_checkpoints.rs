@@ -105,6 +105,34 @@ fn quantised_wvf_blobs_stay_close_to_f32() {
     }
 }
 
+/// The precision sweep gives one row per weight width asked for, over the
+/// agreement's decisions, and only when asked. 2-bit weights (-max, 0 or +max
+/// per row) change the small WVF's decisions; 16-bit ones move a row's outputs
+/// by at most 2^-15 of its largest weight times the input's 1-norm and leave
+/// them f32's (no near-exact ties among its 10 states).
+#[test]
+fn the_precision_sweep_measures_agreement_at_each_weight_width() {
+    let source = Source::Wvf(wvf_source(false));
+    let data = dataset(40);
+    let plain = export(&source, Some(&data), &options(Mode::W8))
+        .unwrap()
+        .report;
+    assert_eq!(plain.precision, None, "off by default");
+    let swept = ExportOptions {
+        precision_bits: vec![2, 16],
+        ..options(Mode::W8)
+    };
+    let report = export(&source, Some(&data), &swept).unwrap().report;
+    let decisions = report.agreement.unwrap().decisions;
+    let rows = report.precision.unwrap();
+    let widths: Vec<u32> = rows.iter().map(|r| r.weight_bits).collect();
+    assert_eq!(widths, [2, 16]);
+    assert!(rows.iter().all(|r| r.decisions == decisions), "{rows:?}");
+    assert!(rows[0].agreed < decisions, "{rows:?}");
+    assert!(rows[0].regret_mean > 0.0, "{rows:?}");
+    assert_eq!(rows[1].agreed, decisions, "{rows:?}");
+}
+
 /// Rounding the weights against the calibration inputs lowers the error on the
 /// held-out inputs (different episodes) below rounding to nearest, in both int8
 /// modes, for every network of both kinds; the report says which was used.

@@ -7,7 +7,7 @@ use microvalue_export::goals::DEFAULT_GOALS;
 use microvalue_export::quantise::WeightRounding;
 use microvalue_export::source::Source;
 use microvalue_export::vectors::vectors_path;
-use microvalue_export::{export, ExportOptions, Mode};
+use microvalue_export::{export, ExportOptions, Mode, PRECISION_SWEEP_BITS};
 use microvalue_trainer::checkpoint::write_atomic;
 use microvalue_trainer::dataset::Dataset;
 
@@ -56,6 +56,11 @@ pub struct ExportArgs {
     /// Most states for calibration, and most for the report.
     #[arg(long, default_value_t = 2000)]
     probes: usize,
+    /// Also measure how many weight bits the model's decisions need: the chosen-action
+    /// agreement with f32 of f32 blobs whose weights are rounded to 8, 10, 12, 14 and 16 bits
+    /// (per channel, to nearest) with f32 activations (five more agreement runs).
+    #[arg(long)]
+    precision_sweep: bool,
     /// Print the report as one JSON object.
     #[arg(long)]
     json: bool,
@@ -77,6 +82,11 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
         explore: args.explore,
         probes: args.probes,
         rounding: args.weight_rounding,
+        precision_bits: if args.precision_sweep {
+            PRECISION_SWEEP_BITS.to_vec()
+        } else {
+            Vec::new()
+        },
         ..ExportOptions::default()
     };
     let exported = export(&source, dataset.as_ref(), &options)?;
