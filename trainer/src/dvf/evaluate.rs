@@ -366,6 +366,21 @@ mod tests {
         assert!((q - (-1.0 - f64::from(0.95f32))).abs() < 1e-9, "{q}");
     }
 
+    /// A probe at rest at `start`, valued by its distance to `goal`, whose one rollout
+    /// reaches `positions` and is absorbed at the last.
+    fn reach_probe(start: [f32; 3], goal: [f32; 3], positions: Vec<[f32; 3]>) -> Probe {
+        Probe {
+            history: vec![[start[0], start[1], start[2], 0.0, 0.0, 0.0]],
+            action: [-1.0, 0.0, 0.0],
+            goal: Some(goal),
+            rewards: vec![Reward::GoalDistance { goal }],
+            rollouts: vec![Rollout {
+                positions,
+                terminated: true,
+            }],
+        }
+    }
+
     #[test]
     fn accuracy_is_a_reproducible_mean_over_sampler_seed_sets() {
         let model = untrained_model();
@@ -373,16 +388,7 @@ mod tests {
         let probes: Vec<Probe> = (0..6)
             .map(|i| {
                 let start = [0.05 * i as f32, 0.0, 0.1];
-                Probe {
-                    history: vec![[start[0], start[1], start[2], 0.0, 0.0, 0.0]],
-                    action: [-1.0, 0.0, 0.0],
-                    goal: Some(goal),
-                    rewards: vec![Reward::GoalDistance { goal }],
-                    rollouts: vec![Rollout {
-                        positions: vec![start, goal],
-                        terminated: true,
-                    }],
-                }
+                reach_probe(start, goal, vec![start, goal])
             })
             .collect();
         let samplers = [model.ddim(2).unwrap()];
@@ -428,16 +434,7 @@ mod tests {
                 let start = [0.05 * i as f32, 0.0, 0.1];
                 let mut positions = vec![start; 10];
                 positions.push(goal);
-                Probe {
-                    history: vec![[start[0], start[1], start[2], 0.0, 0.0, 0.0]],
-                    action: [-1.0, 0.0, 0.0],
-                    goal: Some(goal),
-                    rewards: vec![Reward::GoalDistance { goal }],
-                    rollouts: vec![Rollout {
-                        positions,
-                        terminated: true,
-                    }],
-                }
+                reach_probe(start, goal, positions)
             })
             .collect();
         let mut rng = ChaCha8Rng::seed_from_u64(1);
