@@ -52,14 +52,18 @@ pub struct ExportOptions {
     pub agreement_states: usize,
     /// How int8 weights are rounded when there is calibration data.
     pub rounding: WeightRounding,
-    /// Weight widths to also measure the agreement with (`ExportReport::precision`;
-    /// empty: none). `microvalue export --precision-sweep` asks for
-    /// [`PRECISION_SWEEP_BITS`].
+    /// Weight widths, each in [`PRECISION_BITS`], to also measure the agreement
+    /// with (`ExportReport::precision`; empty, or no agreement states: none).
+    /// `microvalue export --precision-sweep` asks for [`PRECISION_SWEEP_BITS`].
     pub precision_bits: Vec<u32>,
 }
 
 /// The weight widths of `microvalue export --precision-sweep`.
 pub const PRECISION_SWEEP_BITS: [u32; 5] = [8, 10, 12, 14, 16];
+
+/// The weight widths the precision sweep can round to: from a sign and one
+/// level to what an f32 mantissa still resolves.
+pub const PRECISION_BITS: std::ops::RangeInclusive<u32> = 2..=24;
 
 impl Default for ExportOptions {
     fn default() -> Self {
@@ -460,6 +464,17 @@ pub fn export(
     if options.mode == Mode::W8A8 && dataset.is_none() {
         return Err(ExportError::NoCalibration);
     }
+    if let Some(bits) = options
+        .precision_bits
+        .iter()
+        .find(|b| !PRECISION_BITS.contains(b))
+    {
+        return Err(ExportError::BadOption(format!(
+            "precision sweep: {bits}-bit weights; widths from {} to {} bits",
+            PRECISION_BITS.start(),
+            PRECISION_BITS.end()
+        )));
+    }
     let probes = match (dataset, source) {
         (Some(data), _) => Probes::from_dataset(data, options.probes),
         (None, Source::Wvf(wvf)) => {
@@ -555,7 +570,8 @@ fn precision_sweep(
                 weight_bits: bits,
                 agreed: a.agreed,
                 decisions: a.decisions,
-                regret_mean: a.regret.mean,
+                regret: a.regret,
+                forbidden: a.forbidden,
             })
         })
         .collect()

@@ -253,3 +253,61 @@ impl Graph {
         self.outputs.iter().map(|&t| values[t].clone()).collect()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn affine(inputs: usize, outputs: usize, first: f32) -> Affine {
+        Affine {
+            inputs,
+            outputs,
+            weight: (0..inputs * outputs)
+                .map(|i| first + 0.137 * i as f32)
+                .collect(),
+            bias: (0..outputs).map(|i| 0.01 * i as f32).collect(),
+        }
+    }
+
+    /// Every dense layer's weights move onto the grid (2 bits: minus the row's
+    /// largest magnitude, 0 or plus it); biases and every other layer stay.
+    #[test]
+    fn rounding_the_weights_changes_every_dense_layer_and_nothing_else() {
+        let mut graph = Graph::new("g");
+        let x = graph.input(3, Some((vec![0.5; 3], vec![2.0; 3])));
+        let h = graph.dense(x, &affine(3, 4, -0.8), true);
+        graph.layers.push(Layer::LayerNorm {
+            tensor: h,
+            gain: vec![1.5; 4],
+            bias: vec![0.1; 4],
+            epsilon: 1e-5,
+        });
+        let y = graph.dense(h, &affine(4, 2, 0.3), false);
+        graph.outputs.push(y);
+        let rounded = graph.with_rounded_weights(2);
+        assert_eq!(rounded.inputs, graph.inputs);
+        assert_eq!(rounded.layers[1], graph.layers[1], "the LayerNorm");
+        let mut dense_layers = 0;
+        for (new, old) in rounded.layers.iter().zip(&graph.layers) {
+            let (Layer::Dense { affine: new, .. }, Layer::Dense { affine: old, .. }) = (new, old)
+            else {
+                continue;
+            };
+            dense_layers += 1;
+            assert_eq!(new.bias, old.bias);
+            assert_ne!(new.weight, old.weight);
+            for (new, old) in new
+                .weight
+                .chunks(old.inputs)
+                .zip(old.weight.chunks(old.inputs))
+            {
+                let largest = old.iter().fold(0.0f32, |m, w| m.max(w.abs()));
+                assert!(
+                    new.iter().all(|w| [0.0, largest].contains(&w.abs())),
+                    "{new:?}"
+                );
+            }
+        }
+        assert_eq!(dense_layers, 2);
+    }
+}

@@ -34,14 +34,14 @@ pub fn quantise_weights(weights: &[f32], in_len: usize) -> (Vec<i8>, Vec<f32>) {
     (quantised, scales)
 }
 
-/// Weights rounded to nearest on the per-channel symmetric grid of a `bits`-bit
-/// integer (`2^(bits - 1) - 1` steps on each side of 0, the row's largest
-/// magnitude the last), back in f32: for 8 bits, exactly the values the int8
-/// weights of [`quantise_weights`] stand for. The export report's precision
-/// sweep builds f32 blobs from them to see how many bits a model's decisions
-/// need.
+/// Finite weights rounded to nearest on the per-channel symmetric grid of a
+/// `bits`-bit integer (`2^(bits - 1) - 1` steps on each side of 0, the row's
+/// largest magnitude the last; `bits` in `2..=24`), back in f32: for 8 bits,
+/// exactly the values the int8 weights of [`quantise_weights`] stand for. The
+/// export report's precision sweep builds f32 blobs from them to see how many
+/// bits a model's decisions need.
 pub fn round_weights(weights: &[f32], in_len: usize, bits: u32) -> Vec<f32> {
-    let levels = ((1u64 << bits.clamp(2, 24).saturating_sub(1)) - 1) as f32;
+    let levels = ((1u64 << (bits.clamp(2, 24) - 1)) - 1) as f32;
     weights
         .chunks(in_len.max(1))
         .flat_map(|row| {
@@ -355,11 +355,12 @@ mod tests {
             }
         }
 
-        /// At 8 bits the rounded weights are the int8 weights' values; at any width they
-        /// are within half a step of the originals (the step: the row's largest magnitude
-        /// over `2^(bits - 1) - 1`).
+        /// At 8 bits the rounded weights are the int8 weights' values; at any width each
+        /// is a whole number `k` of steps (the step: the row's largest magnitude over
+        /// `levels = 2^(bits - 1) - 1`), `|k| <= levels`, the largest at `+-levels`, and
+        /// within half a step of the original.
         #[test]
-        fn rounded_weights_are_int8_at_8_bits_and_half_a_step_off_at_any(
+        fn rounded_weights_are_int8_at_8_bits_and_on_the_grid_at_any(
             weights in proptest::collection::vec(-3.0f32..3.0, 1..64),
             bits in 2u32..=16,
         ) {
@@ -369,14 +370,25 @@ mod tests {
             for (i, (&r, &q)) in at_8.iter().zip(&q).enumerate() {
                 prop_assert_eq!(r, f32::from(q) * scales[i / in_len]);
             }
-            let levels = ((1u32 << (bits - 1)) - 1) as f32;
+            let levels = f64::from((1u32 << (bits - 1)) - 1);
             let rounded = round_weights(&weights, in_len, bits);
             for (row, rounded) in weights.chunks(in_len).zip(rounded.chunks(in_len)) {
-                let step = row.iter().fold(0.0f32, |m, w| m.max(w.abs())) / levels;
+                let largest = row.iter().fold(0.0f32, |m, w| m.max(w.abs()));
+                if largest == 0.0 {
+                    prop_assert!(rounded.iter().all(|&r| r == 0.0));
+                    continue;
+                }
+                let step = f64::from(largest) / levels;
+                // f32 rounds the step and the product, each by at most 2^-24 relative.
+                let slack = 2.5e-7 * levels;
                 for (&w, &r) in row.iter().zip(rounded) {
-                    // Plus f32's own rounding of the product, 2^-24 relative.
-                    let tolerance = step * 0.5 + w.abs() * 1e-7;
-                    prop_assert!((r - w).abs() <= tolerance, "{} -> {} (step {})", w, r, step);
+                    let k = f64::from(r) / step;
+                    prop_assert!((k - k.round()).abs() <= slack && k.round().abs() <= levels, "{} -> {} = {} steps", w, r, k);
+                    let off = (f64::from(r) - f64::from(w)).abs();
+                    prop_assert!(off <= step * (0.5 + slack), "{} -> {} (step {})", w, r, step);
+                    if w.abs() == largest {
+                        prop_assert_eq!(k.round().abs(), levels);
+                    }
                 }
             }
         }

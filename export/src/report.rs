@@ -99,8 +99,9 @@ pub struct ExportReport {
     pub networks: Vec<NetworkReport>,
     /// Chosen-action agreement of the controller with the f32 blob's.
     pub agreement: Option<Agreement>,
-    /// With `--precision-sweep`: the same agreement for f32 blobs whose weights
-    /// are rounded to 8, 10, ... bits (per channel, to nearest), activations in f32.
+    /// The same agreement for f32 blobs whose weights are rounded to each width of
+    /// `ExportOptions::precision_bits` (per channel, to nearest), activations in f32
+    /// (`None` unless asked for: `microvalue export --precision-sweep`).
     pub precision: Option<Vec<PrecisionRow>>,
 }
 
@@ -113,8 +114,10 @@ pub struct PrecisionRow {
     pub agreed: usize,
     /// Decisions compared (those of [`Agreement`]).
     pub decisions: usize,
-    /// Mean regret of the differing decisions (see [`Agreement::regret`]).
-    pub regret_mean: f64,
+    /// What the differing decisions give up (see [`Agreement::regret`]).
+    pub regret: Regret,
+    /// Differing decisions whose choice the f32 blob's filter forbids.
+    pub forbidden: usize,
 }
 
 /// Runs network `name` of `model` on one case, giving its outputs.
@@ -281,12 +284,15 @@ impl fmt::Display for ExportReport {
                 .iter()
                 .map(|r| {
                     let rate = 100.0 * r.agreed as f64 / r.decisions.max(1) as f64;
-                    format!("{} bits {rate:.1}%", r.weight_bits)
+                    format!(
+                        "{} bits {}/{} = {rate:.2}%",
+                        r.weight_bits, r.agreed, r.decisions
+                    )
                 })
                 .collect();
             write!(
                 f,
-                "\nagreement with weights rounded to nearest per channel, f32 activations: {}",
+                "\nchosen action agrees with f32, weights rounded to nearest per channel, f32 activations: {}",
                 rows.join(", ")
             )?;
         }

@@ -129,8 +129,16 @@ fn the_precision_sweep_measures_agreement_at_each_weight_width() {
     assert_eq!(widths, [2, 16]);
     assert!(rows.iter().all(|r| r.decisions == decisions), "{rows:?}");
     assert!(rows[0].agreed < decisions, "{rows:?}");
-    assert!(rows[0].regret_mean > 0.0, "{rows:?}");
+    assert!(rows[0].regret.mean > 0.0, "{rows:?}");
     assert_eq!(rows[1].agreed, decisions, "{rows:?}");
+    let too_fine = ExportOptions {
+        precision_bits: vec![25],
+        ..options(Mode::W8)
+    };
+    assert!(matches!(
+        export(&source, Some(&data), &too_fine),
+        Err(ExportError::BadOption(_))
+    ));
 }
 
 /// Rounding the weights against the calibration inputs lowers the error on the

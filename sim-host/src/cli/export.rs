@@ -56,9 +56,10 @@ pub struct ExportArgs {
     /// Most states for calibration, and most for the report.
     #[arg(long, default_value_t = 2000)]
     probes: usize,
-    /// Also measure how many weight bits the model's decisions need: the chosen-action
-    /// agreement with f32 of f32 blobs whose weights are rounded to 8, 10, 12, 14 and 16 bits
-    /// (per channel, to nearest) with f32 activations (five more agreement runs).
+    /// Also measure how many weight bits the model's decisions need: how often f32 blobs whose
+    /// weights are rounded to 8, 10, 12, 14 and 16 bits (per channel, to nearest; whatever
+    /// --mode and --weight-rounding say) with f32 activations choose the f32 blob's action
+    /// (five more agreement runs).
     #[arg(long)]
     precision_sweep: bool,
     /// Print the report as one JSON object.
