@@ -261,7 +261,7 @@ impl fmt::Display for ExportReport {
                 if a.agreed < a.decisions {
                     write!(
                         f,
-                        "\nwhere it differs, it gives up {:.1}% of the f32 values' spread on average, {:.1}% at most ({} choices the f32 filter forbids)",
+                        "\nwhere it differs, it gives up {:.1}% of the f32 values' spread on average, {:.1}% at most (choices the f32 filter forbids: {})",
                         100.0 * a.regret.mean,
                         100.0 * a.regret.max,
                         a.forbidden
