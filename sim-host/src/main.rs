@@ -66,6 +66,12 @@ enum Train {
 #[derive(Subcommand)]
 enum Dvf {
     /// Occupancy quality and value accuracy against simulator rollouts, per sampler.
+    ///
+    /// Writes a markdown table (energy distance per sampler; Spearman and relative RMSE of Q
+    /// per sampler, N and reward, dense and sparse), a CSV of every probe's values and a PNG of
+    /// sampled beside rollout futures. The table's `exact (independent)` rows value each probe
+    /// from N futures drawn independently from the rollouts' own occupancy: what an exact
+    /// model sampled independently would score, i.e. what N independent samples cost.
     Measure(dvf::measure::MeasureArgs),
     /// Success rates of the DVF controller on unseen episodes, every task from one model.
     Eval(dvf::eval_cmd::EvalArgs),
