@@ -101,26 +101,22 @@ fn regret(values: &[f32], chosen: usize) -> Option<f64> {
 /// Sampler noise of the f32 blob's second opinion (any seed the decisions never use).
 const OTHER_NOISE: u64 = 0x5851_F42D_4C95_7F2D;
 
-/// How often `model` chooses the action `reference` (its f32 twin) chooses, over
-/// `probes` and, with regions, every task of [`agreement_tasks`] (else each
-/// probe's own goal); both draw the same sampler noise (seed = decision number).
-/// Where they differ, the reference's values say what the choice gives up; a
-/// DVF's reference also decides again with other noise, the agreement its own
+/// How often each of `models` chooses the action `reference` (their f32 twin)
+/// chooses, over `probes` and, with regions, every task of [`agreement_tasks`]
+/// (else each probe's own goal); all draw the same sampler noise (seed =
+/// decision number), and the reference decides once for all of them. Where a
+/// choice differs, the reference's values say what it gives up; a DVF's
+/// reference also decides again with other noise, the agreement its own
 /// sampling allows.
-pub fn agreement(
-    model: &Model<'_>,
+pub fn agreements(
+    models: &[&Model<'_>],
     reference: &Model<'_>,
     probes: &[Probe],
     reward: DvfReward,
-) -> Result<Agreement> {
-    let tasks = agreement_tasks(model.regions().len());
-    let actions = model.actions().len();
-    let is_dvf = matches!(model.controller(), ControllerDesc::Dvf(_));
-    let mut scratch = [
-        vec![0u8; required_scratch(model)?],
-        vec![0u8; required_scratch(reference)?],
-    ];
-    let [a, b] = &mut scratch;
+) -> Result<Vec<Agreement>> {
+    let tasks = agreement_tasks(reference.regions().len());
+    let actions = reference.actions().len();
+    let is_dvf = matches!(reference.controller(), ControllerDesc::Dvf(_));
     let valuer = |m, s| -> Result<Valuer<'_, '_, '_>> {
         Ok(if is_dvf {
             Valuer::Dvf(Box::new(DvfController::new(m, s, reward)?))
@@ -128,9 +124,19 @@ pub fn agreement(
             Valuer::Wvf(WvfController::new(m, s)?)
         })
     };
-    let (mut quantised, mut f32_blob) = (valuer(model, a)?, valuer(reference, b)?);
-    let (mut decisions, mut agreed, mut other_noise_agreed) = (0usize, 0usize, 0usize);
-    let (mut regret_sum, mut regret_max, mut forbidden) = (0.0f64, 0.0f64, 0usize);
+    let mut reference_scratch = vec![0u8; required_scratch(reference)?];
+    let mut f32_blob = valuer(reference, &mut reference_scratch)?;
+    let mut scratch: Vec<Vec<u8>> = models
+        .iter()
+        .map(|m| Ok(vec![0u8; required_scratch(m)?]))
+        .collect::<Result<_>>()?;
+    let mut quantised: Vec<Valuer<'_, '_, '_>> = models
+        .iter()
+        .zip(&mut scratch)
+        .map(|(m, s)| valuer(m, s))
+        .collect::<Result<_>>()?;
+    let mut tallies = vec![Tally::default(); models.len()];
+    let (mut decisions, mut other_noise_agreed) = (0usize, 0usize);
     for probe in probes {
         let history: Vec<f32> = probe.history.iter().flatten().copied().collect();
         let at = (probe, history.as_slice());
@@ -145,21 +151,14 @@ pub fn agreement(
             let seed = decisions as u64;
             let values = f32_blob.values(at, *objective, seed, actions)?;
             let best = first_argmax(&values);
-            let chosen = first_argmax(&quantised.values(at, *objective, seed, actions)?);
             if is_dvf {
                 let again = f32_blob.values(at, *objective, seed ^ OTHER_NOISE, actions)?;
                 other_noise_agreed += usize::from(first_argmax(&again) == best);
             }
             decisions += 1;
-            if chosen == best {
-                agreed += 1;
-            } else {
-                let r = regret(&values, chosen).unwrap_or_else(|| {
-                    forbidden += 1;
-                    1.0
-                });
-                regret_sum += r;
-                regret_max = regret_max.max(r);
+            for (valuer, tally) in quantised.iter_mut().zip(&mut tallies) {
+                let chosen = first_argmax(&valuer.values(at, *objective, seed, actions)?);
+                tally.add(&values, best, chosen);
             }
         }
     }
@@ -176,22 +175,55 @@ pub fn agreement(
             names.join(", ")
         )
     };
-    let differing = decisions - agreed;
-    Ok(Agreement {
-        over,
-        decisions,
-        agreed,
-        regret: Regret {
-            mean: if differing == 0 {
-                0.0
-            } else {
-                regret_sum / differing as f64
+    Ok(tallies
+        .iter()
+        .map(|tally| tally.agreement(&over, decisions, is_dvf.then_some(other_noise_agreed)))
+        .collect())
+}
+
+/// One model's decisions against the reference's.
+#[derive(Clone, Default)]
+struct Tally {
+    agreed: usize,
+    regret_sum: f64,
+    regret_max: f64,
+    forbidden: usize,
+}
+
+impl Tally {
+    /// Counts choosing `chosen` where the reference, valuing the actions `values`,
+    /// chose `best`.
+    fn add(&mut self, values: &[f32], best: usize, chosen: usize) {
+        if chosen == best {
+            self.agreed += 1;
+            return;
+        }
+        let r = regret(values, chosen).unwrap_or_else(|| {
+            self.forbidden += 1;
+            1.0
+        });
+        self.regret_sum += r;
+        self.regret_max = self.regret_max.max(r);
+    }
+
+    fn agreement(&self, over: &str, decisions: usize, other_noise: Option<usize>) -> Agreement {
+        let differing = decisions - self.agreed;
+        Agreement {
+            over: over.to_owned(),
+            decisions,
+            agreed: self.agreed,
+            regret: Regret {
+                mean: if differing == 0 {
+                    0.0
+                } else {
+                    self.regret_sum / differing as f64
+                },
+                max: self.regret_max,
             },
-            max: regret_max,
-        },
-        forbidden,
-        f32_other_noise_agreed: is_dvf.then_some(other_noise_agreed),
-    })
+            forbidden: self.forbidden,
+            f32_other_noise_agreed: other_noise,
+        }
+    }
 }
 
 #[cfg(test)]

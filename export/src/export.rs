@@ -16,7 +16,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::acting::agreement;
+use crate::acting::agreements;
 use crate::blob::{BlobBuilder, BlobMetadata, ControllerSpec, DvfSpec, WvfSpec};
 use crate::goals::select_goals;
 use crate::graph::Graph;
@@ -24,7 +24,7 @@ use crate::lower::{lower, Calibration, Mode};
 use crate::networks;
 use crate::probes::{spread, Probe, Probes};
 use crate::quantise::WeightRounding;
-use crate::report::{compare_networks, ExportReport, PrecisionRow};
+use crate::report::{compare_networks, Agreement, ExportReport, PrecisionRow};
 use crate::source::{DvfSource, Source, WvfSource};
 use crate::vectors::GoldenVectors;
 use crate::{ExportError, Result};
@@ -509,12 +509,13 @@ pub fn export(
         let networks = compare_networks(&plan, &model, &reference_model)?;
         let golden = GoldenVectors::record(&blob, &model, &plan.held_out, options.golden_cases)?;
         let states = spread(probes.held_out.clone(), options.agreement_states);
-        let agreement = (options.agreement_states > 0)
-            .then(|| agreement(&model, &reference_model, &states, DvfReward::Dense))
-            .transpose()?;
-        let precision = (!options.precision_bits.is_empty() && options.agreement_states > 0)
-            .then(|| precision_sweep(&plan, &reference_model, &states, &options.precision_bits))
-            .transpose()?;
+        let (agreement, precision) = if options.agreement_states > 0 {
+            let (agreement, precision) =
+                agreement_and_precision(&plan, &model, &reference_model, &states, options)?;
+            (Some(agreement), precision)
+        } else {
+            (None, None)
+        };
         (
             networks,
             golden,
@@ -551,28 +552,45 @@ pub fn export(
     })
 }
 
-/// The chosen-action agreement with the f32 blob of f32 blobs whose weights are
-/// rounded to each of `widths` bits, activations in f32: how many weight bits
-/// the model's decisions need, beside what int8 gives.
-fn precision_sweep(
+/// The chosen-action agreement of `model` with the f32 `reference`, and, when
+/// `options.precision_bits` asks for widths, that of f32 blobs whose weights
+/// are rounded to each (activations in f32): how many weight bits the model's
+/// decisions need, beside what int8 gives. The reference decides once for all.
+fn agreement_and_precision(
     plan: &Plan,
+    model: &Model<'_>,
     reference: &Model<'_>,
     states: &[Probe],
-    widths: &[u32],
-) -> Result<Vec<PrecisionRow>> {
-    widths
+    options: &ExportOptions,
+) -> Result<(Agreement, Option<Vec<PrecisionRow>>)> {
+    let blobs: Vec<Vec<u8>> = options
+        .precision_bits
         .iter()
-        .map(|&bits| {
-            let blob = plan.build_rounded(bits)?;
-            let model = Model::from_bytes(&blob)?;
-            let a = agreement(&model, reference, states, DvfReward::Dense)?;
-            Ok(PrecisionRow {
+        .map(|&bits| plan.build_rounded(bits))
+        .collect::<Result<_>>()?;
+    let rounded: Vec<Model<'_>> = blobs
+        .iter()
+        .map(|blob| Model::from_bytes(blob))
+        .collect::<std::result::Result<_, _>>()?;
+    let mut models = vec![model];
+    models.extend(&rounded);
+    let mut agreements = agreements(&models, reference, states, DvfReward::Dense)?.into_iter();
+    let agreement = agreements
+        .next()
+        .ok_or(ExportError::Internal("no agreement"))?;
+    let precision = (!options.precision_bits.is_empty()).then(|| {
+        options
+            .precision_bits
+            .iter()
+            .zip(agreements)
+            .map(|(&bits, a)| PrecisionRow {
                 weight_bits: bits,
                 agreed: a.agreed,
                 decisions: a.decisions,
                 regret: a.regret,
                 forbidden: a.forbidden,
             })
-        })
-        .collect()
+            .collect()
+    });
+    Ok((agreement, precision))
 }
