@@ -59,7 +59,7 @@ pub struct ExportArgs {
     /// Also measure how many weight bits the model's decisions need: how often f32 blobs whose
     /// weights are rounded to 8, 10, 12, 14 and 16 bits (per channel, to nearest; whatever
     /// --mode and --weight-rounding say) with f32 activations choose the f32 blob's action
-    /// (five more agreement runs).
+    /// (five more blobs decide every agreement state beside the exported one).
     #[arg(long)]
     precision_sweep: bool,
     /// Print the report as one JSON object.
