@@ -20,8 +20,7 @@ pub fn quantise_weights(weights: &[f32], in_len: usize) -> (Vec<i8>, Vec<f32>) {
     let mut quantised = Vec::with_capacity(weights.len());
     let mut scales = Vec::new();
     for row in weights.chunks(in_len.max(1)) {
-        let largest = row.iter().fold(0.0f32, |m, w| m.max(w.abs()));
-        let scale = largest / 127.0;
+        let scale = channel_step(row, 127.0);
         scales.push(scale);
         quantised.extend(row.iter().map(|&w| {
             if scale == 0.0 {
@@ -32,6 +31,12 @@ pub fn quantise_weights(weights: &[f32], in_len: usize) -> (Vec<i8>, Vec<f32>) {
         }));
     }
     (quantised, scales)
+}
+
+/// The grid step of one output channel's weights with `levels` steps on each
+/// side of 0: its largest magnitude is the last.
+fn channel_step(row: &[f32], levels: f32) -> f32 {
+    row.iter().fold(0.0f32, |m, w| m.max(w.abs())) / levels
 }
 
 /// Finite weights rounded to nearest on the per-channel symmetric grid of a
@@ -45,7 +50,7 @@ pub fn round_weights(weights: &[f32], in_len: usize, bits: u32) -> Vec<f32> {
     weights
         .chunks(in_len.max(1))
         .flat_map(|row| {
-            let scale = row.iter().fold(0.0f32, |m, w| m.max(w.abs())) / levels;
+            let scale = channel_step(row, levels);
             row.iter().map(move |&w| {
                 if scale == 0.0 {
                     0.0
