@@ -8,8 +8,7 @@
 //! would destroy (the residual input of a pre-norm block).
 
 use microvalue_trainer::dvf::dense::Affine;
-
-use crate::quantise::round_weights;
+use microvalue_trainer::int8_grid::round_to_grid;
 
 /// Index of a tensor of a [`Graph`].
 pub type TensorId = usize;
@@ -158,12 +157,12 @@ impl Graph {
     }
 
     /// The same graph with every dense layer's weights rounded to `bits` bits
-    /// ([`round_weights`]).
+    /// ([`round_to_grid`]).
     pub fn with_rounded_weights(&self, bits: u32) -> Graph {
         let mut graph = self.clone();
         for layer in &mut graph.layers {
             if let Layer::Dense { affine, .. } = layer {
-                affine.weight = round_weights(&affine.weight, affine.inputs, bits);
+                affine.weight = round_to_grid(&affine.weight, affine.inputs, bits);
             }
         }
         graph

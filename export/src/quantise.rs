@@ -5,6 +5,8 @@
 //! inputs, so as to disturb its outputs least ([`quantise_weights_compensated`]);
 //! the scales, and so the format and kernels, are the same either way.
 
+use microvalue_trainer::int8_grid::{channel_step, grid_levels};
+
 use crate::blob::W8A8Layer;
 
 /// Symmetric per-output-channel int8 weights of an `out x in` row-major
@@ -20,7 +22,7 @@ pub fn quantise_weights(weights: &[f32], in_len: usize) -> (Vec<i8>, Vec<f32>) {
     let mut quantised = Vec::with_capacity(weights.len());
     let mut scales = Vec::new();
     for row in weights.chunks(in_len.max(1)) {
-        let scale = channel_step(row, 127.0);
+        let scale = channel_step(row, grid_levels(8));
         scales.push(scale);
         quantised.extend(row.iter().map(|&w| {
             if scale == 0.0 {
@@ -31,35 +33,6 @@ pub fn quantise_weights(weights: &[f32], in_len: usize) -> (Vec<i8>, Vec<f32>) {
         }));
     }
     (quantised, scales)
-}
-
-/// The grid step of one output channel's weights with `levels` steps on each
-/// side of 0: its largest magnitude is the last.
-fn channel_step(row: &[f32], levels: f32) -> f32 {
-    row.iter().fold(0.0f32, |m, w| m.max(w.abs())) / levels
-}
-
-/// Finite weights rounded to nearest on the per-channel symmetric grid of a
-/// `bits`-bit integer (`2^(bits - 1) - 1` steps on each side of 0, the row's
-/// largest magnitude the last; `bits` in `2..=24`), back in f32: for 8 bits,
-/// exactly the values the int8 weights of [`quantise_weights`] stand for. The
-/// export report's precision sweep builds f32 blobs from them to see how many
-/// bits a model's decisions need.
-pub fn round_weights(weights: &[f32], in_len: usize, bits: u32) -> Vec<f32> {
-    let levels = ((1u64 << (bits.clamp(2, 24) - 1)) - 1) as f32;
-    weights
-        .chunks(in_len.max(1))
-        .flat_map(|row| {
-            let scale = channel_step(row, levels);
-            row.iter().map(move |&w| {
-                if scale == 0.0 {
-                    0.0
-                } else {
-                    (w / scale).round().clamp(-levels, levels) * scale
-                }
-            })
-        })
-        .collect()
 }
 
 /// How int8 weights are rounded, given calibration inputs.
@@ -337,6 +310,7 @@ pub fn integer_dense_w8a8(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use microvalue_trainer::int8_grid::round_to_grid;
     use proptest::prelude::*;
 
     proptest! {
@@ -371,12 +345,12 @@ mod tests {
         ) {
             let in_len = weights.len().div_ceil(3);
             let (q, scales) = quantise_weights(&weights, in_len);
-            let at_8 = round_weights(&weights, in_len, 8);
+            let at_8 = round_to_grid(&weights, in_len, 8);
             for (i, (&r, &q)) in at_8.iter().zip(&q).enumerate() {
                 prop_assert_eq!(r, f32::from(q) * scales[i / in_len]);
             }
             let levels = f64::from((1u32 << (bits - 1)) - 1);
-            let rounded = round_weights(&weights, in_len, bits);
+            let rounded = round_to_grid(&weights, in_len, bits);
             for (row, rounded) in weights.chunks(in_len).zip(rounded.chunks(in_len)) {
                 let largest = row.iter().fold(0.0f32, |m, w| m.max(w.abs()));
                 if largest == 0.0 {

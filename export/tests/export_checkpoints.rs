@@ -141,6 +141,37 @@ fn the_precision_sweep_measures_agreement_at_each_weight_width() {
     ));
 }
 
+/// Weights on the int8 grid (a checkpoint of `--int8-steps`) export to w8 unchanged, however
+/// the weights are rounded: each row's largest weight gives back its step, every weight its
+/// whole number of steps, so the blob differs from f32 only in summation order and the
+/// scale applied after the sum (f32 rounding, 1e-5 relative at these O(1) outputs).
+#[test]
+fn weights_on_the_int8_grid_export_to_w8_unchanged() {
+    let mut source = wvf_source(true);
+    let networks =
+        std::iter::once(&mut source.q).chain(source.behaviour.as_mut().map(|b| &mut b.0));
+    for network in networks {
+        for layer in &mut network.layers {
+            layer.weight =
+                microvalue_trainer::int8_grid::round_to_grid(&layer.weight, layer.inputs, 8);
+        }
+    }
+    let source = Source::Wvf(source);
+    let data = dataset(40);
+    for rounding in [WeightRounding::Compensated, WeightRounding::Nearest] {
+        let options = ExportOptions {
+            rounding,
+            ..options(Mode::W8)
+        };
+        let report = export(&source, Some(&data), &options).unwrap().report;
+        for network in &report.networks {
+            assert!(network.max_abs_diff < 1e-5, "{rounding:?}: {network:?}");
+        }
+        let agreement = report.agreement.unwrap();
+        assert_eq!(agreement.agreed, agreement.decisions, "{rounding:?}");
+    }
+}
+
 /// Rounding the weights against the calibration inputs lowers the error on the
 /// held-out inputs (different episodes) below rounding to nearest, in both int8
 /// modes, for every network of both kinds; the report says which was used.

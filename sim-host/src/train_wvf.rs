@@ -58,6 +58,12 @@ pub struct TrainWvfArgs {
     /// goal and control step).
     #[arg(long, default_value_t = 1)]
     pub goals_per_region: usize,
+    /// DQN and BCQ: train the last N steps with every weight matrix rounded to the int8 grid
+    /// that `microvalue export` stores (straight-through gradients; biases stay float), and keep
+    /// those weights in the checkpoint, so an int8 blob's weights are exactly the checkpoint's
+    /// (0: float throughout).
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    pub int8_steps: u64,
     /// Write a checkpoint every this many steps.
     #[arg(long, default_value_t = 1000)]
     pub checkpoint_every: u64,
@@ -119,6 +125,7 @@ impl TrainWvfArgs {
             hidden: self.hidden.clone(),
             bcq_tau: self.bcq_tau,
             goals_per_region: self.goals_per_region,
+            int8_steps: self.int8_steps,
             ..WvfConfig::new(self.algo)
         }
     }

@@ -19,6 +19,7 @@ pub mod checkpoint;
 pub mod dataset;
 pub mod dvf;
 pub mod error;
+pub mod int8_grid;
 pub mod mlp;
 pub mod progress;
 pub mod training;

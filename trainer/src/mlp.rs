@@ -9,6 +9,7 @@ use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
+use crate::int8_grid::WeightGrid;
 use crate::{Result, TrainerError};
 
 /// Layer sizes of an MLP.
@@ -58,10 +59,15 @@ impl Mlp {
 
     /// Forward pass over a batch `[batch, input]`, giving `[batch, output]`.
     pub fn forward(&self, input: Tensor<2>) -> Tensor<2> {
+        self.forward_on(input, WeightGrid::Float)
+    }
+
+    /// [`forward`](Self::forward) with the weights of `grid`.
+    pub fn forward_on(&self, input: Tensor<2>, grid: WeightGrid) -> Tensor<2> {
         let last = self.layers.len() - 1;
         let mut x = input;
         for (i, layer) in self.layers.iter().enumerate() {
-            x = layer.forward(x);
+            x = grid.linear(layer, x);
             if i < last {
                 x = relu(x);
             }
@@ -71,6 +77,11 @@ impl Mlp {
 
     /// The weights as plain f32 layers.
     pub fn to_dense(&self) -> DenseNetwork {
+        self.to_dense_on(WeightGrid::Float)
+    }
+
+    /// The weights as plain f32 layers, as `grid` stores them.
+    pub fn to_dense_on(&self, grid: WeightGrid) -> DenseNetwork {
         let layers = self
             .layers
             .iter()
@@ -97,7 +108,7 @@ impl Mlp {
                 DenseLayer {
                     inputs,
                     outputs,
-                    weight,
+                    weight: grid.stored(weight, inputs),
                     bias,
                 }
             })

@@ -73,6 +73,12 @@ pub struct TrainDvfArgs {
     /// Adam learning rate of the distillation steps.
     #[arg(long, default_value_t = DvfConfig::default().distill_lr)]
     pub distill_lr: f64,
+    /// Train the last N steps (of training and distillation together) with the denoiser's
+    /// weight matrices rounded to the int8 grid that `microvalue export` stores
+    /// (straight-through gradients; biases stay float), and keep those weights in the
+    /// checkpoint, so an int8 blob's weights are exactly the checkpoint's (0: float throughout).
+    #[arg(long, default_value_t = DvfConfig::default().int8_steps, value_name = "N")]
+    pub int8_steps: u64,
     /// Train the Cortex-M4 configuration (`dvf::device::DEVICE`: its denoiser shape, and its
     /// K for --distill-steps); overrides --hidden, --blocks and --distill-k.
     #[arg(long)]
@@ -112,6 +118,7 @@ impl TrainDvfArgs {
             distill_steps: self.distill_steps,
             distill_sampling_steps,
             distill_lr: self.distill_lr,
+            int8_steps: self.int8_steps,
             prediction: match self.prediction {
                 PredictionArg::Noise => Prediction::Noise,
                 PredictionArg::Velocity => Prediction::Velocity,

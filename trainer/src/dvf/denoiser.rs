@@ -22,6 +22,7 @@ use serde::{Deserialize, Serialize};
 use crate::dataset::GOAL_DIM;
 use crate::dvf::data::COND_DIM;
 use crate::dvf::dense::{self, Affine, Norm};
+use crate::int8_grid::WeightGrid;
 
 /// LayerNorm epsilon (burn's default), the same in training and in the f32 twin.
 const NORM_EPSILON: f32 = 1e-5;
@@ -124,9 +125,9 @@ impl ResidualBlock {
         }
     }
 
-    fn forward(&self, h: Tensor<2>) -> Tensor<2> {
-        let inner = mish(self.first.forward(mish(self.norm.forward(h.clone()))));
-        h + self.second.forward(inner)
+    fn forward(&self, h: Tensor<2>, grid: WeightGrid) -> Tensor<2> {
+        let inner = mish(grid.linear(&self.first, mish(self.norm.forward(h.clone()))));
+        h + grid.linear(&self.second, inner)
     }
 }
 
@@ -160,17 +161,26 @@ impl OccupancyDenoiser {
     }
 
     /// Predicted noise `[batch, 3]` for noisy positions `x_t [batch, 3]`, timestep embeddings
-    /// `temb [batch, E]` and conditions `c [batch, COND_DIM]`.
-    pub fn forward(&self, x_t: Tensor<2>, temb: Tensor<2>, c: Tensor<2>) -> Tensor<2> {
-        let mut h = self.x_in.forward(x_t) + self.t_in.forward(temb) + self.c_in.forward(c);
+    /// `temb [batch, E]` and conditions `c [batch, COND_DIM]`, with the weights of `grid`.
+    pub fn forward(
+        &self,
+        x_t: Tensor<2>,
+        temb: Tensor<2>,
+        c: Tensor<2>,
+        grid: WeightGrid,
+    ) -> Tensor<2> {
+        let mut h = grid.linear(&self.x_in, x_t)
+            + grid.linear(&self.t_in, temb)
+            + grid.linear(&self.c_in, c);
         for block in &self.blocks {
-            h = block.forward(h);
+            h = block.forward(h, grid);
         }
-        self.out.forward(mish(self.out_norm.forward(h)))
+        grid.linear(&self.out, mish(self.out_norm.forward(h)))
     }
 
-    /// The f32 twin with the same weights.
-    pub fn to_dense(&self, shape: &DenoiserShape) -> DenseDenoiser {
+    /// The f32 twin with the weights as `grid` stores them.
+    pub fn to_dense(&self, shape: &DenoiserShape, grid: WeightGrid) -> DenseDenoiser {
+        let affine = |layer: &Linear| affine(layer, grid);
         DenseDenoiser {
             shape: *shape,
             x_in: affine(&self.x_in),
@@ -227,10 +237,14 @@ impl RewardModel {
         h
     }
 
-    /// The f32 twin.
+    /// The f32 twin. Always the float weights: no blob carries the reward model.
     pub fn to_dense(&self) -> DenseRewardModel {
         DenseRewardModel {
-            layers: self.layers.iter().map(affine).collect(),
+            layers: self
+                .layers
+                .iter()
+                .map(|l| affine(l, WeightGrid::Float))
+                .collect(),
         }
     }
 }
@@ -336,14 +350,14 @@ fn tensor_values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
         .expect("f32 tensor data")
 }
 
-fn affine(layer: &Linear) -> Affine {
+fn affine(layer: &Linear, grid: WeightGrid) -> Affine {
     let weight = layer.weight.val();
     // burn stores [inputs, outputs]; Affine is row-major [outputs][inputs].
     let [inputs, outputs] = weight.dims();
     Affine {
         inputs,
         outputs,
-        weight: tensor_values(weight.transpose()),
+        weight: grid.stored(tensor_values(weight.transpose()), inputs),
         bias: layer
             .bias
             .as_ref()
@@ -384,7 +398,6 @@ mod tests {
             time_embedding: 8,
         };
         let net = OccupancyDenoiser::new(&shape, &device);
-        let dense = net.to_dense(&shape);
         let batch = 3;
         let x: Vec<f32> = (0..batch * 3).map(|i| (i as f32 * 0.41).sin()).collect();
         let c: Vec<f32> = (0..batch * COND_DIM)
@@ -392,28 +405,36 @@ mod tests {
             .collect();
         let ts = [0usize, 49, 99];
         let temb: Vec<f32> = ts.iter().flat_map(|&t| timestep_embedding(t, 8)).collect();
-        let burn_out = tensor_values(net.forward(
-            rows(x.clone(), 3, &device),
-            rows(temb, 8, &device),
-            rows(c.clone(), COND_DIM, &device),
-        ));
-        for b in 0..batch {
-            let cond: [f32; COND_DIM] = c[b * COND_DIM..(b + 1) * COND_DIM].try_into().unwrap();
-            let e = dense.predict_noise(
-                [x[3 * b], x[3 * b + 1], x[3 * b + 2]],
-                &dense.timestep_projection(ts[b]),
-                &dense.condition_projection(&cond),
-            );
-            for i in 0..3 {
-                // Same f32 arithmetic in another summation order.
-                assert!(
-                    (e[i] - burn_out[3 * b + i]).abs() < 1e-4,
-                    "{} vs {}",
-                    e[i],
-                    burn_out[3 * b + i]
+        let mut outputs = Vec::new();
+        // The twin of either phase computes what training computed in it.
+        for grid in [WeightGrid::Float, WeightGrid::Int8] {
+            let dense = net.to_dense(&shape, grid);
+            let burn_out = tensor_values(net.forward(
+                rows(x.clone(), 3, &device),
+                rows(temb.clone(), 8, &device),
+                rows(c.clone(), COND_DIM, &device),
+                grid,
+            ));
+            for b in 0..batch {
+                let cond: [f32; COND_DIM] = c[b * COND_DIM..(b + 1) * COND_DIM].try_into().unwrap();
+                let e = dense.predict_noise(
+                    [x[3 * b], x[3 * b + 1], x[3 * b + 2]],
+                    &dense.timestep_projection(ts[b]),
+                    &dense.condition_projection(&cond),
                 );
+                for i in 0..3 {
+                    // Same f32 arithmetic in another summation order.
+                    assert!(
+                        (e[i] - burn_out[3 * b + i]).abs() < 1e-4,
+                        "{grid:?}: {} vs {}",
+                        e[i],
+                        burn_out[3 * b + i]
+                    );
+                }
             }
+            outputs.push(burn_out);
         }
+        assert_ne!(outputs[0], outputs[1], "the grid changes the network");
     }
 
     #[test]

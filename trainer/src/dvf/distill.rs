@@ -108,6 +108,7 @@ impl Distiller {
 mod tests {
     use super::*;
     use crate::dvf::denoiser::{DenoiserShape, OccupancyDenoiser};
+    use crate::int8_grid::WeightGrid;
 
     #[test]
     fn the_targets_make_one_student_step_land_where_the_teacher_goes() {
@@ -118,7 +119,8 @@ mod tests {
             blocks: 1,
             time_embedding: 8,
         };
-        let mut teacher = OccupancyDenoiser::new(&shape, &device).to_dense(&shape);
+        let mut teacher =
+            OccupancyDenoiser::new(&shape, &device).to_dense(&shape, WeightGrid::Float);
         // A tame teacher (small outputs) keeps the fine path inside the unit box, where one
         // clipped DDIM step can match it exactly.
         let out = &mut teacher.out;

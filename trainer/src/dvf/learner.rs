@@ -19,6 +19,7 @@ use crate::dvf::model::DvfModel;
 use crate::dvf::sampler::Prediction;
 use crate::dvf::schedule::CosineSchedule;
 use crate::dvf::DvfError;
+use crate::int8_grid::WeightGrid;
 use crate::training::{decayed_learning_rate, step_rng};
 
 /// Everything that defines a DVF training run (a resumed run must have the same).
@@ -64,6 +65,12 @@ pub struct DvfConfig {
     /// checkpoints, which distilled at 1e-3).
     #[serde(default = "default_distill_lr")]
     pub distill_lr: f64,
+    /// The last this many steps of the run (training or distillation) compute the denoiser
+    /// with its weights on the int8 grid, and its checkpoints hold those weights
+    /// ([`crate::int8_grid`]); 0 (the default, and every checkpoint written before the field
+    /// existed): float weights throughout.
+    #[serde(default, skip_serializing_if = "crate::int8_grid::no_int8_steps")]
+    pub int8_steps: u64,
 }
 
 fn default_distill_lr() -> f64 {
@@ -96,6 +103,7 @@ impl Default for DvfConfig {
             distill_steps: 0,
             distill_sampling_steps: 4,
             distill_lr: default_distill_lr(),
+            int8_steps: 0,
         }
     }
 }
@@ -155,6 +163,8 @@ pub struct DvfLearner {
     reward_opt: ModuleOptimizer,
     /// The frozen denoiser of step `steps`, once distillation has begun.
     teacher: Option<Distiller>,
+    /// The weight grid of the step last run; [`DvfLearner::model`] stores the denoiser on it.
+    grid: WeightGrid,
 }
 
 fn tensor2(values: Vec<f32>, cols: usize, device: &Device) -> Tensor<2> {
@@ -183,6 +193,13 @@ impl DvfLearner {
                 config.gamma, config.diffusion_steps, config.goal_dropout
             )));
         }
+        if config.int8_steps > config.total_steps() {
+            return Err(DvfError::BadConfig(format!(
+                "{} steps on the int8 grid is more than the run's {} steps",
+                config.int8_steps,
+                config.total_steps()
+            )));
+        }
         if config.distill_steps > 0 {
             // Validates K against the schedule.
             CosineSchedule::new(config.diffusion_steps).ddim(config.distill_sampling_steps)?;
@@ -195,6 +212,7 @@ impl DvfLearner {
             denoiser_opt: AdamConfig::new().init(),
             reward_opt: AdamConfig::new().init(),
             teacher: None,
+            grid: WeightGrid::Float,
             data,
             config,
             device,
@@ -210,6 +228,7 @@ impl DvfLearner {
     /// distillation.
     pub fn train_step(&mut self, step: u64) -> StepLoss {
         let mut rng = step_rng(self.config.seed, step);
+        self.grid = WeightGrid::of_step(step, self.config.total_steps(), self.config.int8_steps);
         if step >= self.config.steps {
             return self.distill_step(&mut rng);
         }
@@ -275,6 +294,7 @@ impl DvfLearner {
             tensor2(batch.x_t, GOAL_DIM, device),
             tensor2(batch.temb, batch.e_dim, device),
             tensor2(batch.cond, COND_DIM, device),
+            self.grid,
         );
         (predicted - tensor2(batch.target, GOAL_DIM, device))
             .powi_scalar(2)
@@ -285,8 +305,15 @@ impl DvfLearner {
     /// take each of its K sampler steps where the teacher's every-timestep DDIM goes.
     fn distill_step(&mut self, rng: &mut impl Rng) -> StepLoss {
         if self.teacher.is_none() {
+            // The denoiser of step `steps` as its checkpoint stores it: on the grid only if the
+            // int8 phase began during training.
+            let trained = WeightGrid::of_step(
+                self.config.steps.saturating_sub(1),
+                self.config.total_steps(),
+                self.config.int8_steps,
+            );
             self.teacher = Some(Distiller::new(
-                self.denoiser.valid().to_dense(&self.config.shape),
+                self.denoiser.valid().to_dense(&self.config.shape, trained),
                 &self.schedule,
                 self.config.distill_sampling_steps,
             ));
@@ -327,7 +354,10 @@ impl DvfLearner {
             diffusion_steps: self.config.diffusion_steps,
             uses_goal: self.config.goal_dropout < 1.0,
             prediction: self.config.prediction,
-            denoiser: self.denoiser.valid().to_dense(&self.config.shape),
+            denoiser: self
+                .denoiser
+                .valid()
+                .to_dense(&self.config.shape, self.grid),
             reward: self.reward.valid().to_dense(),
         }
     }
@@ -471,6 +501,73 @@ mod tests {
         assert!(
             own < 0.5 * other,
             "model {own} vs unrelated transition {other}"
+        );
+    }
+
+    fn off_grid_weights(model: &DvfModel) -> usize {
+        let d = &model.denoiser;
+        let mut layers = vec![&d.x_in, &d.t_in, &d.c_in, &d.out];
+        layers.extend(d.blocks.iter().flat_map(|b| [&b.first, &b.second]));
+        layers
+            .iter()
+            .map(|l| crate::int8_grid::off_grid(&l.weight, l.inputs))
+            .sum()
+    }
+
+    #[test]
+    fn int8_steps_put_the_denoiser_on_the_grid_through_distillation() {
+        let data = OccupancyData::new(&point_reach_dataset(20, 0.3, 6)).unwrap();
+        let learner = |distill_steps: u64, int8_steps| {
+            let config = DvfConfig {
+                distill_steps,
+                distill_sampling_steps: 2,
+                int8_steps,
+                ..small_config(8)
+            };
+            let mut learner = DvfLearner::new(
+                data.clone(),
+                config,
+                crate::dvf::testdata::training_device(),
+            )
+            .unwrap();
+            for step in 0..8 + distill_steps {
+                learner.train_step(step);
+            }
+            learner
+        };
+        let teacher_off_grid = |l: &DvfLearner| {
+            off_grid_weights(&DvfModel {
+                denoiser: l.teacher.as_ref().unwrap().teacher.clone(),
+                ..l.model()
+            })
+        };
+        assert!(off_grid_weights(&learner(4, 0).model()) > 500);
+        // The int8 phase begins in training (step 6) and goes on through distillation: the
+        // teacher (the denoiser of step 8) is on the grid too.
+        let int8 = learner(4, 6);
+        assert_eq!(off_grid_weights(&int8.model()), 0);
+        assert_eq!(teacher_off_grid(&int8), 0);
+        // Only distillation on the grid: the teacher is the float denoiser its checkpoint holds.
+        let distilled = learner(4, 4);
+        assert_eq!(off_grid_weights(&distilled.model()), 0);
+        assert!(teacher_off_grid(&distilled) > 500);
+        // Trained on the grid, not the float model rounded at the end.
+        let float = learner(0, 0).model().denoiser.out;
+        let rounded = crate::int8_grid::round_to_grid(&float.weight, float.inputs, 8);
+        assert_ne!(rounded, learner(0, 2).model().denoiser.out.weight);
+        let err = DvfLearner::new(
+            data,
+            DvfConfig {
+                int8_steps: 9,
+                ..small_config(8)
+            },
+            crate::dvf::testdata::training_device(),
+        )
+        .err()
+        .unwrap();
+        assert!(
+            err.to_string().contains("more than the run's 8 steps"),
+            "{err}"
         );
     }
 }

@@ -1,6 +1,7 @@
 //! Running a DVF training to the end: progress bar, periodic atomic checkpoints, `--resume`.
 //!
-//! A checkpoint directory holds `model-<step>.json` (the f32 [`DvfModel`] a controller needs),
+//! A checkpoint directory holds `model-<step>.json` (the f32 [`DvfModel`] a controller needs;
+//! in the int8 phase of `int8_steps`, its denoiser's weight matrices on the int8 grid),
 //! `state-<step>.bin` (postcard of the burn records of both networks and both optimisers) and
 //! `manifest.json` (written last: configuration, dataset digest, step, the two file names and
 //! their CRC-32s). Every file is written to a temporary name, synced and renamed, and the files

@@ -30,6 +30,7 @@ use super::data::{WvfData, STATE_GOAL_DIM};
 use super::policy::ModelInfo;
 use super::{Algo, WvfConfig};
 use crate::checkpoint::{TrainState, Weights};
+use crate::int8_grid::WeightGrid;
 use crate::mlp::{Mlp, MlpShape};
 use crate::training::{step_rng, Learner};
 use crate::Result;
@@ -50,11 +51,16 @@ pub struct DiscreteLearner {
     behaviour: Option<(Mlp, ModuleOptimizer)>,
     huber: HuberLoss,
     cross_entropy: CrossEntropyLoss,
+    /// Steps of the whole run, which `config.int8_steps` counts back from.
+    total_steps: u64,
+    /// The weight grid of the step last run; [`Learner::weights`] stores the networks on it.
+    grid: WeightGrid,
 }
 
 impl DiscreteLearner {
-    /// A learner with freshly initialised networks (seeded by `config.seed`).
-    pub fn new(data: WvfData, config: WvfConfig, info: ModelInfo) -> Self {
+    /// A learner with freshly initialised networks (seeded by `config.seed`) for a run of
+    /// `total_steps`.
+    pub fn new(data: WvfData, config: WvfConfig, info: ModelInfo, total_steps: u64) -> Self {
         let (device, _init) = super::nets::seeded_device(config.seed);
         let q_shape = MlpShape {
             input: STATE_GOAL_DIM,
@@ -83,6 +89,8 @@ impl DiscreteLearner {
             behaviour,
             huber: HuberLossConfig::new(1.0).init(),
             cross_entropy: CrossEntropyLossConfig::new().init(&device),
+            total_steps,
+            grid: WeightGrid::Float,
             device,
             config,
         }
@@ -92,6 +100,8 @@ impl DiscreteLearner {
 impl Learner for DiscreteLearner {
     fn train_step(&mut self, step: u64) -> Result<f32> {
         let mut rng = step_rng(self.config.seed, step);
+        self.grid = WeightGrid::of_step(step, self.total_steps, self.config.int8_steps);
+        let grid = self.grid;
         let (b, h, a) = (self.config.batch, self.data.heads.len(), self.data.actions);
         let batch = self
             .data
@@ -101,7 +111,7 @@ impl Learner for DiscreteLearner {
 
         let x = tensor2(batch.state_goal, b, STATE_GOAL_DIM, device);
         let x_next = tensor2(batch.next_state_goal.clone(), b, STATE_GOAL_DIM, device);
-        let q_both = self.q.forward(Tensor::cat(vec![x, x_next], 0));
+        let q_both = self.q.forward_on(Tensor::cat(vec![x, x_next], 0), grid);
         let q_now = q_both.clone().narrow(0, 0, b).reshape([b, h, a]);
         let q_next_online = q_both.narrow(0, b, b).inner().reshape([b, h, a]);
         let taken =
@@ -112,22 +122,18 @@ impl Learner for DiscreteLearner {
 
         let q_next_target = self
             .target
-            .forward(tensor2(
-                batch.next_state_goal.clone(),
-                b,
-                STATE_GOAL_DIM,
-                &plain,
-            ))
+            .forward_on(
+                tensor2(batch.next_state_goal.clone(), b, STATE_GOAL_DIM, &plain),
+                grid,
+            )
             .reshape([b, h, a]);
         let next_value = match &self.behaviour {
             None => q_next_target.max_dim(2),
             Some((model, _)) => {
-                let logits = model.valid().forward(tensor2(
-                    batch.next_state_goal,
-                    b,
-                    STATE_GOAL_DIM,
-                    &plain,
-                ));
+                let logits = model.valid().forward_on(
+                    tensor2(batch.next_state_goal, b, STATE_GOAL_DIM, &plain),
+                    grid,
+                );
                 let p = softmax(logits, 1);
                 let ratio = p.clone().div(p.max_dim(1));
                 let excluded = ratio
@@ -150,12 +156,10 @@ impl Learner for DiscreteLearner {
         let loss = match &self.behaviour {
             None => q_loss,
             Some((model, _)) => {
-                let logits = model.forward(tensor2(
-                    batch.behaviour_state_goal,
-                    b,
-                    STATE_GOAL_DIM,
-                    device,
-                ));
+                let logits = model.forward_on(
+                    tensor2(batch.behaviour_state_goal, b, STATE_GOAL_DIM, device),
+                    grid,
+                );
                 let targets =
                     Tensor::<1, Int>::from_data(TensorData::new(batch.action_index, [b]), device);
                 q_loss.add(self.cross_entropy.forward(logits, targets))
@@ -201,9 +205,9 @@ impl Learner for DiscreteLearner {
 
     fn weights(&self) -> Weights {
         let mut weights = Weights::default();
-        weights.insert_network("q", &self.q.to_dense());
+        weights.insert_network("q", &self.q.to_dense_on(self.grid));
         if let Some((model, _)) = &self.behaviour {
-            weights.insert_network("behaviour", &model.to_dense());
+            weights.insert_network("behaviour", &model.to_dense_on(self.grid));
         }
         weights
     }

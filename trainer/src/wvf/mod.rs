@@ -136,6 +136,14 @@ pub struct WvfConfig {
     pub goals_per_region: usize,
     /// Continuous-BCQ settings.
     pub cbcq: CbcqConfig,
+    /// Offline DQN and discrete BCQ: the last this many steps of the run compute every network
+    /// with its weights on the int8 grid, and the checkpoints written then hold those weights
+    /// ([`crate::int8_grid`]); 0 (the default, and every checkpoint written before the field
+    /// existed): float weights throughout. The phase counts back from the steps the run is
+    /// asked for now: resumed with more steps, it ends at the new end, and the int8 steps already
+    /// run stay as they were.
+    #[serde(default, skip_serializing_if = "crate::int8_grid::no_int8_steps")]
+    pub int8_steps: u64,
 }
 
 impl WvfConfig {
@@ -154,6 +162,7 @@ impl WvfConfig {
             goal_sampling: GoalSampling { hindsight: 0.5 },
             goals_per_region: 1,
             cbcq: CbcqConfig::default(),
+            int8_steps: 0,
         }
     }
 
@@ -182,6 +191,11 @@ impl WvfConfig {
         if self.algo == Algo::Cbcq && self.cbcq.candidates == 0 {
             return bad("continuous BCQ needs at least one candidate action");
         }
+        if self.algo == Algo::Cbcq && self.int8_steps > 0 {
+            return bad(
+                "continuous BCQ has no int8 blob form, so no int8 steps: train dqn or bcq on the int8 grid",
+            );
+        }
         Ok(())
     }
 }
@@ -190,6 +204,12 @@ impl WvfConfig {
 /// run's report. `run.kind` and `run.config` are filled in from `config`.
 pub fn train(dataset: &Dataset, config: &WvfConfig, mut run: RunSpec) -> Result<RunReport> {
     config.check()?;
+    if config.int8_steps > run.steps {
+        return Err(TrainerError::BadConfig(format!(
+            "{} steps on the int8 grid is more than the run's {} steps",
+            config.int8_steps, run.steps
+        )));
+    }
     let data = WvfData::new(dataset, config.gamma)?;
     let goal_set = if data.heads == [Head::Reach] {
         Vec::new()
@@ -211,9 +231,12 @@ pub fn train(dataset: &Dataset, config: &WvfConfig, mut run: RunSpec) -> Result<
     run.config = serde_json::to_value(config).expect("config encodes");
     run.dataset = DatasetInfo::of(dataset);
     let mut learner: Box<dyn Learner> = match config.algo {
-        Algo::Dqn | Algo::Bcq => {
-            Box::new(discrete::DiscreteLearner::new(data, config.clone(), info))
-        }
+        Algo::Dqn | Algo::Bcq => Box::new(discrete::DiscreteLearner::new(
+            data,
+            config.clone(),
+            info,
+            run.steps,
+        )),
         Algo::Cbcq => Box::new(continuous::ContinuousLearner::new(
             data,
             config.clone(),

@@ -228,3 +228,112 @@ fn the_learning_rate_decays_harmonically_and_old_configs_keep_a_constant_one() {
     assert_eq!(old.lr_decay_steps, 0);
     assert_eq!(old.learning_rate(50_000), config.lr);
 }
+
+/// [`final_weights`] of the checkpoint in `dir`, networks by name, with every weight matrix
+/// rounded to the int8 grid.
+fn rounded_float_weights(dir: &std::path::Path) -> Vec<(String, Vec<f32>)> {
+    let ckpt = Checkpoint::load(dir).unwrap();
+    ["behaviour", "q"]
+        .iter()
+        .map(|net| {
+            let dense = ckpt.weights.network(net).unwrap();
+            let values = dense
+                .layers
+                .iter()
+                .flat_map(|l| {
+                    let grid = crate::int8_grid::round_to_grid(&l.weight, l.inputs, 8);
+                    grid.into_iter().chain(l.bias.iter().copied())
+                })
+                .collect();
+            (net.to_string(), values)
+        })
+        .collect()
+}
+
+/// The weights of the checkpoint in `dir` that are off the int8 grid.
+fn off_grid_weights(dir: &std::path::Path) -> usize {
+    let ckpt = Checkpoint::load(dir).unwrap();
+    ["q", "behaviour"]
+        .iter()
+        .filter_map(|net| ckpt.weights.network(net).ok())
+        .flat_map(|dense| dense.layers)
+        .map(|l| crate::int8_grid::off_grid(&l.weight, l.inputs))
+        .sum()
+}
+
+#[test]
+fn int8_steps_leave_the_checkpoint_on_the_grid_and_resume_through_it() {
+    let data = synthetic::dataset(40, true, 8);
+    let config = WvfConfig {
+        int8_steps: 10,
+        ..small(Algo::Bcq)
+    };
+    let float = temp_dir("int8-float");
+    train(&data, &small(Algo::Bcq), spec(float.clone(), 30)).unwrap();
+    assert!(
+        off_grid_weights(&float) > 1000,
+        "float weights are not on the grid"
+    );
+
+    let straight = temp_dir("int8-straight");
+    train(&data, &config, spec(straight.clone(), 30)).unwrap();
+    assert_eq!(off_grid_weights(&straight), 0);
+    // Both runs are the same for 20 steps; trained on the grid for the last 10, not the float
+    // run's weights rounded at the end.
+    let mut on_grid = final_weights(&straight);
+    on_grid.sort_by(|a, b| a.0.cmp(&b.0));
+    assert_ne!(rounded_float_weights(&float), on_grid);
+
+    // Killed in the int8 phase and resumed: the uninterrupted run's weights.
+    let resumed = temp_dir("int8-resumed");
+    let mut first = spec(resumed.clone(), 30);
+    first.checkpoint_every = 25;
+    first.stop_after = Some(27);
+    train(&data, &config, first.clone()).unwrap();
+    assert_eq!(
+        off_grid_weights(&resumed),
+        0,
+        "step 25 is in the int8 phase"
+    );
+    first.stop_after = None;
+    first.resume = true;
+    train(&data, &config, first).unwrap();
+    assert_eq!(final_weights(&straight), final_weights(&resumed));
+    for dir in [float, straight, resumed] {
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
+#[test]
+fn int8_steps_beyond_the_run_or_for_continuous_bcq_are_refused() {
+    let data = synthetic::dataset(10, false, 9);
+    let dir = temp_dir("int8-refused");
+    let too_many = WvfConfig {
+        int8_steps: 11,
+        ..small(Algo::Dqn)
+    };
+    let err = train(&data, &too_many, spec(dir.clone(), 10)).unwrap_err();
+    assert!(
+        err.to_string().contains("more than the run's 10 steps"),
+        "{err}"
+    );
+    let cbcq = WvfConfig {
+        int8_steps: 5,
+        ..small(Algo::Cbcq)
+    };
+    let err = train(&data, &cbcq, spec(dir.clone(), 10)).unwrap_err();
+    assert!(err.to_string().contains("no int8 blob form"), "{err}");
+    assert!(!dir.exists(), "nothing written");
+}
+
+#[test]
+fn a_float_config_serialises_as_before_the_int8_steps_existed() {
+    let config = serde_json::to_value(WvfConfig::new(Algo::Bcq)).unwrap();
+    assert!(config.get("int8_steps").is_none(), "{config}");
+    let int8 = serde_json::to_value(WvfConfig {
+        int8_steps: 3,
+        ..WvfConfig::new(Algo::Bcq)
+    })
+    .unwrap();
+    assert_eq!(int8["int8_steps"], 3);
+}
