@@ -27,6 +27,11 @@ pub struct DemoArgs {
     /// First seed of the evaluation episodes (collection uses seeds from 1).
     #[arg(long, default_value_t = 1_000_003)]
     eval_seed: u64,
+    /// Train the last N steps of every World Value Function and of the DVF with their weights
+    /// on the int8 grid the blobs store (`train wvf --int8-steps`; part of the training steps,
+    /// not added to them), so the w8 blobs' weights are the checkpoints' (0: float throughout).
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    int8_steps: u64,
 }
 
 /// The sizes of one demo run.
@@ -55,6 +60,8 @@ pub struct Plan {
     pub sweep_eval_episodes: u64,
     /// First evaluation seed.
     pub eval_seed: u64,
+    /// The last this many training steps of every model are on the int8 grid.
+    pub int8_steps: u64,
 }
 
 impl Plan {
@@ -72,6 +79,7 @@ impl Plan {
                 sweep_steps: 500,
                 sweep_eval_episodes: 30,
                 eval_seed: args.eval_seed,
+                int8_steps: args.int8_steps,
             }
         } else {
             Plan {
@@ -89,6 +97,7 @@ impl Plan {
                 sweep_steps: 4_000,
                 sweep_eval_episodes: 100,
                 eval_seed: args.eval_seed,
+                int8_steps: args.int8_steps,
             }
         }
     }
@@ -196,6 +205,17 @@ impl<'a> JobPlan<'a> {
         self.jobs.push(Job::writes(name, args));
     }
 
+    /// A training job: `args`, and the int8 steps when there are any (so that a float demo's
+    /// command lines, and the checkpoints they resume, are as they were).
+    fn trains(&mut self, name: String, args: &[&str]) {
+        let int8_steps = self.plan.int8_steps.to_string();
+        let mut args = args.to_vec();
+        if self.plan.int8_steps > 0 {
+            args.extend(["--int8-steps", &int8_steps]);
+        }
+        self.writes(name, &args);
+    }
+
     fn scenario(&mut self, scenario: &str, tasks: &[Option<&str>]) {
         let n = |v: u64| v.to_string();
         let data = path_arg(&self.out.join(format!("{scenario}.mvd")));
@@ -287,7 +307,7 @@ impl<'a> JobPlan<'a> {
         let mut trained = Vec::new();
         for (algo, label) in [("dqn", "WVF-DQN"), ("bcq", "WVF-BCQ")] {
             let checkpoint = self.out.join(format!("wvf-{algo}-{scenario}"));
-            self.writes(
+            self.trains(
                 format!("train-wvf-{algo}-{scenario}"),
                 &[
                     "train",
@@ -314,7 +334,7 @@ impl<'a> JobPlan<'a> {
         }
         // The DVF in its Cortex-M4 configuration (`dvf::device::DEVICE`: N = 2, K = 2).
         let checkpoint = self.out.join(format!("dvf-{scenario}"));
-        self.writes(
+        self.trains(
             format!("train-dvf-{scenario}"),
             &[
                 "train",
@@ -422,6 +442,13 @@ impl<'a> JobPlan<'a> {
 /// Runs `microvalue demo`.
 pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let plan = Plan::new(args);
+    let fewest_steps = plan.wvf_steps.min(plan.dvf_steps);
+    if plan.int8_steps > fewest_steps {
+        anyhow::bail!(
+            "--int8-steps {} is more than the {fewest_steps} steps the demo trains its models",
+            plan.int8_steps
+        );
+    }
     if !plan.pil_modes.is_empty() {
         microvalue_sim::pil::firmware::check_toolchain()?;
     }
@@ -450,4 +477,37 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     report.write(&args.out)?;
     println!("report written to {}", args.out.join("report.md").display());
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn training_jobs(int8_steps: u64) -> Vec<Job> {
+        let args = DemoArgs {
+            out: PathBuf::from("out"),
+            quick: false,
+            eval_seed: 1_000_003,
+            int8_steps,
+        };
+        let plan = Plan::new(&args);
+        let jobs = JobPlan::new(&args.out, &plan).jobs;
+        jobs.into_iter()
+            .filter(|j| j.name.starts_with("train-"))
+            .collect()
+    }
+
+    #[test]
+    fn int8_steps_reach_every_training_job_and_only_when_asked() {
+        let float = training_jobs(0);
+        assert_eq!(float.len(), 6, "DQN, BCQ and the DVF on each scenario");
+        assert!(float
+            .iter()
+            .all(|j| !j.args.iter().any(|a| a == "--int8-steps")));
+        for job in training_jobs(2000) {
+            let at = job.args.iter().position(|a| a == "--int8-steps");
+            let at = at.unwrap_or_else(|| panic!("{}: {:?}", job.name, job.args));
+            assert_eq!(job.args[at + 1], "2000", "{}", job.name);
+        }
+    }
 }

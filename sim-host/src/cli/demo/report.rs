@@ -159,12 +159,23 @@ impl Report {
         let p = &self.plan;
         let mut md = String::new();
         let _ = writeln!(md, "# microvalue demo report\n");
-        let _ = writeln!(
+        let _ =
+            writeln!(
             md,
             "Data: {} noisy-behaviour episodes per scenario (collection seeds from 1). Training: \
-             {} steps per World Value Function, {} for the Diffusion Value Function. Evaluation: \
-             {} episodes per controller and task from seed {}, seeds never used in collection.\n",
-            p.collect_episodes, p.wvf_steps, p.dvf_steps, p.eval_episodes, p.eval_seed
+             {} steps per World Value Function, {} for the Diffusion Value Function{}. \
+             Evaluation: {} episodes per controller and task from seed {}, seeds never used in \
+             collection.\n",
+            p.collect_episodes,
+            p.wvf_steps,
+            p.dvf_steps,
+            if p.int8_steps > 0 {
+                format!(", the last {} of each with the weights on the int8 grid", p.int8_steps)
+            } else {
+                String::new()
+            },
+            p.eval_episodes,
+            p.eval_seed
         );
         let _ = writeln!(md, "![success per controller and task](success.png)\n");
         let mut scenarios: Vec<&str> = Vec::new();
