@@ -3,12 +3,12 @@
 //! The exporter stores a dense layer's weights as symmetric per-output-channel int8 (METHOD.md
 //! section 5): row `j` on the grid `k s_j`, `s_j = max_i |W_ji| / 127`, `k` in `-127..=127`.
 //! A network trained with `--int8-steps N` computes every forward pass of its last `N`
-//! optimisation steps with its weight matrices rounded to that grid (biases stay float: the
-//! exporter stores them in int32 or f32). The gradient passes the rounding
-//! as if it were the identity (the straight-through estimator), so the float weights go on
-//! learning while the loss sees the rounded ones. Its checkpoint holds the rounded weights: an
-//! int8 blob's weights are then exactly the checkpoint's, and what is left between the two is
-//! the rounding of the activations (`w8a8`) and of the biases (int32).
+//! optimisation steps with its weight matrices rounded to that grid; its biases stay float.
+//! The gradient passes the rounding as if it were the identity (the straight-through
+//! estimator), so the float weights go on learning while the loss sees the rounded ones. Its
+//! checkpoint holds the rounded weights: an int8 blob's weights are then exactly the
+//! checkpoint's, and what is left between the two is the rounding of the activations and of
+//! the biases (`w8a8`: int8 and int32).
 use burn::nn::Linear;
 use burn::tensor::Tensor;
 
