@@ -540,6 +540,7 @@ pub fn export(
             (_, Some(_)) => Some(options.rounding),
             (_, None) => Some(WeightRounding::Nearest),
         },
+        weights_on_int8_grid: plan.graphs.iter().all(|g| g.weights_on_grid(8)),
         networks,
         agreement,
         precision,

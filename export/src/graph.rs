@@ -168,6 +168,18 @@ impl Graph {
         graph
     }
 
+    /// Whether every dense layer's weights are on the `bits`-bit grid already
+    /// ([`round_to_grid`] leaves them as they are), as a checkpoint trained
+    /// with `--int8-steps` stores them for 8 bits.
+    pub fn weights_on_grid(&self, bits: u32) -> bool {
+        self.layers.iter().all(|layer| match layer {
+            Layer::Dense { affine, .. } => {
+                round_to_grid(&affine.weight, affine.inputs, bits) == affine.weight
+            }
+            _ => true,
+        })
+    }
+
     /// Multiply-accumulates of one pass.
     pub fn macs(&self) -> usize {
         let dense = |layer: &Layer| match layer {

@@ -95,6 +95,9 @@ pub struct ExportReport {
     pub calibration: Option<String>,
     /// How the int8 weights were rounded (none in f32).
     pub weight_rounding: Option<WeightRounding>,
+    /// Whether every weight of the checkpoint is on the int8 grid already (trained with
+    /// `--int8-steps`), so that the int8 weights are exactly the checkpoint's.
+    pub weights_on_int8_grid: bool,
     /// Every network.
     pub networks: Vec<NetworkReport>,
     /// Chosen-action agreement of the controller with the f32 blob's.
@@ -219,6 +222,10 @@ impl fmt::Display for ExportReport {
             writeln!(f, "calibration: {calibration}")?;
         }
         match self.weight_rounding {
+            Some(_) if self.weights_on_int8_grid => writeln!(
+                f,
+                "int8 weights: exactly the checkpoint's (its weights are on the int8 grid, as --int8-steps trains them)"
+            )?,
             Some(WeightRounding::Compensated) => {
                 writeln!(f, "int8 weights: rounded against the calibration inputs")?
             }

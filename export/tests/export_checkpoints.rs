@@ -79,6 +79,10 @@ fn quantised_wvf_blobs_stay_close_to_f32() {
     let data = dataset(40);
     for mode in [Mode::W8, Mode::W8A8] {
         let report = export(&source, Some(&data), &options(mode)).unwrap().report;
+        assert!(
+            !report.weights_on_int8_grid,
+            "random weights are not on the grid"
+        );
         let q = &report.networks[0];
         assert!(q.cases > 100);
         // Outputs are O(1) here; int8 weights (and activations) keep them within a few percent.
@@ -164,6 +168,10 @@ fn weights_on_the_int8_grid_export_to_w8_unchanged() {
             ..options(Mode::W8)
         };
         let report = export(&source, Some(&data), &options).unwrap().report;
+        assert!(report.weights_on_int8_grid);
+        assert!(report
+            .to_string()
+            .contains("int8 weights: exactly the checkpoint's"));
         for network in &report.networks {
             assert!(network.max_abs_diff < 1e-5, "{rounding:?}: {network:?}");
         }
