@@ -13,10 +13,9 @@ use burn::nn::Linear;
 use burn::tensor::Tensor;
 
 /// Which weights a training forward pass computes with.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum WeightGrid {
     /// The float weights as they are.
-    #[default]
     Float,
     /// The weights rounded to the int8 grid, straight-through.
     Int8,
