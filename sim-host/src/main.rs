@@ -71,7 +71,9 @@ enum Dvf {
     /// per sampler, N and reward, dense and sparse), a CSV of every probe's values and a PNG of
     /// sampled beside rollout futures. The table's `exact (independent)` rows value each probe
     /// from N futures drawn independently from the rollouts' own occupancy: what an exact
-    /// model sampled independently would score, i.e. what N independent samples cost.
+    /// model sampled independently would score, i.e. what N independent samples cost. Its
+    /// `exact (Latin hypercube)` rows draw them on an N-point Latin hypercube over (rollout,
+    /// offset quantile): an exact model sampled with stratified noise, as the samplers are.
     Measure(dvf::measure::MeasureArgs),
     /// Success rates of the DVF controller on unseen episodes, every task from one model.
     Eval(dvf::eval_cmd::EvalArgs),

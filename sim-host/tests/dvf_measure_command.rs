@@ -34,12 +34,15 @@ fn measure_writes_every_probes_values_beside_the_table() {
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     assert_eq!(header.len(), 10);
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
-    // 5 samplers (K = 1, 2, 4, 8, ancestral) and the exact occupancy x 2 sample counts x 4
-    // probes.
-    assert_eq!(rows.len(), 6 * 2 * 4, "{csv}");
-    assert!(rows[5 * 2 * 4..]
+    // 5 samplers (K = 1, 2, 4, 8, ancestral) and the exact occupancy drawn two ways x 2
+    // sample counts x 4 probes.
+    assert_eq!(rows.len(), 7 * 2 * 4, "{csv}");
+    assert!(rows[5 * 2 * 4..6 * 2 * 4]
         .iter()
         .all(|row| row[0] == "exact (independent)"));
+    assert!(rows[6 * 2 * 4..]
+        .iter()
+        .all(|row| row[0] == "exact (Latin hypercube)"));
     for row in &rows {
         assert_eq!(row.len(), header.len(), "{row:?}");
         let number = |column: &str| -> f64 {

@@ -2,8 +2,9 @@
 //! to the futures of simulator rollouts from the exact same state) and value accuracy
 //! (Spearman, relative RMSE of Q against the rollouts' discounted returns) for the DDIM
 //! sampler at K in {1, 2, 4, 8} and 100-step ancestral sampling, N in {4, 8, 16}, beside the
-//! value accuracy of N independent draws of the rollouts' own occupancy; a markdown table, a
-//! CSV of every probe's values and a PNG of sampled beside rollout futures.
+//! value accuracy of N draws of the rollouts' own occupancy (independent, and on a Latin
+//! hypercube); a markdown table, a CSV of every probe's values and a PNG of sampled beside
+//! rollout futures.
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -254,8 +255,8 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<()> {
 }
 
 /// One CSV row per sampler, N and probe: the rollout values beside the model's (the mean
-/// over the sampler seed sets; in the `exact (independent)` rows, that of the N-draw estimate
-/// from the rollouts' own occupancy), with the tool's distance to the goal at the probe state, to
+/// over the sampler seed sets; in the `exact (...)` rows, that of the N-draw estimate from
+/// the rollouts' own occupancy), with the tool's distance to the goal at the probe state, to
 /// see which probes a model misvalues.
 fn probe_values(m: &Measurement, probes: &[Probe], actions: usize) -> String {
     let mut s = String::from(

@@ -13,6 +13,7 @@
 //!
 //! with `p` the (conditioned) geometric law of the offset: for rollouts that end in an
 //! absorbing state this is exactly their discounted return `sum_k gamma^(k-1) r`.
+use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -28,6 +29,11 @@ use crate::dvf::DvfError;
 /// rollouts' own occupancy: what N futures of an exact occupancy model, without the
 /// samplers' Latin hypercube, would give.
 pub const EXACT_OCCUPANCY: &str = "exact (independent)";
+
+/// The sampler label of the accuracy rows whose futures are drawn from the rollouts' own
+/// occupancy on an N-point Latin hypercube over (rollout, offset quantile): an exact
+/// occupancy model sampled with the stratification the samplers' initial noise has.
+pub const EXACT_STRATIFIED: &str = "exact (Latin hypercube)";
 
 /// The positions one rollout reached after `(s, a)`: `phi(s_{t+1}), phi(s_{t+2}), ...`.
 #[derive(Clone, Debug, PartialEq)]
@@ -65,9 +71,14 @@ impl Rollout {
 
     /// One draw of the offset law: a sample of the empirical occupancy.
     pub fn sample(&self, gamma: f32, rng: &mut impl Rng) -> [f32; GOAL_DIM] {
+        self.at_quantile(rng.random(), gamma)
+    }
+
+    /// The future at quantile `u in [0, 1)` of the offset law.
+    fn at_quantile(&self, u: f64, gamma: f32) -> [f32; GOAL_DIM] {
         let n = self.positions.len();
         let limit = (!self.terminated).then_some(n);
-        let k = geometric_offset(rng.random(), f64::from(gamma), limit).min(n);
+        let k = geometric_offset(u, f64::from(gamma), limit).min(n);
         self.positions[k - 1]
     }
 }
@@ -236,26 +247,72 @@ pub fn measure(
             measurement.accuracy.extend(rows);
         }
     }
-    for &n in sample_counts {
-        let rows = accuracy(
-            model,
-            EXACT_OCCUPANCY.into(),
-            (n, repeats),
-            probes,
-            &truth,
-            |i, seed| {
-                let rollouts = &probes[i].rollouts;
-                let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                Ok((0..n)
-                    .map(|_| {
-                        rollouts[rng.random_range(0..rollouts.len())].sample(model.gamma, &mut rng)
-                    })
-                    .collect())
-            },
-        )?;
-        measurement.accuracy.extend(rows);
+    let exact: [(&str, ExactDraw); 2] = [
+        (EXACT_OCCUPANCY, independent_futures),
+        (EXACT_STRATIFIED, stratified_futures),
+    ];
+    for (label, draw) in exact {
+        for &n in sample_counts {
+            let rows = accuracy(
+                model,
+                label.into(),
+                (n, repeats),
+                probes,
+                &truth,
+                |i, seed| {
+                    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                    Ok(draw(&probes[i].rollouts, n, model.gamma, &mut rng))
+                },
+            )?;
+            measurement.accuracy.extend(rows);
+        }
     }
     Ok(measurement)
+}
+
+/// `n` futures of the rollouts' own occupancy at discount `gamma`.
+type ExactDraw = fn(&[Rollout], usize, f32, &mut ChaCha8Rng) -> Vec<[f32; GOAL_DIM]>;
+
+/// `n` independent draws: a uniform rollout, then its offset law.
+fn independent_futures(
+    rollouts: &[Rollout],
+    n: usize,
+    gamma: f32,
+    rng: &mut ChaCha8Rng,
+) -> Vec<[f32; GOAL_DIM]> {
+    (0..n)
+        .map(|_| rollouts[rng.random_range(0..rollouts.len())].sample(gamma, rng))
+        .collect()
+}
+
+/// `n` draws on a Latin hypercube over (rollout, offset quantile).
+fn stratified_futures(
+    rollouts: &[Rollout],
+    n: usize,
+    gamma: f32,
+    rng: &mut ChaCha8Rng,
+) -> Vec<[f32; GOAL_DIM]> {
+    let which = latin_hypercube_column(n, rng);
+    let quantile = latin_hypercube_column(n, rng);
+    which
+        .iter()
+        .zip(&quantile)
+        .map(|(&w, &u)| {
+            let rollout = ((w * rollouts.len() as f64) as usize).min(rollouts.len() - 1);
+            rollouts[rollout].at_quantile(u, gamma)
+        })
+        .collect()
+}
+
+/// One coordinate of an `n`-point Latin hypercube in `[0, 1)`: one uniform point in each of
+/// the `n` equal strata, in random order.
+fn latin_hypercube_column(n: usize, rng: &mut impl Rng) -> Vec<f64> {
+    let mut strata: Vec<usize> = (0..n).collect();
+    strata.shuffle(rng);
+    strata
+        .into_iter()
+        .map(|s| (s as f64 + rng.random::<f64>()) / n as f64)
+        .collect()
 }
 
 /// The accuracy rows (one per reward) of an `n`-future value estimate over `repeats` seed
@@ -401,7 +458,11 @@ mod tests {
         // (The split-half Spearman is NaN here: one rollout per probe has no odd half.)
         // Compared as text: a Spearman correlation may be NaN (a repeat in which every draw
         // lands on the goal values all probes alike).
-        assert_eq!(a.accuracy.len(), 2, "the sampler's row and the exact one");
+        assert_eq!(
+            a.accuracy.len(),
+            3,
+            "the sampler's row and the two exact ones"
+        );
         assert_eq!(
             format!("{:?}", (&a.quality, &a.accuracy)),
             format!("{:?}", (&b.quality, &b.accuracy)),
@@ -439,13 +500,27 @@ mod tests {
             .collect();
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let m = measure(&model, &probes, &[], (&[4000], 2), 8, &mut rng).unwrap();
-        let [exact] = &m.accuracy[..] else {
-            panic!("one exact row per N and reward: {:?}", m.accuracy);
+        let [independent, stratified] = &m.accuracy[..] else {
+            panic!("two exact rows per N and reward: {:?}", m.accuracy);
         };
-        assert_eq!(exact.sampler, EXACT_OCCUPANCY);
+        assert_eq!(independent.sampler, EXACT_OCCUPANCY);
+        assert_eq!(stratified.sampler, EXACT_STRATIFIED);
         // 4,000 draws estimate a probability of 0.40 to within 2% (one sd): the ranks are
         // exact and the relative error well under 5%.
-        assert!(exact.spearman > 0.99, "{exact:?}");
-        assert!(exact.relative_rmse < 0.05, "{exact:?}");
+        for exact in [independent, stratified] {
+            assert!(exact.spearman > 0.99, "{exact:?}");
+            assert!(exact.relative_rmse < 0.05, "{exact:?}");
+        }
+        // With 8 futures, independent draws count the start's 0.40 with a standard deviation
+        // of sqrt(0.4 * 0.6 / 8) = 0.17; the offset quantile's 8 strata leave at most one
+        // stratum undecided (sd <= 0.5 / 8 = 0.06).
+        let m = measure(&model, &probes, &[], (&[8], 64), 8, &mut rng).unwrap();
+        let [independent, stratified] = &m.accuracy[..] else {
+            panic!("two exact rows per N and reward: {:?}", m.accuracy);
+        };
+        assert!(
+            stratified.relative_rmse < 0.5 * independent.relative_rmse,
+            "{stratified:?} against {independent:?}"
+        );
     }
 }
