@@ -32,7 +32,8 @@ pub const EXACT_OCCUPANCY: &str = "exact (independent)";
 
 /// The sampler label of the accuracy rows whose futures are drawn from the rollouts' own
 /// occupancy on an N-point Latin hypercube over (rollout, offset quantile): an exact
-/// occupancy model sampled with the stratification the samplers' initial noise has.
+/// occupancy model whose N futures are stratified over the two numbers that draw one (the
+/// samplers' hypercube is over the three coordinates of their initial noise).
 pub const EXACT_STRATIFIED: &str = "exact (Latin hypercube)";
 
 /// The positions one rollout reached after `(s, a)`: `phi(s_{t+1}), phi(s_{t+2}), ...`.
@@ -134,7 +135,8 @@ pub struct Measurement {
     pub quality: Vec<QualityRow>,
     /// One row per sampler, sample count and reward; then, per sample count and reward, the
     /// rows labelled [`EXACT_OCCUPANCY`]: the same N-future estimate from independent draws
-    /// of the rollouts' own occupancy, the accuracy an exact model sampled independently has.
+    /// of the rollouts' own occupancy, the accuracy an exact model sampled independently has;
+    /// then those labelled [`EXACT_STRATIFIED`], the same with the draws stratified.
     pub accuracy: Vec<AccuracyRow>,
     /// Per reward, the Spearman correlation between the rollout values of the even and of the
     /// odd rollouts: how well the rollouts themselves rank the probes, the ceiling a model's
@@ -147,7 +149,8 @@ pub struct Measurement {
 /// Measures every sampler on every probe: energy distance with `occupancy_samples` model
 /// samples against as many rollout samples, and Q with each of `sample_counts` samples; and
 /// the same Q from N independent draws of the rollouts' own occupancy ([`EXACT_OCCUPANCY`]),
-/// a reference for what N independent samples cost when the occupancy is exact.
+/// a reference for what N independent samples cost when the occupancy is exact, and from N
+/// stratified ones ([`EXACT_STRATIFIED`]).
 ///
 /// An N-sample Q is a random estimate, and with N = 8 its Spearman correlation moves by several
 /// hundredths from one set of sampler seeds to the next; so each accuracy is the mean over
