@@ -73,7 +73,8 @@ enum Dvf {
     /// from N futures drawn independently from the rollouts' own occupancy: what an exact
     /// model sampled independently would score, i.e. what N independent samples cost. Its
     /// `exact (Latin hypercube)` rows draw them on an N-point Latin hypercube over (rollout,
-    /// offset quantile): an exact model sampled with stratified noise, as the samplers are.
+    /// offset quantile): an exact model whose N futures are stratified (the samplers stratify
+    /// the three coordinates of their initial noise instead).
     Measure(dvf::measure::MeasureArgs),
     /// Success rates of the DVF controller on unseen episodes, every task from one model.
     Eval(dvf::eval_cmd::EvalArgs),
