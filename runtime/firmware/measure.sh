@@ -3,8 +3,10 @@
 # flash and RAM of the firmware (llvm-size), the runtime's stack (painting),
 # and instructions per multiply-accumulate of a 128 x 128 dense layer in each
 # mode (SysTick under `-icount shift=0`: 1 tick = 40 instructions).
+# Prints the result and writes it to docs/measurements/firmware.md (atomically).
 # Usage: bash runtime/firmware/measure.sh
 set -euo pipefail
+measurements="$(cd "$(dirname "$0")/../.." && pwd)/docs/measurements"
 cd "$(dirname "$0")"
 bash install-toolchain.sh
 
@@ -30,18 +32,39 @@ output=$(qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -display none -monit
 grep -qx done <<<"$output" || { echo "firmware failed:"; echo "$output"; exit 1; }
 
 mixed_blob=$(wc -c < golden/mixed.mvb)
-echo "runtime alone (src/bin/minimal.rs: load the mixed blob, run every network; no printing), thumbv7em-none-eabihf, LTO"
-echo "  opt-level 3:   .text $(section .text "$minimal") B, .rodata $(section .rodata "$minimal") B (blob $mixed_blob B), .data + .bss $(( $(section .data "$minimal") + $(section .bss "$minimal") )) B"
-echo "  opt-level s:   .text $(section .text "$minimal_s") B, .rodata $(section .rodata "$minimal_s") B (blob $mixed_blob B), .data + .bss $(( $(section .data "$minimal_s") + $(section .bss "$minimal_s") )) B"
-echo "golden-check firmware (src/main.rs, release, opt-level 3, LTO), thumbv7em-none-eabihf"
-echo "  flash: .text $text B (symbols named microvalue_runtime:: $runtime_symbols B; inlining moves code between crates), .rodata $rodata B (golden blobs $blobs B), .vector_table $vectors B"
-echo "  RAM:   .data $data B, .bss $bss B (scratch arena included)"
-awk '/^memory/ { printf "  Model struct %d B, scratch arena %d B\n", $3, $5 }' <<<"$output"
-awk '/^stack/ { printf "  stack (painting, 32 B resolution), %s blob: Model::from_bytes %d B, deepest Executor::run %d B\n", $2, $4, $6 }' <<<"$output"
-echo "128 x 128 dense layer, instructions (SysTick ticks x 40, less the empty measurement):"
-awk '/^ticks .* last-op/ {
-  instructions = ($4 - $6) * 40
-  printf "  %-11s %7d instructions, %.2f per multiply-accumulate\n", $2, instructions, instructions / $8
-}' <<<"$output"
-echo "whole golden networks (case 0), instructions:"
-awk '/^ticks mix-.* run/ { printf "  %-11s %7d\n", $2, $4 * 40 }' <<<"$output"
+report() {
+  echo "runtime alone (src/bin/minimal.rs: load the mixed blob, run every network; no printing), thumbv7em-none-eabihf, LTO"
+  echo "  opt-level 3:   .text $(section .text "$minimal") B, .rodata $(section .rodata "$minimal") B (blob $mixed_blob B), .data + .bss $(( $(section .data "$minimal") + $(section .bss "$minimal") )) B"
+  echo "  opt-level s:   .text $(section .text "$minimal_s") B, .rodata $(section .rodata "$minimal_s") B (blob $mixed_blob B), .data + .bss $(( $(section .data "$minimal_s") + $(section .bss "$minimal_s") )) B"
+  echo "golden-check firmware (src/main.rs, release, opt-level 3, LTO), thumbv7em-none-eabihf"
+  echo "  flash: .text $text B (symbols named microvalue_runtime:: $runtime_symbols B; inlining moves code between crates), .rodata $rodata B (golden blobs $blobs B), .vector_table $vectors B"
+  echo "  RAM:   .data $data B, .bss $bss B (scratch arena included)"
+  awk '/^memory/ { printf "  Model struct %d B, scratch arena %d B\n", $3, $5 }' <<<"$output"
+  awk '/^stack/ { printf "  stack (painting, 32 B resolution), %s blob: Model::from_bytes %d B, deepest Executor::run %d B\n", $2, $4, $6 }' <<<"$output"
+  echo "128 x 128 dense layer, instructions (SysTick ticks x 40, less the empty measurement):"
+  awk '/^ticks .* last-op/ {
+    instructions = ($4 - $6) * 40
+    printf "  %-11s %7d instructions, %.2f per multiply-accumulate\n", $2, instructions, instructions / $8
+  }' <<<"$output"
+  echo "whole golden networks (case 0), instructions:"
+  awk '/^ticks mix-.* run/ { printf "  %-11s %7d\n", $2, $4 * 40 }' <<<"$output"
+}
+
+result=$(report)
+printf '%s\n' "$result"
+
+# The file: the command, the printed result, the toolchain; written beside, then renamed.
+mkdir -p "$measurements"
+tmp=$(mktemp "$measurements/.firmware.md.XXXXXX")
+trap 'rm -f "$tmp"' EXIT
+{
+  echo 'Written by `bash runtime/firmware/measure.sh`.'
+  echo
+  echo '```text'
+  printf '%s\n' "$result"
+  echo '```'
+  echo
+  echo "Toolchain: $(rustc -V); $(qemu-system-arm --version | head -n 1)."
+} > "$tmp"
+chmod 644 "$tmp"
+mv "$tmp" "$measurements/firmware.md"

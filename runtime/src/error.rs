@@ -81,6 +81,67 @@ pub enum Invalid {
         /// Ports the network has.
         found: usize,
     },
+    /// A count or value outside the format's capacity for it (`FORMAT.md`, "Capacities").
+    OutsideCapacity {
+        /// Which capacity.
+        capacity: Capacity,
+        /// The value in the blob (saturated at `u32::MAX`).
+        found: u32,
+    },
+}
+
+/// A bounded count or value of the format (`FORMAT.md`, "Capacities"). One byte, so that
+/// errors stay small on the stack of a microcontroller.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Capacity {
+    /// `observation_dim` of a controller blob.
+    ObservationDim,
+    /// The action table's length.
+    Actions,
+    /// The WVF goal set's length.
+    Goals,
+    /// A DVF schedule's training timestep.
+    Timestep,
+    /// A DVF's samples per action (N).
+    Samples,
+    /// A DVF's behaviour goals per task.
+    BehaviourGoals,
+    /// A DVF's context length (L).
+    Context,
+}
+
+impl Capacity {
+    /// The field's name in words.
+    pub fn name(self) -> &'static str {
+        match self {
+            Capacity::ObservationDim => "observation_dim",
+            Capacity::Actions => "the action table's length",
+            Capacity::Goals => "the goal set's length",
+            Capacity::Timestep => "a schedule timestep",
+            Capacity::Samples => "samples",
+            Capacity::BehaviourGoals => "behaviour_goals",
+            Capacity::Context => "context",
+        }
+    }
+
+    /// The smallest and the largest value the format allows.
+    pub fn range(self) -> (usize, usize) {
+        use crate::format::{
+            MAX_ACTIONS, MAX_BEHAVIOUR_GOALS, MAX_CONTEXT, MAX_GOALS, MAX_OBSERVATION_DIM,
+            MAX_SAMPLES, MAX_TIMESTEPS,
+        };
+        match self {
+            // Controllers take 3-D goals that are the observation's first components.
+            Capacity::ObservationDim => (3, MAX_OBSERVATION_DIM),
+            Capacity::Actions => (1, MAX_ACTIONS),
+            Capacity::Goals => (0, MAX_GOALS),
+            Capacity::Timestep => (0, MAX_TIMESTEPS - 1),
+            Capacity::Samples => (1, MAX_SAMPLES),
+            Capacity::BehaviourGoals => (1, MAX_BEHAVIOUR_GOALS),
+            Capacity::Context => (0, MAX_CONTEXT),
+        }
+    }
 }
 
 /// Everything that can go wrong in the runtime.
@@ -172,6 +233,12 @@ pub enum Error {
         /// Position of the value in the input slice.
         position: usize,
     },
+    /// An input value is finite but so far outside the model's range that normalising it
+    /// overflows f32.
+    InputOutOfRange {
+        /// Position of the value in the input slice.
+        position: usize,
+    },
     /// A computed output is NaN or infinite (the inputs drove the network out
     /// of the f32 range).
     NonFiniteOutput {
@@ -237,6 +304,14 @@ impl fmt::Display for Invalid {
                     "a network has {found} ports where its role needs {needed}"
                 )
             }
+            Invalid::OutsideCapacity { capacity, found } => {
+                let (min, max) = capacity.range();
+                write!(
+                    f,
+                    "{} is {found}; the format allows {min} to {max}",
+                    capacity.name()
+                )
+            }
         }
     }
 }
@@ -294,6 +369,10 @@ impl fmt::Display for Error {
             Error::NonFiniteInput { position } => write!(
                 f,
                 "input value {position} is NaN or infinite; pass finite values"
+            ),
+            Error::InputOutOfRange { position } => write!(
+                f,
+                "input value {position} is outside the model's range: normalised, it overflows f32"
             ),
             Error::NonFiniteOutput { position } => write!(
                 f,

@@ -1,4 +1,4 @@
-//! Model-blob format v2: the wire types, shared by the reader (this crate) and
+//! Model-blob format, version 4: the wire types, shared by the reader (this crate) and
 //! the writer (`microvalue-export`). The byte layout is specified in
 //! `FORMAT.md` beside this file; a change of these types is a version bump.
 //!
@@ -36,6 +36,35 @@ pub const MAX_CONTEXT: usize = 8;
 pub const MAX_OBSERVATION_DIM: usize = 16;
 /// Most entries of the action table a controller chooses from.
 pub const MAX_ACTIONS: usize = 64;
+/// The default action table: the 27 points of {-1, 0, 1}^3, x slowest, z fastest (entry
+/// `9 (x + 1) + 3 (y + 1) + (z + 1)`), each a tool displacement in units of the action scale.
+/// The exporter writes it, and the simulation's behaviours and datasets index it.
+pub const GRID_ACTIONS: [[f32; 3]; 27] = grid_actions();
+
+// Only evaluated at compile time (for the constant): an index out of bounds would fail the
+// build, never panic at run time.
+#[allow(clippy::indexing_slicing)]
+const fn grid_actions() -> [[f32; 3]; 27] {
+    let mut table = [[0.0; 3]; 27];
+    let mut i = 0;
+    while i < 27 {
+        table[i] = [
+            (i / 9) as f32 - 1.0,
+            ((i / 3) % 3) as f32 - 1.0,
+            (i % 3) as f32 - 1.0,
+        ];
+        i += 1;
+    }
+    table
+}
+
+/// Most goals in a WVF controller's goal set: each costs one `q` pass per control step.
+pub const MAX_GOALS: usize = 256;
+/// Most behaviour goals a DVF values a task under: each costs N sampled futures per action.
+pub const MAX_BEHAVIOUR_GOALS: usize = MAX_REGIONS;
+/// Training timesteps `t_i` of a DVF schedule lie in `0..MAX_TIMESTEPS` (the diffusion
+/// steps T the trainer accepts).
+pub const MAX_TIMESTEPS: usize = 4096;
 
 /// The decoded payload of a blob: everything after the header.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -2,7 +2,8 @@
 //!
 //! `#![no_std]`, no `alloc`: every capacity is a constant (see [`format`]).
 //!
-//! * [`format`]: the model-blob format v2 (`FORMAT.md` beside it specifies the bytes).
+//! * [`format`]: the model-blob format, version 4 (`FORMAT.md` beside it specifies the
+//!   bytes).
 //! * [`Model::from_bytes`] validates a blob once; after that no call panics,
 //!   and inference fails only on bad inputs (wrong length, NaN, infinity).
 //! * [`Network`] and [`Executor`]: run a network's op sequence in one
@@ -56,6 +57,6 @@ mod validate;
 pub mod wire;
 
 pub use crc32::crc32;
-pub use error::{Error, Invalid, Result, Section};
+pub use error::{Capacity, Error, Invalid, Result, Section};
 pub use model::{Model, Points};
 pub use network::{Executor, Network};

@@ -255,8 +255,12 @@ impl<'m, 'a, 's> Executor<'m, 'a, 's> {
                 .map(|(raw, (offset, scale))| (raw, (raw - offset) * scale))
         };
         let bad = |(raw, value): (f32, f32)| !raw.is_finite() || !value.is_finite();
-        if let Some(position) = normalised().position(bad) {
-            return Err(Error::NonFiniteInput { position });
+        if let Some((position, (raw, _))) = normalised().enumerate().find(|&(_, pair)| bad(pair)) {
+            return Err(if raw.is_finite() {
+                Error::InputOutOfRange { position }
+            } else {
+                Error::NonFiniteInput { position }
+            });
         }
         kernels::write_f32s(bytes, normalised().map(|(_, value)| value));
         Ok(())

@@ -2,11 +2,10 @@
 //! every network can run on the buffers it names without a failed look-up, a
 //! length mismatch or an integer overflow.
 
-use crate::error::{Error, Invalid, Result, Section};
+use crate::error::{Capacity, Error, Invalid, Result, Section};
 use crate::format::{
     BufferDesc, ControllerDesc, DenseLayer, DvfDesc, Element, Head, InputDesc, Metadata,
-    NetworkDesc, Op, Payload, Region, SchedulePair, WvfDesc, MAX_ACTIONS, MAX_CONTEXT,
-    MAX_OBSERVATION_DIM, MAX_SAMPLES,
+    NetworkDesc, Op, Payload, Region, SchedulePair, WvfDesc,
 };
 use crate::kernels::{f32s, i32s};
 use crate::layout::Layout;
@@ -51,6 +50,18 @@ fn in_section(section: Section, check: Check) -> Result<()> {
     check.map_err(|reason| invalid(section, reason))
 }
 
+/// `found` within the range of `capacity`, else [`Invalid::OutsideCapacity`].
+fn capacity(capacity: Capacity, found: usize) -> Check {
+    let (min, max) = capacity.range();
+    ensure(
+        (min..=max).contains(&found),
+        Invalid::OutsideCapacity {
+            capacity,
+            found: u32::try_from(found).unwrap_or(u32::MAX),
+        },
+    )
+}
+
 fn ensure(condition: bool, reason: Invalid) -> Check {
     if condition {
         Ok(())
@@ -93,6 +104,9 @@ fn schedule(pairs: &[SchedulePair]) -> Check {
             && p.abar_prev <= 1.0
     };
     ensure(pairs.iter().all(ordered), Invalid::BadValue)?;
+    for pair in pairs {
+        capacity(Capacity::Timestep, usize::from(pair.timestep))?;
+    }
     let mut steps = pairs.iter().zip(pairs.iter().skip(1));
     ensure(
         steps.all(|(a, b)| a.timestep > b.timestep),
@@ -378,14 +392,11 @@ fn controller_dims(payload: &Payload<'_>) -> core::result::Result<(usize, usize)
     );
     same_len(3, goal)?;
     same_len(3, usize::from(meta.action_dim))?;
-    ensure(
-        (goal..=MAX_OBSERVATION_DIM).contains(&observation),
-        Invalid::OutOfRange,
-    )?;
+    capacity(Capacity::ObservationDim, observation)?;
     let row = usize::from(meta.action_dim) * 4;
     let actions = payload.actions.len().checked_div(row).unwrap_or(0);
     ensure(actions > 0, Invalid::Empty)?;
-    ensure(actions <= MAX_ACTIONS, Invalid::OutOfRange)?;
+    capacity(Capacity::Actions, actions)?;
     Ok((observation, actions))
 }
 
@@ -431,6 +442,8 @@ fn wvf_desc(payload: &Payload<'_>, wvf: &WvfDesc<'_>) -> Check {
             Invalid::DuplicateName,
         )?;
     }
+    let goals = payload.goals.len() / (3 * 4);
+    capacity(Capacity::Goals, goals)?;
     let values = wvf.heads.len() * actions;
     ports(named(payload, wvf.q)?, &[observation + 6], &[values])?;
     if !wvf.behaviour.is_empty() {
@@ -449,10 +462,10 @@ fn dvf_desc(payload: &Payload<'_>, dvf: &DvfDesc<'_>) -> Check {
     let steps = payload.schedule.len();
     ensure(steps > 0, Invalid::Empty)?;
     let samples = usize::from(dvf.samples);
-    ensure((1..=MAX_SAMPLES).contains(&samples), Invalid::OutOfRange)?;
-    ensure(dvf.behaviour_goals > 0, Invalid::OutOfRange)?;
+    capacity(Capacity::Samples, samples)?;
+    capacity(Capacity::BehaviourGoals, usize::from(dvf.behaviour_goals))?;
     let context = usize::from(dvf.context);
-    ensure(context <= MAX_CONTEXT, Invalid::OutOfRange)?;
+    capacity(Capacity::Context, context)?;
     let names = [dvf.condition, dvf.timestep, dvf.denoiser, dvf.reward];
     for (i, name) in names.iter().enumerate() {
         let repeated = names.iter().take(i).any(|earlier| earlier == name);

@@ -106,6 +106,10 @@ typedef enum MvStatus {
    */
   MV_STATUS_UNSUPPORTED_OBJECTIVE = 29,
   /**
+   * An input value is finite but overflows f32 when normalised.
+   */
+  MV_STATUS_INPUT_OUT_OF_RANGE = 30,
+  /**
    * Any other runtime error (op ranges, controller descriptions).
    */
   MV_STATUS_OTHER = 99,

@@ -16,9 +16,7 @@
 use core::ffi::{c_char, CStr};
 use core::mem::{align_of, size_of};
 
-use microvalue_runtime::control::{
-    required_scratch, Controller, DvfController, DvfReward, Objective, WvfController,
-};
+use microvalue_runtime::control::{required_scratch, BlobController, DvfReward, Objective};
 use microvalue_runtime::format::ControllerDesc;
 use microvalue_runtime::task::TaskExpr;
 use microvalue_runtime::{Error, Model};
@@ -78,6 +76,8 @@ pub enum MvStatus {
     NoBounds = 28,
     /// The controller cannot pursue this kind of objective.
     UnsupportedObjective = 29,
+    /// An input value is finite but overflows f32 when normalised.
+    InputOutOfRange = 30,
     /// Any other runtime error (op ranges, controller descriptions).
     Other = 99,
 }
@@ -102,6 +102,7 @@ impl From<&Error> for MvStatus {
             Error::UnknownRegion { .. } => Self::UnknownRegion,
             Error::NoBounds => Self::NoBounds,
             Error::UnsupportedObjective => Self::UnsupportedObjective,
+            Error::InputOutOfRange { .. } => Self::InputOutOfRange,
             _ => Self::Other,
         }
     }
@@ -135,6 +136,7 @@ pub extern "C" fn mv_status_message(code: i32) -> *const c_char {
         27 => c"the task names a region the blob does not have",
         28 => c"the controller lacks the bounds a negated task needs",
         29 => c"the controller cannot pursue this objective",
+        30 => c"input value overflows f32 when normalised",
         99 => c"runtime error",
         _ => c"unknown status code",
     };
@@ -397,24 +399,7 @@ fn act(
     reward: DvfReward,
     scratch: &mut [u8],
 ) -> Result<microvalue_runtime::control::Action, Error> {
-    match model.controller() {
-        ControllerDesc::Wvf(_) => {
-            let dim = usize::from(model.metadata().observation_dim);
-            let wrong = || Error::WrongLength {
-                expected: dim,
-                found: observations.len(),
-            };
-            if dim == 0 || !observations.len().is_multiple_of(dim) {
-                return Err(wrong());
-            }
-            let current = observations.chunks_exact(dim).last().ok_or_else(wrong)?;
-            WvfController::new(model, scratch)?.act(current, objective, seed)
-        }
-        ControllerDesc::Dvf(_) => {
-            DvfController::new(model, scratch, reward)?.act_after(observations, objective, seed)
-        }
-        ControllerDesc::None => Err(Error::ControllerMismatch),
-    }
+    BlobController::new(model, scratch, reward)?.act_after(observations, objective, seed)
 }
 
 fn run(

@@ -11,7 +11,7 @@ use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m::peripheral::SYST;
 
 /// Instructions per SysTick tick under `qemu -icount shift=0` on mps2-an386
-/// (`shared/PLATFORM.md`).
+/// (`docs/firmware.md`).
 pub const INSTRUCTIONS_PER_TICK: u32 = 40;
 
 /// The blob chosen at build time (`MICROVALUE_BLOB`, default the mixed

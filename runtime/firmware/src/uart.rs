@@ -18,7 +18,7 @@ const TX_RX_ENABLE: u32 = 0b11;
 
 fn read(register: usize) -> u32 {
     // SAFETY: `register` is one of the UART0 registers above, a valid,
-    // aligned MMIO address on this machine; reads have no side effects
+    // aligned MMIO address on the MPS2-AN386 board; reads have no side effects
     // beyond the UART's own (DATA pops the received byte).
     unsafe { core::ptr::read_volatile(register as *const u32) }
 }

@@ -6,9 +6,9 @@
 
 use libfuzzer_sys::fuzz_target;
 use microvalue_runtime::control::{
-    required_scratch, Controller, DvfController, DvfReward, Objective, WvfController,
+    required_scratch, BlobController, Controller, DvfReward, Objective,
 };
-use microvalue_runtime::format::{ControllerDesc, FORMAT_VERSION, HEADER_LEN, MAGIC};
+use microvalue_runtime::format::{FORMAT_VERSION, HEADER_LEN, MAGIC};
 use microvalue_runtime::task::TaskExpr;
 use microvalue_runtime::Model;
 
@@ -17,7 +17,7 @@ fuzz_target!(|data: &[u8]| {
     load_and_run(&framed(data));
 });
 
-/// `payload` behind a v1 header (FORMAT.md: magic, version, flags, length, CRC-32).
+/// `payload` behind a version-4 header (FORMAT.md: magic, version, flags, length, CRC-32).
 fn framed(payload: &[u8]) -> Vec<u8> {
     let mut blob = Vec::with_capacity(HEADER_LEN + payload.len());
     blob.extend_from_slice(&MAGIC);
@@ -62,13 +62,8 @@ fn act(model: &Model<'_>) {
     let task = TaskExpr::parse("(A | B) & !C").expect("a valid task");
     let observation = [0.05, -0.1, 0.15, 0.0, 0.0, 0.0];
     for objective in [Objective::Goal([0.1, 0.0, 0.1]), Objective::Task(&task)] {
-        let acted = match model.controller() {
-            ControllerDesc::Wvf(_) => WvfController::new(model, &mut scratch)
-                .and_then(|mut c| c.act(&observation, objective, 7)),
-            ControllerDesc::Dvf(_) => DvfController::new(model, &mut scratch, DvfReward::Dense)
-                .and_then(|mut c| c.act(&observation, objective, 7)),
-            ControllerDesc::None => return,
-        };
+        let acted = BlobController::new(model, &mut scratch, DvfReward::Dense)
+            .and_then(|mut c| c.act(&observation, objective, 7));
         if let Ok(action) = acted {
             assert!(action.index < model.actions().len(), "an action of the table");
         }

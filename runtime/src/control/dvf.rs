@@ -678,7 +678,9 @@ fn le_f32s(bytes: &[u8]) -> impl ExactSizeIterator<Item = f32> + Clone + '_ {
 /// network's input is the first network's output error.
 fn as_output_error(error: Error) -> Error {
     match error {
-        Error::NonFiniteInput { position } => Error::NonFiniteOutput { position },
+        Error::NonFiniteInput { position } | Error::InputOutOfRange { position } => {
+            Error::NonFiniteOutput { position }
+        }
         other => other,
     }
 }

@@ -8,6 +8,8 @@
 //!   the occupancy model drawn with the fixed K-step DDIM sampler, valued by an
 //!   analytic or learned reward.
 //!
+//! * [`BlobController`]: whichever of the two the blob's controller section names.
+//!
 //! Both are built from a loaded [`Model`] whose controller section names
 //! their networks (`FORMAT.md`, "Controllers") and a caller-owned scratch
 //! buffer of [`required_scratch`] bytes. They allocate nothing, keep fixed
@@ -29,11 +31,13 @@
 //! # }
 //! ```
 
+mod blob;
 mod dvf;
 mod noise;
 mod sampler;
 mod wvf;
 
+pub use blob::BlobController;
 pub use dvf::{DvfController, DvfReward};
 pub use noise::NoiseRng;
 pub use wvf::WvfController;
@@ -43,8 +47,8 @@ use crate::format::ControllerDesc;
 use crate::model::Model;
 use crate::task::TaskExpr;
 
-/// Distance (metres) within which a goal counts as reached (METHOD.md, Panda
-/// reach): the sparse reward's radius.
+/// Distance (metres) within which a goal counts as reached
+/// (`docs/method.md#panda-reach`): the sparse reward's radius.
 pub const SUCCESS_DISTANCE: f32 = 0.05;
 
 /// What the controller is asked to achieve.

@@ -1,4 +1,4 @@
-//! One step of the fixed K-step DDIM sampler (eta = 0, METHOD.md section 3),
+//! One step of the fixed K-step DDIM sampler (eta = 0, `docs/method.md#few-step-ddim-sampler`),
 //! in the same f32 operations as the trainer's `dvf::sampler`.
 
 use crate::format::{Prediction, SchedulePair};

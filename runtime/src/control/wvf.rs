@@ -54,6 +54,11 @@ impl<'m, 'a, 's> WvfController<'m, 'a, 's> {
         })
     }
 
+    /// The model the controller acts with.
+    pub fn model(&self) -> &'m Model<'a> {
+        self.model
+    }
+
     /// Bytes of scratch the controller of `model` needs: its networks run one
     /// after another in the same arena.
     pub fn required_scratch(model: &Model<'_>) -> Result<usize> {
