@@ -3,7 +3,7 @@
 //! The sim-host writes these files; the trainer only reads them, so the trainer
 //! never depends on the simulator. The byte layout is specified in `FORMAT.md`
 //! beside this file.
-use std::io::Write as _;
+use std::io::Read as _;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -165,6 +165,16 @@ pub enum DatasetError {
     /// The payload passed its checksum but does not decode: written by a buggy writer.
     #[error("dataset payload does not decode")]
     Decode(#[from] postcard::Error),
+    /// A number of the dataset is NaN or infinite: nothing can be learned from it.
+    #[error("{place}: {field} is {value}; every number of a dataset must be finite")]
+    NonFinite {
+        /// Where: `metadata`, `episode E` or `episode E, step S`.
+        place: String,
+        /// The field and coordinate, e.g. `observation[2]`.
+        field: String,
+        /// The value found.
+        value: f32,
+    },
     /// The dataset is too large for one `.npz` member (4 GiB, no zip64).
     #[error("array {name} is {bytes} bytes, more than an .npz member without zip64 can hold")]
     TooLargeForNpz {
@@ -177,6 +187,42 @@ pub enum DatasetError {
 
 /// Result of dataset operations.
 pub type Result<T, E = DatasetError> = std::result::Result<T, E>;
+
+/// Checks the magic, version and declared payload length of a file of `total` bytes that
+/// starts with `head`; returns the payload's length and CRC-32.
+fn check_header(head: &[u8], total: u64) -> Result<(u64, u32)> {
+    if head.len() < MAGIC.len() || head[..MAGIC.len()] != MAGIC {
+        return Err(DatasetError::BadMagic {
+            found: head[..head.len().min(MAGIC.len())].to_vec(),
+        });
+    }
+    if head.len() < HEADER_LEN {
+        return Err(DatasetError::Truncated {
+            expected: HEADER_LEN as u64,
+            actual: total,
+        });
+    }
+    let field = |at: usize, n: usize| &head[at..at + n];
+    let version = u32::from_le_bytes(field(8, 4).try_into().expect("4 bytes"));
+    if version != FORMAT_VERSION {
+        return Err(DatasetError::UnsupportedVersion { found: version });
+    }
+    let length = u64::from_le_bytes(field(12, 8).try_into().expect("8 bytes"));
+    let crc = u32::from_le_bytes(field(20, 4).try_into().expect("4 bytes"));
+    let present = total - HEADER_LEN as u64;
+    if present < length {
+        return Err(DatasetError::Truncated {
+            expected: (HEADER_LEN as u64).saturating_add(length),
+            actual: total,
+        });
+    }
+    if present > length {
+        return Err(DatasetError::TrailingBytes {
+            extra: present - length,
+        });
+    }
+    Ok((length, crc))
+}
 
 impl Dataset {
     /// Number of transitions (actions) over all episodes.
@@ -200,37 +246,8 @@ impl Dataset {
     /// Decodes a file written by [`Dataset::to_bytes`], checking magic, version,
     /// length and checksum before decoding.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
-        if bytes.len() < MAGIC.len() || bytes[..MAGIC.len()] != MAGIC {
-            return Err(DatasetError::BadMagic {
-                found: bytes[..bytes.len().min(MAGIC.len())].to_vec(),
-            });
-        }
-        if bytes.len() < HEADER_LEN {
-            return Err(DatasetError::Truncated {
-                expected: HEADER_LEN as u64,
-                actual: bytes.len() as u64,
-            });
-        }
-        let field = |at: usize, n: usize| &bytes[at..at + n];
-        let version = u32::from_le_bytes(field(8, 4).try_into().expect("4 bytes"));
-        if version != FORMAT_VERSION {
-            return Err(DatasetError::UnsupportedVersion { found: version });
-        }
-        let length = u64::from_le_bytes(field(12, 8).try_into().expect("8 bytes"));
-        let expected_crc = u32::from_le_bytes(field(20, 4).try_into().expect("4 bytes"));
-        let payload = &bytes[HEADER_LEN..];
-        let present = payload.len() as u64;
-        if present < length {
-            return Err(DatasetError::Truncated {
-                expected: HEADER_LEN as u64 + length,
-                actual: bytes.len() as u64,
-            });
-        }
-        if present > length {
-            return Err(DatasetError::TrailingBytes {
-                extra: present - length,
-            });
-        }
+        let (length, expected_crc) = check_header(bytes, bytes.len() as u64)?;
+        let payload = &bytes[HEADER_LEN..HEADER_LEN + length as usize];
         let actual_crc = crc32fast::hash(payload);
         if actual_crc != expected_crc {
             return Err(DatasetError::ChecksumMismatch {
@@ -238,7 +255,64 @@ impl Dataset {
                 actual: actual_crc,
             });
         }
-        Ok(postcard::from_bytes(payload)?)
+        let dataset: Dataset = postcard::from_bytes(payload)?;
+        dataset.check_finite()?;
+        Ok(dataset)
+    }
+
+    /// Every number of the dataset finite, or the first that is not.
+    pub fn check_finite(&self) -> Result<()> {
+        fn check(place: impl Fn() -> String, field: &str, values: &[f32]) -> Result<()> {
+            match values.iter().position(|v| !v.is_finite()) {
+                None => Ok(()),
+                Some(i) => Err(DatasetError::NonFinite {
+                    place: place(),
+                    field: format!("{field}[{i}]"),
+                    value: values[i],
+                }),
+            }
+        }
+        let meta = &self.meta;
+        let metadata = || "metadata".to_string();
+        check(metadata, "goal_range.min", &meta.goal_range.0)?;
+        check(metadata, "goal_range.max", &meta.goal_range.1)?;
+        check(metadata, "success_distance", &[meta.success_distance])?;
+        check(metadata, "action_scale", &[meta.action_scale])?;
+        for (i, row) in meta.action_table.iter().enumerate() {
+            check(metadata, &format!("action_table[{i}]"), row)?;
+        }
+        for region in &meta.regions {
+            check(
+                metadata,
+                &format!("region {} centre", region.name),
+                &region.centre,
+            )?;
+            check(
+                metadata,
+                &format!("region {} radius", region.name),
+                &[region.radius],
+            )?;
+        }
+        for (e, episode) in self.episodes.iter().enumerate() {
+            let place = || format!("episode {e}");
+            check(place, "desired_goal", &episode.desired_goal)?;
+            check(place, "final_observation", &episode.final_observation)?;
+            check(
+                place,
+                "final_joint_positions",
+                &episode.final_joint_positions,
+            )?;
+            for (t, step) in episode.steps.iter().enumerate() {
+                let place = || format!("episode {e}, step {t}");
+                check(place, "observation", &step.observation)?;
+                check(place, "joint_positions", &step.joint_positions)?;
+                check(place, "joint_velocities", &step.joint_velocities)?;
+                check(place, "action", &step.action)?;
+                check(place, "reward", &[step.reward])?;
+                check(place, "achieved_goal", &step.achieved_goal)?;
+            }
+        }
+        Ok(())
     }
 
     /// Writes the dataset to `path` atomically: a reader sees the old file or the
@@ -247,17 +321,30 @@ impl Dataset {
         write_atomically(path, &self.to_bytes())
     }
 
-    /// Reads and checks a dataset file.
+    /// Reads and checks a dataset file. The header is checked against the file's size before
+    /// the payload is read, so a file that is not a dataset is refused without reading it whole.
     pub fn read(path: &Path) -> Result<Self> {
-        let bytes = std::fs::read(path).map_err(|source| DatasetError::Io {
+        let io = |source| DatasetError::Io {
             action: "reading",
             path: path.to_owned(),
             source,
-        })?;
-        Self::from_bytes(&bytes).map_err(|source| DatasetError::InFile {
+        };
+        let in_file = |source| DatasetError::InFile {
             path: path.to_owned(),
             source: Box::new(source),
-        })
+        };
+        let mut file = std::fs::File::open(path).map_err(io)?;
+        let total = file.metadata().map_err(io)?.len();
+        let mut head = Vec::with_capacity(HEADER_LEN);
+        (&mut file)
+            .take(HEADER_LEN as u64)
+            .read_to_end(&mut head)
+            .map_err(io)?;
+        check_header(&head, total).map_err(in_file)?;
+        let mut bytes = head;
+        bytes.reserve_exact((total as usize).saturating_sub(HEADER_LEN));
+        file.read_to_end(&mut bytes).map_err(io)?;
+        Self::from_bytes(&bytes).map_err(in_file)
     }
 
     /// Writes the transitions as a NumPy `.npz` archive with D4RL-style keys
@@ -420,33 +507,13 @@ fn stored_zip(members: &[NpyMember]) -> Result<Vec<u8>> {
     Ok(out)
 }
 
-/// Writes `bytes` to a temporary file beside `path`, flushes it to disk and
-/// renames it over `path`, so `path` is never seen half-written.
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
-    let io = |action: &'static str, path: &Path| {
-        let path = path.to_owned();
-        move |source| DatasetError::Io {
-            action,
-            path,
-            source,
-        }
-    };
-    let file_name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let temp = path.with_file_name(format!(".{file_name}.tmp-{}", std::process::id()));
-    let result = (|| {
-        let mut file = std::fs::File::create(&temp).map_err(io("creating", &temp))?;
-        file.write_all(bytes).map_err(io("writing", &temp))?;
-        file.sync_all().map_err(io("syncing", &temp))?;
-        std::fs::rename(&temp, path).map_err(io("renaming into", path))
-    })();
-    if result.is_err() {
-        // Best effort: the temporary file is garbage after a failed write.
-        let _ = std::fs::remove_file(&temp);
-    }
-    result
+/// Writes `bytes` to `path` atomically ([`crate::atomic_file::write`]).
+fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    crate::atomic_file::write(path, bytes).map_err(|source| DatasetError::Io {
+        action: "writing",
+        path: path.to_owned(),
+        source,
+    })
 }
 
 #[cfg(test)]
@@ -489,6 +556,59 @@ mod tests {
                 region_entered: Some(0),
             }],
         }
+    }
+
+    #[test]
+    fn a_non_finite_number_is_refused_with_its_place_and_field() {
+        let mut data = tiny();
+        data.episodes[0].steps[1].observation[2] = f32::NAN;
+        // The checksum covers the NaN: only the finiteness check can refuse it.
+        let error = Dataset::from_bytes(&data.to_bytes()).unwrap_err();
+        assert_eq!(
+            error.to_string(),
+            "episode 0, step 1: observation[2] is NaN; every number of a dataset must be finite"
+        );
+        let mut data = tiny();
+        data.meta.action_table[0][1] = f32::INFINITY;
+        match Dataset::from_bytes(&data.to_bytes()) {
+            Err(DatasetError::NonFinite { place, field, .. }) => {
+                assert_eq!(
+                    (place.as_str(), field.as_str()),
+                    ("metadata", "action_table[0][1]")
+                );
+            }
+            other => panic!("{other:?}"),
+        }
+        let mut data = tiny();
+        data.episodes[0].final_observation[0] = f32::NEG_INFINITY;
+        assert!(matches!(
+            Dataset::from_bytes(&data.to_bytes()),
+            Err(DatasetError::NonFinite { .. })
+        ));
+    }
+
+    #[test]
+    fn a_file_whose_header_disagrees_with_its_size_is_refused_before_its_payload_is_read() {
+        let dir = std::env::temp_dir().join(format!("microvalue-dataset-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("cut.mvd");
+        let bytes = tiny().to_bytes();
+        std::fs::write(&path, &bytes[..bytes.len() - 3]).unwrap();
+        let error = Dataset::read(&path).unwrap_err();
+        match &error {
+            DatasetError::InFile { source, .. } => {
+                assert!(
+                    matches!(**source, DatasetError::Truncated { .. }),
+                    "{source}"
+                );
+            }
+            other => panic!("{other}"),
+        }
+        std::fs::write(&path, b"MVDA").unwrap();
+        assert!(Dataset::read(&path).is_err());
+        std::fs::write(&path, &bytes).unwrap();
+        assert_eq!(Dataset::read(&path).unwrap(), tiny());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     fn hex(bytes: &[u8]) -> String {

@@ -37,6 +37,20 @@ pub enum TrainerError {
     /// The configuration is invalid.
     #[error("invalid configuration: {0}")]
     BadConfig(String),
+    /// A training step's loss or the trained weights are NaN or infinite; the run stops
+    /// before writing them, so the checkpoint on disk is the last good one.
+    #[error(
+        "training diverged at step {step}: {what} is {value}; the checkpoint on disk is the \
+         last good one (try a lower learning rate)"
+    )]
+    Diverged {
+        /// The 1-based step after which the value was seen.
+        step: u64,
+        /// What was not finite (`the loss`, `weight q.0.weight`, ...).
+        what: String,
+        /// The value.
+        value: f32,
+    },
     /// burn failed to save or load a record.
     #[error("tensor record: {0}")]
     Record(String),

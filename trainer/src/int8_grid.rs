@@ -1,7 +1,7 @@
 //! The int8 weight grid, and training on it (quantisation-aware training).
 //!
-//! The exporter stores a dense layer's weights as symmetric per-output-channel int8 (METHOD.md
-//! section 5): row `j` on the grid `k s_j`, `s_j = max_i |W_ji| / 127`, `k` in `-127..=127`.
+//! The exporter stores a dense layer's weights as symmetric per-output-channel int8
+//! (`docs/quantisation.md`): row `j` on the grid `k s_j`, `s_j = max_i |W_ji| / 127`, `k` in `-127..=127`.
 //! A network trained with `--int8-steps N` computes every forward pass of its last `N`
 //! optimisation steps with its weight matrices rounded to that grid; its biases stay float.
 //! The gradient passes the rounding as if it were the identity (the straight-through

@@ -2,6 +2,7 @@
 //!
 //! Shared conventions every learner in this crate follows:
 //!
+//! * [`atomic_file`]: every file written atomically (temporary, sync, rename).
 //! * [`backend`]: burn's pure-Rust `flex` CPU backend by default, burn's CUDA backend with the
 //!   cargo feature `cuda`.
 //! * [`mlp`]: the burn multilayer perceptron and its plain f32 twin used for acting and export.
@@ -14,6 +15,7 @@
 //!   and their Boolean composition.
 #![deny(missing_docs)]
 
+pub mod atomic_file;
 pub mod backend;
 pub mod checkpoint;
 pub mod dataset;

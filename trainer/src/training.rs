@@ -109,6 +109,13 @@ pub fn run(learner: &mut dyn Learner, spec: &RunSpec) -> Result<RunReport> {
     for step in first_step..spec.steps {
         loss = learner.train_step(step)?;
         let done = step + 1;
+        if !loss.is_finite() {
+            return Err(TrainerError::Diverged {
+                step: done,
+                what: "the loss".into(),
+                value: loss,
+            });
+        }
         if done % 16 == 0 || done == spec.steps {
             progress.update(done, loss);
         }
@@ -205,10 +212,132 @@ fn save(learner: &dyn Learner, spec: &RunSpec, step: u64, seconds: f64) -> Resul
         state_crc32: 0,
         model: learner.model_info(),
     };
-    Checkpoint::save(&spec.out, manifest, &learner.weights(), &learner.state()?)
+    let weights = learner.weights();
+    if let Some((name, value)) = weights.first_non_finite() {
+        return Err(TrainerError::Diverged {
+            step,
+            what: format!("weight {name}"),
+            value,
+        });
+    }
+    Checkpoint::save(&spec.out, manifest, &weights, &learner.state()?)
 }
 
 /// True when `dir` holds a finished checkpoint of at least `steps` steps.
 pub fn is_complete(dir: &Path, steps: u64) -> bool {
     Checkpoint::read_manifest(dir).is_ok_and(|m| m.step >= steps)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mlp::{DenseLayer, DenseNetwork};
+
+    /// A learner whose one weight is `step` and whose loss turns NaN at `nan_loss_at`, or
+    /// whose weight turns NaN at `nan_weight_at` (0-based steps).
+    struct Poisoned {
+        weight: f32,
+        nan_loss_at: Option<u64>,
+        nan_weight_at: Option<u64>,
+    }
+
+    impl Learner for Poisoned {
+        fn train_step(&mut self, step: u64) -> Result<f32> {
+            self.weight = if self.nan_weight_at == Some(step) {
+                f32::NAN
+            } else {
+                step as f32
+            };
+            Ok(if self.nan_loss_at == Some(step) {
+                f32::NAN
+            } else {
+                1.0
+            })
+        }
+        fn state(&self) -> Result<TrainState> {
+            Ok(vec![("weight".into(), self.weight.to_le_bytes().to_vec())])
+        }
+        fn restore(&mut self, state: TrainState) -> Result<()> {
+            self.weight = f32::from_le_bytes(state[0].1[..4].try_into().unwrap());
+            Ok(())
+        }
+        fn weights(&self) -> Weights {
+            let layer = DenseLayer {
+                inputs: 1,
+                outputs: 1,
+                weight: vec![self.weight],
+                bias: vec![0.0],
+            };
+            let mut weights = Weights::default();
+            weights.insert_network("w", &DenseNetwork::new(vec![layer]).unwrap());
+            weights
+        }
+        fn model_info(&self) -> serde_json::Value {
+            serde_json::Value::Null
+        }
+    }
+
+    fn spec(name: &str) -> RunSpec {
+        let out =
+            std::env::temp_dir().join(format!("microvalue-diverge-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        RunSpec {
+            kind: "test".into(),
+            config: serde_json::Value::Null,
+            dataset: DatasetInfo {
+                digest: "0".into(),
+                scenario: "none".into(),
+                episodes: 0,
+                transitions: 0,
+            },
+            steps: 100,
+            checkpoint_every: 10,
+            out,
+            resume: false,
+            progress: false,
+            stop_after: None,
+        }
+    }
+
+    #[test]
+    fn a_non_finite_loss_stops_the_run_and_keeps_the_last_good_checkpoint() {
+        let spec = spec("loss");
+        let mut learner = Poisoned {
+            weight: 0.0,
+            nan_loss_at: Some(24),
+            nan_weight_at: None,
+        };
+        match run(&mut learner, &spec) {
+            Err(TrainerError::Diverged {
+                step: 25,
+                what,
+                value,
+            }) => {
+                assert_eq!(what, "the loss");
+                assert!(value.is_nan());
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(Checkpoint::read_manifest(&spec.out).unwrap().step, 20);
+        std::fs::remove_dir_all(&spec.out).unwrap();
+    }
+
+    #[test]
+    fn non_finite_weights_are_never_written() {
+        let spec = spec("weights");
+        let mut learner = Poisoned {
+            weight: 0.0,
+            nan_loss_at: None,
+            nan_weight_at: Some(39),
+        };
+        match run(&mut learner, &spec) {
+            Err(TrainerError::Diverged { step: 40, what, .. }) => {
+                assert_eq!(what, "weight w.0.weight")
+            }
+            other => panic!("{other:?}"),
+        }
+        let manifest = Checkpoint::read_manifest(&spec.out).unwrap();
+        assert_eq!(manifest.step, 30);
+        std::fs::remove_dir_all(&spec.out).unwrap();
+    }
 }

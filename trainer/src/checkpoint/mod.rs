@@ -13,8 +13,7 @@
 //! older step files are deleted only after it, so the manifest always names complete files.
 use std::collections::BTreeMap;
 use std::fs;
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use safetensors::tensor::{Dtype, TensorView};
 use serde::{Deserialize, Serialize};
@@ -92,6 +91,16 @@ pub struct Weights {
 }
 
 impl Weights {
+    /// The first tensor (by name) holding a NaN or infinite value, and that value.
+    pub fn first_non_finite(&self) -> Option<(&str, f32)> {
+        self.tensors.iter().find_map(|(name, (_, values))| {
+            values
+                .iter()
+                .find(|v| !v.is_finite())
+                .map(|&v| (name.as_str(), v))
+        })
+    }
+
     /// Adds the layers of `network` as `<name>.<i>.weight` and `<name>.<i>.bias`.
     pub fn insert_network(&mut self, name: &str, network: &DenseNetwork) {
         for (i, layer) in network.layers.iter().enumerate() {
@@ -274,28 +283,9 @@ fn read_checked(dir: &Path, name: &str, crc: u32) -> Result<Vec<u8>> {
     Ok(bytes)
 }
 
-/// Writes `bytes` to `path` through a temporary file in the same directory, synced, then renamed,
-/// so readers see the old content or the new, never a torn file.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp: PathBuf = {
-        let mut name = path.file_name().unwrap_or_default().to_os_string();
-        name.push(format!(".tmp{}", std::process::id()));
-        path.with_file_name(name)
-    };
-    let mut file = fs::File::create(&tmp).map_err(|e| TrainerError::io(&tmp, e))?;
-    file.write_all(bytes)
-        .map_err(|e| TrainerError::io(&tmp, e))?;
-    file.sync_all().map_err(|e| TrainerError::io(&tmp, e))?;
-    drop(file);
-    fs::rename(&tmp, path).map_err(|e| TrainerError::io(path, e))?;
-    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        // Persist the rename itself; a directory that cannot be opened for sync is not an error
-        // on platforms without directory handles.
-        if let Ok(dir) = fs::File::open(parent) {
-            let _ = dir.sync_all();
-        }
-    }
-    Ok(())
+/// Writes `bytes` to `path` atomically ([`crate::atomic_file::write`]).
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    crate::atomic_file::write(path, bytes).map_err(|e| TrainerError::io(path, e))
 }
 
 fn remove_stale(dir: &Path, manifest: &Manifest) -> Result<()> {
@@ -316,6 +306,7 @@ fn remove_stale(dir: &Path, manifest: &Manifest) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::path::PathBuf;
 
     fn manifest(step: u64) -> Manifest {
         Manifest {

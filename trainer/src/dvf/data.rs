@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use crate::dataset::{Dataset, ACTION_DIM, GOAL_DIM, OBS_DIM};
 use crate::dvf::DvfError;
 
-/// Number of past states in the condition's context (METHOD.md: L = 4).
+/// Number of past states in the condition's context (the method's L = 4).
 pub const CONTEXT_STATES: usize = 4;
 /// Where the behaviour's goal starts in the condition (after `s`, `a` and the context).
 pub const GOAL_AT: usize = OBS_DIM + ACTION_DIM + CONTEXT_STATES * OBS_DIM;

@@ -1,28 +1,28 @@
 //! What one DVF control step costs on a microcontroller, and the configuration that fits a
-//! Cortex-M4 (issue 6: at most 6.7 M instructions per control step).
+//! Cortex-M4 (at most 6.7 M instructions per control step; `docs/dvf.md`).
 //!
 //! A control step evaluates, for every behaviour goal the controller asks about (1 for reach,
 //! up to `behaviour_goals` of a regions task's regions) and every entry of the action table,
 //! one condition projection and `N x K` denoiser passes, plus `K` timestep projections. The
 //! instruction estimate is fitted to the firmware's counts in qemu
 //! (runtime/firmware/measure-controllers.sh: hidden 16, 24 and 32 at N = K = 2, and hidden 24
-//! at N = 1, 2, 4 and K = 1, 2, 4; the estimate is within 6% of each): [`INSTRUCTIONS_PER_MAC`] per
-//! multiply-accumulate, [`INSTRUCTIONS_PER_ACTIVATION`] per hidden unit of each pass's three
-//! Mish layers (the Mish with its `exp`, the two LayerNorms and the residual add around it),
+//! at N = 1, 2, 4 and K = 1, 2, 4; a test keeps the estimate within a tenth of each):
+//! [`INSTRUCTIONS_PER_MAC`] per multiply-accumulate, [`INSTRUCTIONS_PER_ACTIVATION`] per hidden
+//! unit of each pass's three Mish layers (the Mish with its `exp`, the two LayerNorms and the
+//! residual add around it),
 //! and [`INSTRUCTIONS_PER_PASS`] for each pass's sampler step, reward and op dispatch.
 use serde::{Deserialize, Serialize};
 
 use crate::dvf::denoiser::DenoiserShape;
 
-/// Instructions per f32 multiply-accumulate on the Cortex-M4 (fitted; the 128 x 128 dense
-/// benchmark alone measures 5.5).
+/// Instructions per f32 multiply-accumulate on the Cortex-M4 (fitted).
 pub const INSTRUCTIONS_PER_MAC: usize = 5;
 /// Instructions per Mish activation and the normalisation around it (fitted).
 pub const INSTRUCTIONS_PER_ACTIVATION: usize = 128;
 /// Instructions per denoiser pass besides its layers: the DDIM step, the reward of the sample
 /// and the network's op dispatch (fitted).
 pub const INSTRUCTIONS_PER_PASS: usize = 6_500;
-/// Issue 6's budget for one DVF control step.
+/// The budget for one DVF control step on the Cortex-M4.
 pub const INSTRUCTION_BUDGET: usize = 6_700_000;
 /// Entries of the default action table.
 pub const ACTIONS: usize = 27;
@@ -71,11 +71,11 @@ impl DeviceConfig {
 }
 
 /// The device configuration (`microvalue train dvf --device`, `microvalue dvf eval --device`),
-/// chosen from the measured trade-off in README ("Instructions per control step"): on regions4 (500
-/// episodes per task) hidden 24 at N = K = 2 with the nearest region as the behaviour goal kept
-/// every task at 90.8% or more for 2.54 M instructions per step; N = 4 (4.8 M) gained 0.2
-/// points on the worst task, K = 1 or hidden 16 lost 6 to 12 points on `C`, and valuing a
-/// three-region task under all its regions cost 7.6 M and lost 7.8 points on `!A`.
+/// chosen from the measured trade-off of width, N, K and behaviour goals against success on
+/// regions4 (`docs/dvf.md`, `docs/measurements/firmware-controllers.md`): hidden 24 at
+/// N = K = 2 with the nearest region as the behaviour goal fits the budget with room to spare;
+/// larger N buys little on the worst task, K = 1 or hidden 16 lose on it, and valuing a
+/// three-region task under all its regions does not fit and acts worse.
 pub const DEVICE: DeviceConfig = DeviceConfig {
     shape: DenoiserShape {
         hidden: 24,
@@ -94,8 +94,8 @@ mod tests {
     #[test]
     fn the_device_configuration_fits_the_budget_for_every_task() {
         assert!(DEVICE.instructions(DEVICE.behaviour_goals) <= INSTRUCTION_BUDGET);
-        // Every region of a three-region task as a behaviour goal does not fit (measured
-        // 7.6 M); nor does the default h = 48, N = 8, K = 4, even for one goal.
+        // Every region of a three-region task as a behaviour goal does not fit (nor does it
+        // in the firmware's counts); nor does the default h = 48, N = 8, K = 4, even for one goal.
         assert!(DEVICE.instructions(3) > INSTRUCTION_BUDGET);
         let default = DeviceConfig {
             shape: DenoiserShape::default(),

@@ -1,5 +1,5 @@
-//! Distillation of the occupancy denoiser into a K-step one (METHOD.md section 3: "fewer steps
-//! at equal quality come from distillation"), in the manner of progressive distillation
+//! Distillation of the occupancy denoiser into a K-step one (fewer steps at equal quality come
+//! from distillation: `docs/method.md#distillation`), in the manner of progressive distillation
 //! (Salimans and Ho, 2022) but in one round: the teacher is the trained denoiser sampled with
 //! deterministic DDIM through *every* training timestep, the student has the same architecture,
 //! starts from the teacher's weights and keeps the fixed K-step trailing sampler, so a distilled

@@ -66,7 +66,7 @@ impl Rollout {
         self.weights(f64::from(gamma))
             .iter()
             .zip(&self.positions)
-            .map(|(w, &x)| w * f64::from(reward.at(x, model)))
+            .map(|(w, &x)| w * f64::from(reward.at(x, &|x, goal| model.learned_reward(x, goal))))
             .sum()
     }
 

@@ -34,16 +34,15 @@ pub struct DvfConfig {
     /// Adam learning rate.
     pub lr: f64,
     /// Denoiser and reward training: the learning rate of step `t` is
-    /// `lr / (1 + t / lr_decay_steps)` (0, the default and the value of checkpoints written
-    /// before the field existed: constant). Opt-in: on reach (device configuration, 4,000
-    /// steps, 2,000 here) it lifted the worst of four training seeds from 85.4% to 93.2%, but
-    /// it leaves README's noise-predicting regions model under-trained (`C` 49.2% against
-    /// 86.8%; README, "Diffusion Value Function").
+    /// `lr / (1 + t / lr_decay_steps)` (0, the default and the value of a checkpoint without
+    /// the field: constant). Opt-in: it makes the reach device models depend less on the
+    /// training seed, but it leaves a noise-predicting regions model trained for a few
+    /// thousand steps under-trained (`docs/dvf.md`).
     #[serde(default)]
     pub lr_decay_steps: u64,
-    /// Discount of the occupancy (METHOD.md: 0.95).
+    /// Discount of the occupancy (the method's default 0.95).
     pub gamma: f32,
-    /// Diffusion training steps `T` (METHOD.md: 100).
+    /// Diffusion training steps `T` (the method's default 100).
     pub diffusion_steps: usize,
     /// Denoiser sizes.
     pub shape: DenoiserShape,
@@ -61,14 +60,14 @@ pub struct DvfConfig {
     pub distill_steps: u64,
     /// Sampler steps K the distilled denoiser is made for.
     pub distill_sampling_steps: usize,
-    /// Adam learning rate of the distillation steps (absent in the first version-2
-    /// checkpoints, which distilled at 1e-3).
+    /// Adam learning rate of the distillation steps (1e-3 for a checkpoint without the
+    /// field).
     #[serde(default = "default_distill_lr")]
     pub distill_lr: f64,
     /// The last this many steps of the run (training or distillation) compute the denoiser
     /// with its weights on the int8 grid, and its checkpoints hold those weights
-    /// ([`crate::int8_grid`]); 0 (the default, and every checkpoint written before the field
-    /// existed): float weights throughout.
+    /// ([`crate::int8_grid`]); 0 (the default, also for a checkpoint without the field):
+    /// float weights throughout.
     #[serde(default, skip_serializing_if = "crate::int8_grid::no_int8_steps")]
     pub int8_steps: u64,
 }
@@ -97,8 +96,9 @@ impl Default for DvfConfig {
             shape: DenoiserShape::default(),
             reward_hidden: vec![64, 64],
             goal_dropout: 0.0,
-            // Not METHOD.md's eps: measured in sim-host/docs/dvf.md (K = 1 energy distance
-            // 0.538 -> 0.035 m on reach), and distillation needs the well-conditioned first step.
+            // The velocity rather than the noise: its few-step samples are far closer to the
+            // rollouts' futures (`docs/dvf.md`), and distillation needs the well-conditioned
+            // first step.
             prediction: Prediction::Velocity,
             distill_steps: 0,
             distill_sampling_steps: 4,
@@ -113,8 +113,9 @@ impl Default for DvfConfig {
 pub struct StepLoss {
     /// Mean squared error of the predicted noise.
     pub denoise: f32,
-    /// Mean squared error of the predicted reward.
-    pub reward: f32,
+    /// Mean squared error of the predicted reward (`None` in distillation, which does not
+    /// train the reward model).
+    pub reward: Option<f32>,
 }
 
 /// Denoiser inputs and targets of one batch, row-major.
@@ -186,11 +187,15 @@ impl DvfLearner {
         }
         if !(0.0..1.0).contains(&config.gamma)
             || config.diffusion_steps == 0
+            || config.diffusion_steps > microvalue_runtime::format::MAX_TIMESTEPS
             || !(0.0..=1.0).contains(&config.goal_dropout)
         {
             return Err(DvfError::BadConfig(format!(
-                "gamma {} must be in [0, 1), the diffusion steps {} positive and the goal dropout {} in [0, 1]",
-                config.gamma, config.diffusion_steps, config.goal_dropout
+                "gamma {} must be in [0, 1), the diffusion steps {} in 1..={} and the goal dropout {} in [0, 1]",
+                config.gamma,
+                config.diffusion_steps,
+                microvalue_runtime::format::MAX_TIMESTEPS,
+                config.goal_dropout
             )));
         }
         if config.int8_steps > config.total_steps() {
@@ -268,7 +273,7 @@ impl DvfLearner {
         .mean();
         let losses = StepLoss {
             denoise: denoise_loss.clone().into_scalar::<f32>(),
-            reward: reward_loss.clone().into_scalar::<f32>(),
+            reward: Some(reward_loss.clone().into_scalar::<f32>()),
         };
         let lr = decayed_learning_rate(self.config.lr, self.config.lr_decay_steps, step);
         let mut grads = (denoise_loss + reward_loss).backward();
@@ -342,7 +347,7 @@ impl DvfLearner {
             .step(self.config.distill_lr, self.denoiser.clone(), g);
         StepLoss {
             denoise,
-            reward: f32::NAN,
+            reward: None,
         }
     }
 
@@ -472,7 +477,7 @@ mod tests {
         );
         assert!(
             last.reward < first.reward,
-            "reward loss {} -> {}",
+            "reward loss {:?} -> {:?}",
             first.reward,
             last.reward
         );

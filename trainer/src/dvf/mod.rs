@@ -1,6 +1,7 @@
-//! The Diffusion Value Function (METHOD.md sections 2 and 3): a conditional diffusion model of
-//! the behaviour's discounted occupancy over future tool (TCP) positions, a reward model, and
-//! the value read-out `Q(s, a) = mean r(x) / (1 - gamma)` that one model serves for every task.
+//! The Diffusion Value Function (`docs/method.md#diffusion-value-function`): a conditional
+//! diffusion model of the behaviour's discounted occupancy over future tool (TCP) positions, a
+//! reward model, and the value read-out `Q(s, a) = mean r(x) / (1 - gamma)` that one model
+//! serves for every task.
 //!
 //! * [`schedule`]: the cosine schedule (`T = 100`, betas clipped at 0.999) and the K-step
 //!   DDIM timetable on trailing timesteps with explicit `(abar_t, abar_prev)` pairs;

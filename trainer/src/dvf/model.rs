@@ -73,16 +73,24 @@ impl DvfModel {
 
     /// `Q(s, a) = 1 / (1 - gamma) * mean r(x)` over `futures`.
     pub fn q_from_futures(&self, futures: &[[f32; GOAL_DIM]], reward: &Reward) -> f32 {
-        let mean =
-            futures.iter().map(|&x| reward.at(x, self)).sum::<f32>() / futures.len().max(1) as f32;
+        let learned = |x, goal| self.learned_reward(x, goal);
+        let mean = futures.iter().map(|&x| reward.at(x, &learned)).sum::<f32>()
+            / futures.len().max(1) as f32;
         mean / (1.0 - self.gamma)
+    }
+
+    /// The learned reward model's `r(x)` for reaching `goal`, world-frame positions.
+    pub fn learned_reward(&self, x: [f32; GOAL_DIM], goal: [f32; GOAL_DIM]) -> f32 {
+        let n = &self.normaliser;
+        self.reward
+            .reward(n.position_to_unit(x), n.position_to_unit(goal))
     }
 }
 
 /// How the DVF controller acts.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ActingConfig {
-    /// The sampler (METHOD.md default: DDIM with K = 4).
+    /// The sampler (the method's default: DDIM with K = 4).
     pub sampler: Sampler,
     /// Samples per action (N, default 8).
     pub samples: usize,

@@ -3,7 +3,6 @@
 use microvalue_runtime::task::TaskExpr;
 
 use crate::dataset::{Region, GOAL_DIM};
-use crate::dvf::model::DvfModel;
 
 /// A reward on a reached position in the world frame.
 #[derive(Clone, Debug, PartialEq)]
@@ -58,10 +57,10 @@ pub fn task_regions(task: &TaskExpr, regions: &[Region]) -> Vec<Region> {
 /// behaviour goals a DVF controller values a task under. Squared distances in the runtime's
 /// operations and order; ties keep scenario order.
 ///
-/// Why the nearest and not every region: measured on regions4 (device model, N = K = 2, 500
-/// episodes; README), valuing `!A` under all three regions succeeded 92.0%, under the nearest
-/// 98.6%, at a third of the cost: the far behaviours' values are the least accurate, and the
-/// maximum over them picks their over-estimates.
+/// Why the nearest and not every region (`docs/method.md#dvf-acting`): valuing a task under
+/// its nearest region alone costs a third of valuing a three-region task under all of them, and
+/// acts better: the far behaviours' values are the least accurate, and the maximum over them
+/// picks their over-estimates.
 pub fn behaviour_goals(
     task: &TaskExpr,
     regions: &[Region],
@@ -104,8 +103,13 @@ impl Reward {
         }
     }
 
-    /// `r(x)` for a world-frame position; `model` supplies the learned reward model.
-    pub fn at(&self, x: [f32; GOAL_DIM], model: &DvfModel) -> f32 {
+    /// `r(x)` for a world-frame position; `learned(x, goal)` is the learned reward model's
+    /// value (`DvfModel::learned_reward`), asked only by [`Reward::Learned`].
+    pub fn at(
+        &self,
+        x: [f32; GOAL_DIM],
+        learned: &dyn Fn([f32; GOAL_DIM], [f32; GOAL_DIM]) -> f32,
+    ) -> f32 {
         match self {
             Reward::GoalDistance { goal } => -distance(x, *goal),
             Reward::GoalReached { goal, radius } => {
@@ -126,12 +130,7 @@ impl Reward {
                 .iter()
                 .map(|r| distance(x, r.centre))
                 .fold(f32::INFINITY, f32::min),
-            Reward::Learned { goal } => {
-                let n = &model.normaliser;
-                model
-                    .reward
-                    .reward(n.position_to_unit(x), n.position_to_unit(*goal))
-            }
+            Reward::Learned { goal } => learned(x, *goal),
         }
     }
 }

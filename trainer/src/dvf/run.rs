@@ -9,7 +9,6 @@
 //! moment leaves a complete checkpoint. Batches are drawn from a generator seeded by `(seed, step)`, so a run
 //! resumed at step `t` continues exactly as the uninterrupted run.
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -96,6 +95,19 @@ pub fn train(
     for step in first..total {
         let loss = learner.train_step(step);
         let done = step + 1;
+        for (what, value) in [
+            ("the denoiser's loss", Some(loss.denoise)),
+            ("the reward loss", loss.reward),
+        ] {
+            if let Some(value) = value.filter(|v| !v.is_finite()) {
+                return Err(TrainerError::Diverged {
+                    step: done,
+                    what: what.into(),
+                    value,
+                }
+                .into());
+            }
+        }
         if done % 16 == 0 || done == total {
             // The bar shows the denoiser's loss, the one that matters for sampling.
             bar.update(done, loss.denoise);
@@ -149,12 +161,34 @@ fn start(
             reason,
         })
     };
-    if &manifest.config != learner.config() {
-        return Err(mismatch(format!(
-            "its configuration {:?} differs from {:?}",
-            manifest.config,
-            learner.config()
-        )));
+    let asked = learner.config();
+    if &manifest.config != asked {
+        // Another step count alone extends (or shortens) the run, as for every learner; every
+        // other setting shapes the steps already taken.
+        let other_steps_only = DvfConfig {
+            steps: asked.steps,
+            ..manifest.config.clone()
+        } == *asked;
+        if !other_steps_only {
+            return Err(mismatch(format!(
+                "its configuration {:?} differs from {:?}",
+                manifest.config, asked
+            )));
+        }
+        if manifest.config.distill_steps > 0 {
+            return Err(mismatch(format!(
+                "its {} distillation steps follow its {} training steps, so its training \
+                 cannot be extended",
+                manifest.config.distill_steps, manifest.config.steps
+            )));
+        }
+        if manifest.step > asked.total_steps() {
+            return Err(mismatch(format!(
+                "it has run {} steps, more than the {} asked for",
+                manifest.step,
+                asked.total_steps()
+            )));
+        }
     }
     if manifest.dataset_digest != digest {
         return Err(mismatch(format!(
@@ -211,13 +245,9 @@ fn save(
     Ok(manifest)
 }
 
-/// Writes `bytes` to `path` through a synced temporary file and a rename.
+/// Writes `bytes` to `path` atomically ([`crate::atomic_file::write`]).
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), DvfError> {
-    let tmp = path.with_extension("tmp");
-    let mut file = fs::File::create(&tmp).map_err(|e| DvfError::io(&tmp, e))?;
-    file.write_all(bytes).map_err(|e| DvfError::io(&tmp, e))?;
-    file.sync_all().map_err(|e| DvfError::io(&tmp, e))?;
-    fs::rename(&tmp, path).map_err(|e| DvfError::io(path, e))
+    crate::atomic_file::write(path, bytes).map_err(|e| DvfError::io(path, e))
 }
 
 /// Reads the manifest of the DVF checkpoint in `dir`.
@@ -252,6 +282,17 @@ mod tests {
     use crate::dvf::data::OccupancyData;
     use crate::dvf::denoiser::DenoiserShape;
     use crate::dvf::testdata::{point_reach_dataset, training_device};
+
+    /// Held by each test here that trains: learners draw their initial weights lazily from
+    /// the device's one shared generator, so two of these tests training at once would
+    /// interleave their draws and break the weight comparisons.
+    static TRAINING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+    fn serial() -> std::sync::MutexGuard<'static, ()> {
+        TRAINING
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
 
     fn config() -> DvfConfig {
         // 24 training and 16 distillation steps: the checkpoint of step 30 holds the teacher.
@@ -288,6 +329,7 @@ mod tests {
 
     #[test]
     fn a_killed_run_resumes_to_the_same_weights() {
+        let _serial = serial();
         let dataset = point_reach_dataset(30, 0.5, 1);
         let learner = || {
             DvfLearner::new(
@@ -341,7 +383,71 @@ mod tests {
     }
 
     #[test]
+    fn resume_with_more_steps_extends_an_undistilled_run() {
+        let _serial = serial();
+        let dataset = point_reach_dataset(30, 0.5, 3);
+        let learner = |steps, distill_steps| {
+            let config = DvfConfig {
+                steps,
+                distill_steps,
+                ..config()
+            };
+            DvfLearner::new(
+                OccupancyData::new(&dataset).unwrap(),
+                config,
+                training_device(),
+            )
+            .unwrap()
+        };
+        // A 20-step run, extended to 30 steps twice from the same checkpoint: the extension
+        // trains on and is deterministic. (That a resumed run equals an uninterrupted one is
+        // `a_killed_run_resumes_to_the_same_weights`; comparing against a fresh 30-step run
+        // here would also compare two initialisations, which tests running in parallel threads
+        // draw from one shared generator.)
+        let short = scratch("short");
+        train(&mut learner(20, 0), &dataset, &options(&short, false, None)).unwrap();
+        let twenty = load_model(&short).unwrap();
+        let copy = scratch("short-copy");
+        fs::create_dir_all(&copy).unwrap();
+        for entry in fs::read_dir(&short).unwrap() {
+            let entry = entry.unwrap();
+            fs::copy(entry.path(), copy.join(entry.file_name())).unwrap();
+        }
+        for dir in [&short, &copy] {
+            let m = train(&mut learner(30, 0), &dataset, &options(dir, true, None)).unwrap();
+            assert_eq!(m.step, 30);
+        }
+        let extended = load_model(&short).unwrap();
+        assert_ne!(extended, twenty, "the extension trained");
+        assert_eq!(extended, load_model(&copy).unwrap());
+
+        // A distilled run's training steps are behind its distillation: not extensible.
+        let distilled = scratch("distilled");
+        train(
+            &mut learner(10, 10),
+            &dataset,
+            &options(&distilled, false, None),
+        )
+        .unwrap();
+        let refused = train(
+            &mut learner(20, 10),
+            &dataset,
+            &options(&distilled, true, None),
+        );
+        match refused {
+            Err(DvfError::Trainer(TrainerError::ResumeMismatch { reason, .. })) => {
+                assert!(reason.contains("cannot be extended"), "{reason}");
+            }
+            other => panic!("{other:?}"),
+        }
+        for dir in [short, copy, distilled] {
+            fs::remove_dir_all(&dir).unwrap();
+        }
+    }
+
+    #[test]
     fn a_corrupted_model_file_is_refused() {
+        let _serial = serial();
         let dataset = point_reach_dataset(10, 0.5, 2);
         let out = scratch("corrupt");
         let mut learner = DvfLearner::new(

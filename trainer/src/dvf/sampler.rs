@@ -18,7 +18,7 @@ use crate::dvf::schedule::{CosineSchedule, DdimSchedule};
 /// `x_t = sqrt(abar) x_0 + sqrt(1 - abar) eps`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Prediction {
-    /// The noise: `o = eps` (METHOD.md's loss).
+    /// The noise: `o = eps` (the method's loss).
     Noise,
     /// The velocity `o = v = sqrt(abar) eps - sqrt(1 - abar) x_0`: then
     /// `x_0 = sqrt(abar) x_t - sqrt(1 - abar) v` and `eps = sqrt(1 - abar) x_t + sqrt(abar) v`,
@@ -135,7 +135,7 @@ impl Sampler {
 /// The initial noise `x_T` of `n` samples from `seed`: the runtime's Latin hypercube
 /// (`NoiseRng::fill_latin_hypercube`), so that trainer and runtime sample the same futures
 /// from the same seed. Each point is a standard normal draw, so a value stays an unbiased mean;
-/// stratifying each component shrinks its error (README, "Diffusion Value Function").
+/// stratifying each component shrinks its error (`docs/method.md#initial-noise`).
 fn initial_noise(seed: u64, n: usize) -> Vec<[f32; GOAL_DIM]> {
     let mut points = vec![[0.0; GOAL_DIM]; n];
     NoiseRng::new(seed).fill_latin_hypercube(&mut points);

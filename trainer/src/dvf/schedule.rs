@@ -1,4 +1,5 @@
-//! The cosine noise schedule and the fixed K-step DDIM timetable (METHOD.md section 3).
+//! The cosine noise schedule and the fixed K-step DDIM timetable
+//! (`docs/method.md#few-step-ddim-sampler`).
 use serde::{Deserialize, Serialize};
 
 use crate::dvf::DvfError;
@@ -9,7 +10,7 @@ pub const DEFAULT_TRAIN_STEPS: usize = 100;
 pub const MAX_BETA: f64 = 0.999;
 /// Offset `s` of the cosine schedule.
 const COSINE_OFFSET: f64 = 0.008;
-/// Most sampling steps the fixed sampler supports (METHOD.md: K in 1..=8).
+/// Most sampling steps the fixed sampler supports (K in 1..=8).
 pub const MAX_SAMPLING_STEPS: usize = 8;
 
 /// The cosine schedule over `T` training steps: `abar[t]` for `t = 0..T` (0-based; `t = T - 1`
@@ -18,7 +19,7 @@ pub const MAX_SAMPLING_STEPS: usize = 8;
 /// ```
 /// use microvalue_trainer::dvf::schedule::CosineSchedule;
 /// let s = CosineSchedule::new(100);
-/// assert!(s.abar(99) > 1e-7 && s.abar(99) < 5e-7); // METHOD.md: abar(99) ~ 2e-7
+/// assert!(s.abar(99) > 1e-7 && s.abar(99) < 5e-7); // abar(99) ~ 2e-7
 /// ```
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CosineSchedule {

@@ -1,5 +1,6 @@
-//! Continuous BCQ (METHOD.md section 4) for WVFs: a conditional VAE generator of the data's
-//! actions, a perturbation actor and twin critics, all goal-conditioned except the generator.
+//! Continuous BCQ for WVFs (`docs/method.md#continuous-bcq`): a conditional VAE generator of
+//! the data's actions, a perturbation actor and twin critics, all goal-conditioned except the
+//! generator.
 //!
 //! Every head has its own perturbation (the actor outputs `heads x 3`), because each head is
 //! the WVF of a different task and prefers different actions. The critic target of head `h` is
@@ -79,8 +80,8 @@ impl ContinuousLearner {
             q1: Mlp::new(&shape(STATE_GOAL_DIM + ACTION_DIM, heads), &device),
             q2: Mlp::new(&shape(STATE_GOAL_DIM + ACTION_DIM, heads), &device),
         };
-        // In the order the networks were first used before (targets, then the generator), so
-        // the same seed keeps giving the weights measured in README.
+        // In a fixed order (targets, then the generator), so that a seed always gives the same
+        // weights.
         super::nets::initialise(&[
             &actor,
             &critics.q1,

@@ -35,16 +35,16 @@ impl Head {
     }
 }
 
-/// The reward constants of the extended reward (METHOD.md section 4).
+/// The reward constants of the extended reward (`docs/method.md#extended-reward`).
 ///
 /// Every non-terminal step costs 1 (the dataset's sparse reward), ending in a desired goal gives
 /// R_MAX = 0 and ending in an undesired one R_MIN = -1 / (1 - gamma), the value of wandering
 /// forever, so every return lies in [R_MIN, R_MAX]. R_bar_MIN = min(R_MIN, (R_MIN - R_MAX) * D)
 /// with D the diameter in steps (goal-range diagonal over the step length).
 ///
-/// Measured: with the same rewards scaled by (1 - gamma) (step -0.02, R_MIN = -1) offline DQN's
-/// values drifted upwards without bound on the point world, because the difference between
-/// neighbouring actions (0.02) was below the network's fitting noise; at step -1 they converge.
+/// The step is -1 rather than scaled by (1 - gamma) (step -0.02, R_MIN = -1): at the scaled size
+/// the difference between neighbouring actions (0.02) is below the network's fitting noise and
+/// offline DQN's values drift upwards without bound; at step -1 they converge.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Rewards {
     /// Reward of ending in a desired goal.
@@ -85,12 +85,11 @@ impl Rewards {
     /// until an undesired end, R_MIN + R_bar_MIN.
     ///
     /// Learning targets are clamped to it: a projection onto values the true `Q_bar` satisfies,
-    /// so it leaves the fixed point alone. Measured on regions4 (92,316 noisy transitions,
-    /// offline DQN, 10k steps) without it: `max_a Q_bar(s, g, a)` reached +30 to +39 at start
-    /// states, although no return exceeds 0. The clamp bounds that drift but does not make
-    /// offline DQN work there (README): the values of actions the data never took next to the
-    /// R_bar_MIN cliff are extrapolated, and the max over 27 of them picks the worst errors.
-    /// Discrete BCQ's support constraint is what fixes it.
+    /// so it leaves the fixed point alone (`docs/method.md#value-range`). Without it offline
+    /// DQN's values on regions4 drift above 0 at start states, although no return exceeds 0.
+    /// The clamp bounds that drift but does not make offline DQN work there: the values of
+    /// actions the data never took next to the R_bar_MIN cliff are extrapolated, and the max
+    /// over 27 of them picks the worst errors. Discrete BCQ's support constraint is what fixes it.
     pub fn value_range(&self) -> (f32, f32) {
         (self.r_min + self.r_bar_min, self.r_max)
     }

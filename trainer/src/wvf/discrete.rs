@@ -1,4 +1,5 @@
-//! Offline DQN and discrete BCQ over the action table (METHOD.md section 4).
+//! Offline DQN and discrete BCQ over the action table (`docs/method.md#offline-dqn`,
+//! `docs/method.md#discrete-bcq`).
 //!
 //! Both learn `Q_bar(s, g, .)` for every head at once: the network maps a state-goal input to
 //! `heads x actions` values. Targets come from a target network copied every
@@ -10,12 +11,10 @@
 //!   `G(a | s, g)` is trained by cross-entropy on the data's actions alongside.
 //!
 //! The behaviour model is conditioned on the goal the behaviour was heading for (its episode's
-//! desired goal), and queried at the training or acting goal. Measured on reach (90,758 noisy
-//! transitions, 10k steps, 200 evaluation episodes): with a state-only `G(a | s)` discrete BCQ
-//! succeeded 77%, and 99% with the same Q but no action filter when acting. The behaviour
-//! heads for a different goal in every episode, so `G(a | s)` is the mixture over goals, and
-//! at a state the action towards a goal in a rarely visited direction falls below tau of the
-//! most common one: BCQ forbade the very actions the data shows for that goal.
+//! desired goal), and queried at the training or acting goal. The behaviour heads for a different
+//! goal in every episode, so a state-only `G(a | s)` is the mixture over goals, and at a state
+//! the action towards a goal in a rarely visited direction falls below tau of the most common
+//! one: BCQ would forbid the very actions the data shows for that goal.
 //!
 //! The Q loss is Huber (delta 1) averaged over the batch and the heads.
 use burn::module::Module;

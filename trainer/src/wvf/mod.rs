@@ -1,4 +1,5 @@
-//! World Value Functions (METHOD.md section 4) learned offline from a dataset.
+//! World Value Functions (`docs/method.md#world-value-functions`) learned offline from a
+//! dataset.
 //!
 //! A WVF `Q_bar(s, g, a)` is the value of ending at goal `g`. One network holds every head the
 //! scenario needs ([`Head`]): the single goal-conditioned WVF of reach, or one base WVF per region
@@ -67,7 +68,7 @@ impl std::fmt::Display for Algo {
     }
 }
 
-/// Continuous-BCQ settings (METHOD.md section 4 defaults).
+/// Continuous-BCQ settings (the method's defaults, `docs/method.md#continuous-bcq`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CbcqConfig {
     /// Latent width of the VAE generator.
@@ -109,14 +110,12 @@ pub struct WvfConfig {
     /// Adam learning rate at step 0.
     pub lr: f64,
     /// Offline DQN and discrete BCQ: the learning rate of step `t` is
-    /// `lr / (1 + t / lr_decay_steps)` (0: constant; checkpoints written before this field
-    /// existed trained with a constant rate).
+    /// `lr / (1 + t / lr_decay_steps)` (0: constant; also the value of a checkpoint without
+    /// the field).
     ///
-    /// Measured on regions4 (discrete BCQ, 20k steps, 500 episodes per task, README): with a
-    /// constant rate training seed 0 left task `C` at 81.4% while seed 1 reached
-    /// 91.8%; the final weights of a constant rate still move by the rate's size at every step,
-    /// and which side of the value landscape they stop on is the seed's luck. Decaying to a
-    /// third by 20k steps, every seed measured kept every task at 90% or more.
+    /// The final weights of a constant rate still move by the rate's size at every step, and
+    /// which side of the value landscape they stop on is the seed's luck; decaying to a third by
+    /// 20k steps lets every seed settle (`docs/wvf.md`).
     #[serde(default)]
     pub lr_decay_steps: u64,
     /// Discount.
@@ -131,15 +130,14 @@ pub struct WvfConfig {
     ///
     /// The default is one: a regions goal is reached by entering its region, so in theory every
     /// goal of a region has the same values, and a control step costs one pass of the networks
-    /// per goal (issue 6: at most 1.0 M Cortex-M4 instructions per step). README has the measured
-    /// success with 1, 2 and 4 goals per region.
+    /// per goal (at most 1.0 M Cortex-M4 instructions per step; `docs/wvf.md`).
     pub goals_per_region: usize,
     /// Continuous-BCQ settings.
     pub cbcq: CbcqConfig,
     /// Offline DQN and discrete BCQ: the last this many steps of the run compute every network
     /// with its weights on the int8 grid, and the checkpoints written then hold those weights
-    /// ([`crate::int8_grid`]); 0 (the default, and every checkpoint written before the field
-    /// existed): float weights throughout. The phase counts back from the steps the run is
+    /// ([`crate::int8_grid`]); 0 (the default, also for a checkpoint without the field):
+    /// float weights throughout. The phase counts back from the steps the run is
     /// asked for now: resumed with more steps, it ends at the new end, and the int8 steps already
     /// run stay as they were.
     #[serde(default, skip_serializing_if = "crate::int8_grid::no_int8_steps")]

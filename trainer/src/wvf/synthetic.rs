@@ -14,15 +14,7 @@ const DT: f32 = 0.04;
 const STEPS: usize = 50;
 
 pub(crate) fn action_table() -> Vec<[f32; 3]> {
-    let mut table = Vec::new();
-    for x in [-1.0, 0.0, 1.0] {
-        for y in [-1.0, 0.0, 1.0] {
-            for z in [-1.0, 0.0, 1.0] {
-                table.push([x, y, z]);
-            }
-        }
-    }
-    table
+    microvalue_runtime::format::GRID_ACTIONS.to_vec()
 }
 
 pub(crate) fn regions() -> Vec<Region> {
