@@ -1,15 +1,55 @@
 //! Acting with a blob through the runtime's own controllers, and the agreement of
 //! a quantised blob's choices with its f32 twin's on held-out states.
 use microvalue_runtime::control::{
-    required_scratch, Controller, DvfController, DvfReward, Objective, WvfController,
+    required_scratch, BlobController, Controller, DvfController, DvfReward, Objective,
+    WvfController,
 };
 use microvalue_runtime::format::ControllerDesc;
 use microvalue_runtime::task::TaskExpr;
 use microvalue_runtime::Model;
 
 use crate::probes::Probe;
-use crate::report::{Agreement, Regret};
-use crate::{ExportError, Result};
+use crate::Result;
+use serde::Serialize;
+
+/// How often the blob's controller chooses the f32 blob's action.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Agreement {
+    /// What was asked (tasks or goals), in words.
+    pub over: String,
+    /// Decisions compared.
+    pub decisions: usize,
+    /// Decisions where both chose the same action.
+    pub agreed: usize,
+    /// Where the choices differ, what the blob's choice gives up by the f32
+    /// blob's own values: `(best - value of the blob's choice) / (best - worst)`
+    /// over the actions the f32 blob allows (0: a tie, 1: its worst action; an
+    /// action it forbids counts 1), the mean and the largest over those decisions.
+    pub regret: Regret,
+    /// Differing decisions whose choice the f32 blob forbids (a WVF-BCQ
+    /// behaviour filter that int8 moved across its threshold).
+    pub forbidden: usize,
+    /// DVF: decisions where the f32 blob with other sampler noise chooses what
+    /// it chooses with the shared noise, the agreement its own sampling allows
+    /// (`None` for a WVF, which draws no noise).
+    pub f32_other_noise_agreed: Option<usize>,
+}
+
+/// What disagreeing choices give up (see [`Agreement::regret`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+pub struct Regret {
+    /// Mean over the differing decisions (0 when there are none).
+    pub mean: f64,
+    /// Largest over the differing decisions (0 when there are none).
+    pub max: f64,
+}
+
+impl Agreement {
+    /// `agreed / decisions`.
+    pub fn rate(&self) -> f64 {
+        self.agreed as f64 / self.decisions.max(1) as f64
+    }
+}
 
 /// Runs `body` with the controller the blob's controller section names, in a
 /// scratch buffer of the size it needs; `reward` is a DVF's valuation.
@@ -18,14 +58,9 @@ pub fn with_controller<R>(
     reward: DvfReward,
     body: impl FnOnce(&mut dyn Controller) -> Result<R>,
 ) -> Result<R> {
+    // A blob without a controller section fails here, with the runtime's ControllerMismatch.
     let mut scratch = vec![0u8; required_scratch(model)?];
-    match model.controller() {
-        ControllerDesc::Wvf(_) => body(&mut WvfController::new(model, &mut scratch)?),
-        ControllerDesc::Dvf(_) => body(&mut DvfController::new(model, &mut scratch, reward)?),
-        ControllerDesc::None => Err(ExportError::BadOption(
-            "the blob has no controller section (a bare set of networks)".into(),
-        )),
-    }
+    body(&mut BlobController::new(model, &mut scratch, reward)?)
 }
 
 /// The tasks agreement is measured on for a blob with `regions` regions: every

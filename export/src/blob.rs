@@ -1,4 +1,4 @@
-//! Writing model blobs of format v2 (`runtime/src/FORMAT.md`).
+//! Writing model blobs of format version 4 (`runtime/src/FORMAT.md`).
 //!
 //! [`NetworkBuilder`] collects a network's buffers, ports and ops;
 //! [`BlobBuilder`] adds the model-level tables and writes the blob: a
@@ -50,16 +50,7 @@ pub fn i8_bytes(values: &[i8]) -> Vec<u8> {
 /// The default discrete action table: the 27 points of {-1, 0, 1}^3, x
 /// slowest, z fastest (26 directions and "stay" at index 13).
 pub fn default_action_table() -> Vec<f32> {
-    const STEPS: [f32; 3] = [-1.0, 0.0, 1.0];
-    let mut table = Vec::with_capacity(27 * 3);
-    for x in STEPS {
-        for y in STEPS {
-            for z in STEPS {
-                table.extend([x, y, z]);
-            }
-        }
-    }
-    table
+    microvalue_runtime::format::GRID_ACTIONS.concat()
 }
 
 /// An integer-only dense layer's parameters (see `DenseLayer::W8A8`).

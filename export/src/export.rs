@@ -17,14 +17,16 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use crate::acting::agreements;
+use crate::acting::Agreement;
 use crate::blob::{BlobBuilder, BlobMetadata, ControllerSpec, DvfSpec, WvfSpec};
 use crate::goals::select_goals;
 use crate::graph::Graph;
 use crate::lower::{lower, Calibration, Mode};
 use crate::networks;
+use crate::plan::{Cases, ControllerPlan, Plan};
 use crate::probes::{spread, Probe, Probes};
 use crate::quantise::WeightRounding;
-use crate::report::{compare_networks, Agreement, ExportReport, PrecisionRow};
+use crate::report::{compare_networks, ExportReport, PrecisionRow};
 use crate::source::{DvfSource, Source, WvfSource};
 use crate::vectors::GoldenVectors;
 use crate::{ExportError, Result};
@@ -96,51 +98,6 @@ pub struct Exported {
     pub golden: GoldenVectors,
 }
 
-/// Inputs of one network: cases, each one slice per input port.
-pub type Cases = Vec<Vec<Vec<f32>>>;
-
-/// Everything about a model the blob needs, before a mode is chosen.
-pub(crate) struct Plan {
-    pub graphs: Vec<Graph>,
-    pub calibration: Vec<Cases>,
-    pub held_out: Vec<Cases>,
-    pub metadata: BlobMetadata,
-    pub schedule: Vec<DdimStep>,
-    pub actions: Vec<[f32; ACTION_DIM]>,
-    pub goals: Vec<[f32; GOAL_DIM]>,
-    pub regions: Vec<Region>,
-    pub controller: ControllerPlan,
-}
-
-/// What the blob's controller section will say.
-#[derive(Debug, Clone, PartialEq)]
-pub enum ControllerPlan {
-    /// A WVF: its heads, and BCQ's tau when it has a behaviour network.
-    Wvf {
-        /// Heads of `q`'s output, in order.
-        heads: Vec<Head>,
-        /// BCQ's threshold (with the behaviour network).
-        tau: Option<f32>,
-    },
-    /// A DVF.
-    Dvf {
-        /// What the denoiser's output predicts.
-        prediction: Prediction,
-        /// Whether the condition carries the behaviour's goal.
-        uses_goal: bool,
-        /// Samples per action.
-        samples: u8,
-        /// Behaviour goals per task.
-        behaviour_goals: u8,
-        /// World position of the unit cube's corner (-1, -1, -1).
-        position_low: [f32; GOAL_DIM],
-        /// World position of the corner (1, 1, 1).
-        position_high: [f32; GOAL_DIM],
-        /// Weight of the exploration bonus.
-        explore: f32,
-    },
-}
-
 /// The blob's name for what a denoiser predicts.
 pub fn blob_prediction(prediction: Prediction) -> BlobPrediction {
     match prediction {
@@ -151,10 +108,7 @@ pub fn blob_prediction(prediction: Prediction) -> BlobPrediction {
 
 /// The 27-entry action table of the DVF controller (the exporter's default table).
 pub fn table_actions() -> Vec<[f32; ACTION_DIM]> {
-    crate::blob::default_action_table()
-        .chunks_exact(ACTION_DIM)
-        .map(|a| [a[0], a[1], a[2]])
-        .collect()
+    microvalue_runtime::format::GRID_ACTIONS.to_vec()
 }
 
 fn digest_bytes(hex: &str) -> [u8; 32] {

@@ -1,20 +1,20 @@
 //! Choosing the goal set a blob carries.
 //!
-//! The runtime's WVF controller evaluates the Q network once per goal of the blob
-//! at every control step, so the goal set's size sets the cost: with the 64-64
-//! network, 8 goals are about 120 k multiply-accumulates, inside the Cortex-M4
-//! budget of the contract (1.0 M instructions per step at ~6 instructions per
-//! MAC), where the trainer's 16 would not be. The subset is chosen per region, an
+//! The runtime's WVF controller evaluates the Q network (and discrete BCQ's
+//! behaviour network) once per goal of the blob at every control step, so the
+//! goal set's size sets the cost against the Cortex-M4 budget of 1.0 M
+//! instructions per step (`docs/wvf.md`). The subset is chosen per region, an
 //! equal share each, by farthest-point selection from the region's goals in the
 //! checkpoint's goal set (which the trainer itself picked from the data's terminal
 //! states), so every region keeps goals spread over its extent.
 use microvalue_trainer::dataset::{Region, GOAL_DIM};
 use microvalue_trainer::wvf::data::{distance, farthest_points};
 
-/// Default goal-set size: 1 goal for each of 4 regions. Entering a region counts for every goal
-/// in it, so more goals per region scored equal or lower with the same weights (README, WVF
-/// section), and each goal costs one pass of `q` and of the behaviour network on the device:
-/// 8 goals measured 1.01 M (f32) and 1.08 M (w8) instructions per step, over the 1.0 M budget.
+/// Default goal-set size: 1 goal for each of 4 regions, as the trainer's own default
+/// (`docs/method.md#wvf-acting`). Entering a region counts for every goal in it, so more goals
+/// per region only add chances for an over-estimate under the max, and each goal costs one pass
+/// of `q` and of the behaviour network on the device: 8 goals do not fit the 1.0 M budget
+/// (`docs/measurements/firmware.md`).
 pub const DEFAULT_GOALS: usize = 4;
 
 /// At most `size` goals of `goals`: `size / regions` per region (the first

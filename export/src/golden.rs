@@ -239,8 +239,8 @@ fn integer_network(name: &str, seed: u64) -> Result<NetworkBuilder, BlobError> {
     Ok(net)
 }
 
-/// The cosine-schedule DDIM pairs of METHOD.md section 3 for T = 100, K = 4,
-/// so the golden blob carries a realistic schedule table.
+/// The cosine-schedule DDIM pairs of the method (`docs/method.md#trailing-timesteps`) for
+/// T = 100, K = 4, so the golden blob carries a realistic schedule table.
 fn cosine_pairs() -> Vec<SchedulePair> {
     const T: usize = 100;
     const K: usize = 4;

@@ -7,7 +7,7 @@
 //! * [`probes`] and [`goals`]: calibration and held-out states, the goal set.
 //! * [`export()`]: the blob, its f32 twin and the [`report`]; [`vectors`]: golden
 //!   input/output vectors written beside the blob; [`inspect`]: what a blob holds.
-//! * [`blob`]: the writer of model-blob format v2 (the runtime reads it).
+//! * [`blob`]: the writer of model-blob format version 4 (the runtime reads it).
 //! * [`quantise`]: TFLite-compatible int8 quantisation of dense layers.
 //! * [`golden`]: deterministic golden kernel models for the firmware check.
 #![deny(missing_docs)]
@@ -22,6 +22,7 @@ pub mod graph;
 pub mod inspect;
 pub mod lower;
 pub mod networks;
+pub mod plan;
 pub mod probes;
 pub mod quantise;
 pub mod report;

@@ -1,7 +1,8 @@
 //! Lowering a [`Graph`] to runtime ops in one quantisation [`Mode`].
 //!
 //! * `f32`: every tensor an f32 buffer, every Dense an f32 layer.
-//! * `w8`: the same buffers, int8 weights per output channel (METHOD.md section 5).
+//! * `w8`: the same buffers, int8 weights per output channel
+//!   (`docs/method.md#per-channel-weights`).
 //!   With a [`Calibration`], weights are rounded against the layer's calibration
 //!   inputs ([`quantise_weights_compensated`]) rather than to nearest: same
 //!   scales, same int8 range, same kernels, smaller output error.
@@ -16,14 +17,11 @@
 //!   components) would leave about 255 levels for values whose action-to-action
 //!   differences are a small fraction of their range. At the input, one int8
 //!   scale over the raw features (a noisy 3-D position, a state and a goal)
-//!   was the largest single error (README, "Export and inspect": keeping it in
-//!   f32 cut the held-out output error by 19-45%), at the cost of a layer with
+//!   is the largest single error, and keeping it in f32 costs only a layer with
 //!   few inputs. A Dense whose output is added into a residual stream (the second
 //!   layer of a DVF denoiser block) keeps them too: its int8 output's rounding
-//!   went straight into the stream, and it was the larger of the two integer
-//!   layers' errors (README, "Export and inspect": in f32 activations the
-//!   device DVF's chosen action agreed with f32's 77.5% / 83.6% on reach /
-//!   regions4, against 66.0% / 75.8% with both block layers integer).
+//!   would go straight into the stream, and it is the larger of the two integer
+//!   layers' errors (`docs/quantisation.md#what-stays-f32-and-why`).
 
 use std::collections::BTreeMap;
 

@@ -1,4 +1,4 @@
-//! Quantisation of dense layers, TFLite-Micro compatible (METHOD.md section 5):
+//! Quantisation of dense layers, TFLite-Micro compatible (`docs/method.md#int8-quantisation`):
 //! symmetric per-channel int8 weights, asymmetric per-tensor int8 activations,
 //! int32 bias and a Q31 multiplier with shift per output channel. Weights are
 //! rounded to nearest ([`quantise_weights`]) or, given the layer's calibration
@@ -42,7 +42,7 @@ pub enum WeightRounding {
     /// [`quantise_weights_compensated`] where the layer saw calibration inputs.
     #[default]
     Compensated,
-    /// [`quantise_weights`] always: METHOD.md's rule, as TFLite's converter rounds.
+    /// [`quantise_weights`] always: the method's rule, as TFLite's converter rounds.
     Nearest,
 }
 
@@ -430,8 +430,7 @@ mod tests {
     /// with the same scales and int8 range. 16 inputs spanning 4 directions plus
     /// small noise: round to nearest leaves an independent error per weight, all
     /// of which the outputs feel along the 4 strong directions; the compensated
-    /// rounding pushes it into the weak ones (the exported networks' held-out
-    /// output errors fell by about half, README), so half is a loose bound here.
+    /// rounding pushes it into the weak ones, so half is a loose bound here.
     #[test]
     fn compensation_moves_outputs_less_than_nearest() {
         let (len, outs) = (16, 8);

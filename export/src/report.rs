@@ -5,10 +5,10 @@ use std::fmt;
 use microvalue_runtime::Model;
 use serde::Serialize;
 
-use crate::acting::first_argmax;
-use crate::export::{Cases, Plan};
+use crate::acting::{first_argmax, Agreement, Regret};
 use crate::lower::Mode;
 use crate::networks;
+use crate::plan::{Cases, Plan};
 use crate::quantise::WeightRounding;
 use crate::Result;
 
@@ -33,45 +33,6 @@ pub struct NetworkReport {
     pub mean_abs_diff: f32,
     /// For `q` (per head) and `behaviour`: how often the arg-max over actions is the f32 one.
     pub argmax_agreement: Option<f64>,
-}
-
-/// How often the blob's controller chooses the f32 blob's action.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Agreement {
-    /// What was asked (tasks or goals), in words.
-    pub over: String,
-    /// Decisions compared.
-    pub decisions: usize,
-    /// Decisions where both chose the same action.
-    pub agreed: usize,
-    /// Where the choices differ, what the blob's choice gives up by the f32
-    /// blob's own values: `(best - value of the blob's choice) / (best - worst)`
-    /// over the actions the f32 blob allows (0: a tie, 1: its worst action; an
-    /// action it forbids counts 1), the mean and the largest over those decisions.
-    pub regret: Regret,
-    /// Differing decisions whose choice the f32 blob forbids (a WVF-BCQ
-    /// behaviour filter that int8 moved across its threshold).
-    pub forbidden: usize,
-    /// DVF: decisions where the f32 blob with other sampler noise chooses what
-    /// it chooses with the shared noise, the agreement its own sampling allows
-    /// (`None` for a WVF, which draws no noise).
-    pub f32_other_noise_agreed: Option<usize>,
-}
-
-/// What disagreeing choices give up (see [`Agreement::regret`]).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
-pub struct Regret {
-    /// Mean over the differing decisions (0 when there are none).
-    pub mean: f64,
-    /// Largest over the differing decisions (0 when there are none).
-    pub max: f64,
-}
-
-impl Agreement {
-    /// `agreed / decisions`.
-    pub fn rate(&self) -> f64 {
-        self.agreed as f64 / self.decisions.max(1) as f64
-    }
 }
 
 /// The report `microvalue export` prints.

@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 use microvalue_runtime::Model;
 use serde::{Deserialize, Serialize};
 
-use crate::export::Cases;
+use crate::plan::Cases;
 use crate::report::run_network;
 use crate::{ExportError, Result};
 

@@ -1,4 +1,4 @@
-//! Pins model-blob format v2 byte for byte (runtime/src/FORMAT.md).
+//! Pins model-blob format version 4 byte for byte (runtime/src/FORMAT.md).
 
 use microvalue_export::blob::{
     BlobBuilder, BlobMetadata, ControllerSpec, DvfSpec, NetworkBuilder, WvfSpec,
