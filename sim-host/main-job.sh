@@ -11,5 +11,5 @@ out=${1:-out}
 shift || true
 # The job runs every blob as Cortex-M4 firmware in qemu: the thumb target and qemu first.
 bash runtime/firmware/install-toolchain.sh
-cargo build --release -p microvalue-sim --bin microvalue
+cargo build --release -p microvalue-cli --bin microvalue
 "${CARGO_TARGET_DIR:-target}/release/microvalue" demo --out "$out" "$@"

@@ -1,4 +1,4 @@
-//! Actions per second of the Panda reach environment on one core (README, "Speed").
+//! Actions per second of the Panda reach environment on one core (`docs/simulation.md`).
 //!
 //! `env_step` is the whole action: inverse kinematics plus 20 physics steps of 2 ms.
 //! `inverse_kinematics` and `physics_20_substeps` time its two parts alone.

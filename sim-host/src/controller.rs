@@ -34,15 +34,7 @@ pub trait Controller {
 
 /// The 27 points of {-1, 0, 1}^3; entry `9 (x+1) + 3 (y+1) + (z+1)`.
 pub fn action_table() -> Vec<[f32; 3]> {
-    (0..27)
-        .map(|i| {
-            [
-                (i / 9) as f32 - 1.0,
-                ((i / 3) % 3) as f32 - 1.0,
-                (i % 3) as f32 - 1.0,
-            ]
-        })
-        .collect()
+    microvalue_runtime::format::GRID_ACTIONS.to_vec()
 }
 
 /// Index of the entry of [`action_table`] nearest to `action` (the table is a
@@ -219,8 +211,8 @@ impl Controller for Mixed {
     }
 }
 
-/// The controllers the command line can name.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+/// The built-in controllers, by the names datasets record and the command line takes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ControllerKind {
     /// Straight line to the goal.
     Oracle,
@@ -233,6 +225,14 @@ pub enum ControllerKind {
 }
 
 impl ControllerKind {
+    /// Every kind, in the order `--help` lists them.
+    pub const ALL: [Self; 4] = [Self::Oracle, Self::Random, Self::Noisy, Self::Mixed];
+
+    /// The kind whose [`name`](Self::name) is `name`.
+    pub fn by_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|kind| kind.name() == name)
+    }
+
     /// A fresh controller of this kind with default settings.
     pub fn build(self) -> Box<dyn Controller> {
         match self {

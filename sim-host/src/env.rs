@@ -1,4 +1,4 @@
-//! The gym-like Panda reach environment (`shared/METHOD.md` section 1).
+//! The gym-like Panda reach environment (`docs/method.md`).
 //!
 //! ```
 //! use microvalue_sim::env::{EnvConfig, ReachEnv};
@@ -32,7 +32,7 @@ pub enum RewardKind {
     Dense,
 }
 
-/// Settings of the environment; the defaults are METHOD.md's.
+/// Settings of the environment; the defaults are the method's (`docs/method.md`).
 #[derive(Clone, Debug)]
 pub struct EnvConfig {
     /// Success distance in metres.

@@ -1,5 +1,5 @@
 //! The Franka Emika Panda: modified-DH kinematics, limits, and joint-limit-aware
-//! inverse kinematics (`shared/METHOD.md` section 1).
+//! inverse kinematics (`docs/method.md`).
 //!
 //! Everything here is plain f64 math on the DH model, independent of rapier;
 //! [`crate::arm`] builds the physical arm from the same table.

@@ -1,4 +1,4 @@
-//! Scenarios: single-goal reach and multi-goal region layouts (`shared/METHOD.md` section 1).
+//! Scenarios: single-goal reach and multi-goal region layouts (`docs/method.md`).
 use microvalue_runtime::task::MAX_REGIONS;
 use microvalue_trainer::dataset::Region;
 use rand::{Rng, SeedableRng};

@@ -1,4 +1,5 @@
-//! Physical behaviour of the Panda reach environment (issue 3's tests).
+//! Physical behaviour of the Panda reach environment: a small step is reached, random actions
+//! stay within the limits and above the table, and the oracle reaches its goals.
 use glam::DVec3;
 use microvalue_sim::arm::{ArmState, PandaArm, ServoGains};
 use microvalue_sim::controller::{Oracle, TaskSpec};
@@ -12,7 +13,7 @@ use rand::{Rng, SeedableRng};
 /// directions, through the environment's own action path (IK + servos).
 ///
 /// One action is 40 ms, and the Panda's joint rate limit (2.175 rad/s on joints
-/// 1-4, METHOD.md) allows at most 0.087 rad in that time, while a +x step needs
+/// 1-4, `docs/method.md`) allows at most 0.087 rad in that time, while a +x step needs
 /// 0.21 rad on joint 4: no controller within the limits covers the step in one
 /// action. The test therefore pins what the limits allow, measured: the TCP
 /// moves at least 5 mm toward the target in the first action (+x, the slowest,

@@ -1,5 +1,5 @@
 //! Instructions per control step of the serial firmware running the
-//! default regions4 controllers (issue 6), for
+//! default regions4 controllers, for
 //! `runtime/firmware/measure-controllers.sh`. The blobs have the real
 //! shapes and random weights (the counts depend on shapes, not values):
 //!
@@ -14,13 +14,13 @@
 //! * `steps ELF BLOB TASK EPISODES`: plays regions4 episodes (layout seed
 //!   0) on the firmware in qemu and prints `steps mean max` of the
 //!   instructions each step took.
+use microvalue_cli::pil::controller::{evaluate_in_turn, PilController};
+use microvalue_cli::pil::firmware::start_qemu;
+use microvalue_cli::pil::link::{Link, LinkSettings};
 use microvalue_runtime::wire::Server;
 use microvalue_runtime::Model;
 use microvalue_sim::controller::TaskSpec;
 use microvalue_sim::env::EnvConfig;
-use microvalue_sim::pil::controller::{evaluate_in_turn, PilController};
-use microvalue_sim::pil::firmware::start_qemu;
-use microvalue_sim::pil::link::{Link, LinkSettings};
 use microvalue_sim::scenario::Scenario;
 use microvalue_tests::controller_blobs::{dvf_blob, random_dvf, DvfActing, Mode, WvfTwin};
 use microvalue_trainer::dvf::denoiser::DenoiserShape;

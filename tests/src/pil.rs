@@ -4,13 +4,13 @@ use std::path::PathBuf;
 use std::sync::OnceLock;
 use std::time::Duration;
 
+use microvalue_cli::pil::faults::FaultyTransport;
+use microvalue_cli::pil::firmware::{build_serial_firmware, firmware_dir, start_qemu};
+use microvalue_cli::pil::link::{Link, LinkSettings, QemuTransport};
 use microvalue_export::blob::{
     default_action_table, BlobBuilder, BlobMetadata, ControllerSpec, NetworkBuilder, WvfSpec,
 };
 use microvalue_runtime::format::{Activation, Head};
-use microvalue_sim::pil::faults::FaultyTransport;
-use microvalue_sim::pil::firmware::{build_serial_firmware, firmware_dir, start_qemu};
-use microvalue_sim::pil::link::{Link, LinkSettings, QemuTransport};
 
 /// A reacher as a WVF with one `Reach` head: a two-layer network over the
 /// WVF input `[observation (6), goal (3), goal - tcp (3)]`, whose hidden

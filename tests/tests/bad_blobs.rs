@@ -6,9 +6,10 @@ use microvalue_export::blob::{
 };
 use microvalue_export::golden::mixed_model;
 use microvalue_runtime::format::{
-    Head, Op, Prediction, Region, SchedulePair, FORMAT_VERSION, MAX_NETWORKS,
+    Head, Op, Prediction, Region, SchedulePair, FORMAT_VERSION, MAX_GOALS, MAX_NETWORKS,
+    MAX_TIMESTEPS,
 };
-use microvalue_runtime::{Error, Invalid, Model, Section};
+use microvalue_runtime::{Capacity, Error, Invalid, Model, Section};
 
 fn metadata() -> BlobMetadata {
     BlobMetadata {
@@ -133,6 +134,31 @@ fn inconsistent_model_tables_are_reported() {
             section_error(Section::Schedule, Invalid::BadValue)
         );
     }
+    // A timestep past the diffusion steps the trainer accepts.
+    let builder = BlobBuilder::new(metadata())
+        .network(small_network("q"))
+        .schedule(&[step(65535, 0.5, 1.0)]);
+    assert_eq!(
+        load_error(builder),
+        section_error(
+            Section::Schedule,
+            Invalid::OutsideCapacity {
+                capacity: Capacity::Timestep,
+                found: 65535
+            }
+        )
+    );
+    assert_eq!(
+        Invalid::OutsideCapacity {
+            capacity: Capacity::Timestep,
+            found: 65535
+        }
+        .to_string(),
+        format!(
+            "a schedule timestep is 65535; the format allows 0 to {}",
+            MAX_TIMESTEPS - 1
+        )
+    );
     let builder = BlobBuilder::new(metadata())
         .network(small_network("q"))
         .actions(&[1.0, 0.0]);
@@ -335,6 +361,14 @@ fn inconsistent_wvf_controllers_are_reported() {
             Invalid::NoSuchNetwork,
         ),
         (
+            // One goal over the capacity: each costs a `q` pass per control step.
+            wvf_builder(wvf_spec(), 81).goals(&vec![0.0; 3 * (MAX_GOALS + 1)]),
+            Invalid::OutsideCapacity {
+                capacity: Capacity::Goals,
+                found: MAX_GOALS as u32 + 1,
+            },
+        ),
+        (
             wvf_builder(wvf_spec(), 80),
             Invalid::LengthMismatch {
                 expected: 81,
@@ -437,7 +471,10 @@ fn inconsistent_dvf_controllers_are_reported() {
                 },
                 13,
             ),
-            Invalid::OutOfRange,
+            Invalid::OutsideCapacity {
+                capacity: Capacity::Samples,
+                found: 0,
+            },
         ),
         (
             dvf_builder(
@@ -447,7 +484,10 @@ fn inconsistent_dvf_controllers_are_reported() {
                 },
                 13,
             ),
-            Invalid::OutOfRange,
+            Invalid::OutsideCapacity {
+                capacity: Capacity::Samples,
+                found: 33,
+            },
         ),
         (
             dvf_builder(
@@ -457,7 +497,10 @@ fn inconsistent_dvf_controllers_are_reported() {
                 },
                 13,
             ),
-            Invalid::OutOfRange,
+            Invalid::OutsideCapacity {
+                capacity: Capacity::BehaviourGoals,
+                found: 0,
+            },
         ),
         (
             dvf_builder(
@@ -467,7 +510,10 @@ fn inconsistent_dvf_controllers_are_reported() {
                 },
                 30,
             ),
-            Invalid::OutOfRange,
+            Invalid::OutsideCapacity {
+                capacity: Capacity::Context,
+                found: 9,
+            },
         ),
         (
             dvf_builder(
@@ -634,6 +680,32 @@ fn bad_calls_after_loading_are_reported() {
         executor.run_ops(0..2),
         Err(Error::NoSuchOps { end: 2, count: 1 })
     );
+}
+
+#[test]
+fn a_finite_input_that_overflows_when_normalised_is_out_of_range_not_non_finite() {
+    let mut net = NetworkBuilder::new("q");
+    let x = net.f32_buffer(3).unwrap();
+    let y = net.f32_buffer(2).unwrap();
+    net.input(x, Some((&[0.0; 3], &[10.0; 3]))).output(y);
+    net.dense_f32(x, y, &[0.5; 6], &[0.0; 2]).unwrap();
+    let blob = BlobBuilder::new(metadata()).network(net).build().unwrap();
+    let model = Model::from_bytes(&blob).unwrap();
+    let mut scratch = vec![0u8; model.scratch_len()];
+    let mut executor = model.network("q").unwrap().executor(&mut scratch).unwrap();
+    // 3e38 is a finite f32; ten times it is not.
+    assert_eq!(
+        executor.set_input(0, &[0.0, 3e38, 0.0]),
+        Err(Error::InputOutOfRange { position: 1 })
+    );
+    assert_eq!(
+        executor.set_input(0, &[0.0, 0.0, f32::INFINITY]),
+        Err(Error::NonFiniteInput { position: 2 })
+    );
+    assert!(Error::InputOutOfRange { position: 1 }
+        .to_string()
+        .contains("outside the model's range"));
+    assert_eq!(executor.set_input(0, &[0.0, 3e37, 0.0]), Ok(()));
 }
 
 #[test]

@@ -7,16 +7,16 @@
 //! int8 weights) and a random DVF of the device shape (hidden 24, N = K = 2),
 //! whose observation history the device keeps across steps and forgets at
 //! each episode's reset.
+use microvalue_cli::controllers::blob::{evaluate_blob, BlobController, EvalSeeds};
+use microvalue_cli::pil::controller::{InProcessController, PilController};
+use microvalue_cli::pil::firmware::start_qemu;
+use microvalue_cli::pil::link::Link;
 use microvalue_export::acting::with_controller;
 use microvalue_runtime::wire::SERIAL_REWARD;
 use microvalue_runtime::Model;
 use microvalue_sim::collect::play_episode;
 use microvalue_sim::controller::{Controller, TaskSpec};
 use microvalue_sim::env::{EnvConfig, ReachEnv};
-use microvalue_sim::model_controller::{evaluate_blob, BlobController, EvalSeeds};
-use microvalue_sim::pil::controller::{InProcessController, PilController};
-use microvalue_sim::pil::firmware::start_qemu;
-use microvalue_sim::pil::link::Link;
 use microvalue_sim::scenario::Scenario;
 use microvalue_tests::controller_blobs::{dvf_blob, random_dvf, DvfActing, Mode, WvfTwin};
 use microvalue_tests::pil::{firmware_for, reacher_blob, reacher_firmware, test_settings};
@@ -136,7 +136,7 @@ fn a_regions_wvf_with_bcq_acts_identically_on_the_firmware() {
     let (_, instructions) = assert_identical(&elf, &blob, &scenario, &task, 4);
     // Eight passes of a 12 -> 64 -> 64 -> 162 network (about 0.1 M
     // instructions each), the behaviour network and the task algebra: about
-    // issue 6's 1 M (measure-controllers.sh has the exact counts).
+    // 1 M (measure-controllers.sh has the exact counts).
     let plausible = |n: &u32| (700_000..1_500_000).contains(n);
     assert!(instructions.iter().all(plausible), "{instructions:?}");
 }

@@ -2,9 +2,9 @@
 //! and recovery from every kind of damaged frame in both directions.
 use std::time::{Duration, Instant};
 
+use microvalue_cli::pil::faults::Fault;
+use microvalue_cli::pil::link::{Link, LinkError, LinkSettings, Transport};
 use microvalue_runtime::wire::{Request, Response, Status, Target};
-use microvalue_sim::pil::faults::Fault;
-use microvalue_sim::pil::link::{Link, LinkError, LinkSettings, Transport};
 use microvalue_tests::pil::faulty_reacher_link;
 
 fn request(goal: [f32; 3]) -> Request<'static> {

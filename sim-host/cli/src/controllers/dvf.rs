@@ -1,0 +1,120 @@
+//! The DVF as a [`Controller`]: for each entry of the action table, `Q(s, a)` from N sampled
+//! futures of the occupancy model, then the arg-max. One occupancy model serves every task;
+//! only the reward changes.
+//!
+//! The condition carries the goal of the behaviour whose occupancy is sampled. Reach: the
+//! observation's desired goal, which the data's behaviour was heading for. A regions task has
+//! no single behaviour goal, so the controller values every action under the behaviour heading
+//! for each of the task's regions nearest the tool (`ActingConfig::behaviour_goals` of them,
+//! default 1) and keeps the best (generalised policy improvement over those behaviours):
+//! `Q(s, a) = max_g Q(s, a; g)`. A goal-free model (trained with `--goal-dropout 1`) is asked
+//! once, with the goal hidden.
+use microvalue_trainer::dataset::{ACTION_DIM, OBS_DIM};
+use microvalue_trainer::dvf::data::CONTEXT_STATES;
+use microvalue_trainer::dvf::model::{choose_action, ActingConfig, DvfModel};
+use microvalue_trainer::dvf::reward::{behaviour_goals, Reward};
+
+use microvalue_runtime::control::DvfReward;
+use microvalue_sim::controller::{Controller, TaskSpec};
+use microvalue_sim::env::{Action, Observation};
+
+/// A trained DVF choosing actions from a discrete table.
+pub struct DvfController {
+    model: DvfModel,
+    acting: ActingConfig,
+    actions: Vec<[f32; ACTION_DIM]>,
+    reward: DvfReward,
+    history: Vec<[f32; OBS_DIM]>,
+    step: u64,
+}
+
+impl DvfController {
+    /// A controller over `actions` (not empty) that values futures with `reward`.
+    pub fn new(
+        model: DvfModel,
+        acting: ActingConfig,
+        actions: Vec<[f32; ACTION_DIM]>,
+        reward: DvfReward,
+    ) -> anyhow::Result<Self> {
+        anyhow::ensure!(
+            !actions.is_empty(),
+            "the DVF controller needs a non-empty action table"
+        );
+        Ok(DvfController {
+            model,
+            acting,
+            actions,
+            reward,
+            history: Vec::with_capacity(CONTEXT_STATES + 1),
+            step: 0,
+        })
+    }
+
+    fn reward_for(&self, obs: &Observation, task: &TaskSpec) -> Reward {
+        let goal = obs.desired_goal;
+        match (task, self.reward) {
+            (TaskSpec::Reach, DvfReward::Dense) => Reward::GoalDistance { goal },
+            (TaskSpec::Reach, DvfReward::Sparse) => Reward::GoalReached { goal, radius: 0.05 },
+            (TaskSpec::Regions { regions, task }, DvfReward::Dense) => {
+                Reward::nearest_region_of_task(task, regions)
+            }
+            (TaskSpec::Regions { regions, task }, DvfReward::Sparse) => {
+                Reward::for_task(task, regions)
+            }
+            (_, DvfReward::Learned) => Reward::Learned { goal },
+        }
+    }
+}
+
+impl Controller for DvfController {
+    fn reset(&mut self, seed: u64) {
+        self.history.clear();
+        self.step = 0;
+        self.acting.seed = seed;
+    }
+
+    fn act(&mut self, obs: &Observation, task: &TaskSpec) -> Action {
+        if self.history.len() > CONTEXT_STATES {
+            self.history.remove(0);
+        }
+        self.history.push(obs.observation);
+        let reward = self.reward_for(obs, task);
+        let goals: Vec<Option<[f32; 3]>> = match task {
+            _ if !self.model.uses_goal => vec![None],
+            TaskSpec::Reach => vec![Some(obs.desired_goal)],
+            TaskSpec::Regions { regions, task } => behaviour_goals(
+                task,
+                regions,
+                obs.achieved_goal,
+                self.acting.behaviour_goals,
+            )
+            .into_iter()
+            .map(Some)
+            .collect(),
+        };
+        let mut best: Option<(usize, f32)> = None;
+        for goal in goals {
+            let scores = choose_action(
+                &self.model,
+                &self.acting,
+                &self.history,
+                goal,
+                &self.actions,
+                &reward,
+                self.step,
+            )
+            .map(|(_, scores)| scores)
+            .unwrap_or_default();
+            for (i, q) in scores.into_iter().enumerate() {
+                if best.is_none_or(|(_, b)| q > b) {
+                    best = Some((i, q));
+                }
+            }
+        }
+        self.step += 1;
+        // The history was just pushed and the table is non-empty (checked in `new`), so
+        // `choose_action` cannot fail and a task has at least one region; staying put is the
+        // safe answer if either ever did not hold.
+        best.map_or([0.0; ACTION_DIM], |(i, _)| self.actions[i])
+    }
+}

@@ -1,0 +1,108 @@
+//! The `microvalue` command line.
+use clap::{Parser, Subcommand};
+use microvalue_cli::commands;
+
+/// microvalue: learn value functions from robot logs, run them on microcontrollers.
+#[derive(Parser)]
+#[command(version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// One subcommand per module of `commands` (and `train` per learner).
+#[derive(Subcommand)]
+enum Command {
+    /// Collect a dataset by running a behaviour policy in the Panda simulation.
+    Collect(commands::collect::CollectArgs),
+    /// Evaluate a controller in the Panda simulation: success rate, return, length.
+    Eval(commands::eval::EvalArgs),
+    /// The main job: collect, train, evaluate every controller, write a report.
+    Demo(commands::demo::DemoArgs),
+    /// Train a model offline from a dataset.
+    #[command(subcommand)]
+    Train(Train),
+    /// Success rate against dataset size for each offline WVF learner (table and plot).
+    ///
+    /// The defaults train 60 runs (reach, 5 sizes x 4 learners x 3 seeds, 4,000 steps each) and
+    /// evaluate each on 200 episodes: the longest command after `demo`. A sweep started again
+    /// with the same options skips finished runs and resumes a half-trained one.
+    Sweep(commands::sweep::SweepArgs),
+    /// Measure and evaluate a trained Diffusion Value Function.
+    #[command(subcommand)]
+    Dvf(Dvf),
+    /// Export a trained checkpoint as a model blob (f32, w8 or w8a8) with a report.
+    Export(commands::export::ExportArgs),
+    /// Describe a model blob: header, networks, sizes, scratch, sampler, controller.
+    Inspect(commands::inspect::InspectArgs),
+    /// Act with a model blob: one JSON observation per stdin line, one JSON action per line.
+    ///
+    /// Each input line is one request: `{"observation": [x, y, z, vx, vy, vz], "goal": [gx,
+    /// gy, gz]}` for reach, or `{"observation": [...], "task": "A|B"}` for a region expression
+    /// (`A`, `A|B`, `A&!C`, `{A,B}&{B,C}`), with an optional `"seed"` (a DVF's sampler noise;
+    /// default: the step number since the last reset) and `"reset": true` (start a new episode
+    /// first: a DVF remembers its last observations). Each answer is one line, `{"index": 9,
+    /// "action": [0.0, -1.0, -1.0], "value": -3.13}` (the action table's entry, its vector and
+    /// its value), or `{"error": "..."}` for a line that cannot be acted on (not UTF-8, empty,
+    /// over 1 MiB, not a request, or refused by the model); then the next line is read. Every
+    /// line gets exactly one answer, and a line over the bound is not held in memory.
+    ///
+    /// Example: echo '{"observation":[0,0,0.1,0,0,0],"task":"A|B"}' | microvalue act --model
+    /// bcq-regions4-w8a8.mvb
+    Act(commands::act::ActArgs),
+}
+
+/// The offline learners.
+#[derive(Subcommand)]
+enum Train {
+    /// A World Value Function (offline DQN, discrete BCQ or continuous BCQ).
+    Wvf(commands::train_wvf::TrainWvfArgs),
+    /// A Diffusion Value Function (occupancy denoiser and reward model).
+    Dvf(commands::train_dvf::TrainDvfArgs),
+}
+
+/// What `dvf` does with a trained model.
+#[derive(Subcommand)]
+enum Dvf {
+    /// Occupancy quality and value accuracy against simulator rollouts, per sampler.
+    ///
+    /// Writes a markdown table (energy distance per sampler; Spearman and relative RMSE of Q
+    /// per sampler, N and reward, dense and sparse), a CSV of every probe's values and a PNG of
+    /// sampled beside rollout futures. The table's `exact (independent)` rows value each probe
+    /// from N futures drawn independently from the rollouts' own occupancy: what an exact
+    /// model sampled independently would score, i.e. what N independent samples cost. Its
+    /// `exact (Latin hypercube)` rows draw them on an N-point Latin hypercube over (rollout,
+    /// offset quantile): an exact model whose N futures are stratified (the samplers stratify
+    /// the three coordinates of their initial noise instead).
+    Measure(commands::dvf_measure::MeasureArgs),
+    /// Success rates of the DVF controller on unseen episodes, every task from one model.
+    Eval(commands::dvf_eval::EvalArgs),
+}
+
+/// Runs the command; an error is one line on stderr (the causes joined by `: `) and exit
+/// status 1, whatever `RUST_BACKTRACE` says.
+fn main() -> std::process::ExitCode {
+    match run(Cli::parse().command) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(error) => {
+            eprintln!("Error: {error:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(command: Command) -> anyhow::Result<()> {
+    match command {
+        Command::Collect(args) => commands::collect::run(&args),
+        Command::Eval(args) => commands::eval::run(&args),
+        Command::Demo(args) => commands::demo::run(&args),
+        Command::Train(Train::Wvf(args)) => commands::train_wvf::run(&args),
+        Command::Train(Train::Dvf(args)) => commands::train_dvf::run(&args),
+        Command::Sweep(args) => commands::sweep::run(&args),
+        Command::Dvf(Dvf::Measure(args)) => commands::dvf_measure::run(&args),
+        Command::Dvf(Dvf::Eval(args)) => commands::dvf_eval::run(&args).map(|_| ()),
+        Command::Export(args) => commands::export::run(&args),
+        Command::Inspect(args) => commands::inspect::run(&args),
+        Command::Act(args) => commands::act::run(&args),
+    }
+}
