@@ -51,7 +51,7 @@ echo "== firmware (thumbv7em-none-eabihf, qemu mps2-an386)"
 echo "== Python with NumPy for the .npz check (sim-host/tests/npz_numpy.rs)"
 npz_venv="$target_dir/npz-venv"
 python3 -m venv "$npz_venv"
-"$npz_venv/bin/pip" install -q numpy
+"$npz_venv/bin/pip" install -q numpy==2.3.5
 export MICROVALUE_PYTHON="$npz_venv/bin/python"
 
 echo "== clippy, every crate and target of the workspace"
