@@ -10,9 +10,6 @@ pub enum ExportError {
     /// The checkpoint could not be read (the trainer's error says why).
     #[error(transparent)]
     Checkpoint(#[from] microvalue_trainer::TrainerError),
-    /// The DVF checkpoint could not be read.
-    #[error(transparent)]
-    Dvf(#[from] microvalue_trainer::dvf::DvfError),
     /// The checkpoint holds something the runtime cannot run.
     #[error("checkpoint {path}: {reason}")]
     Unsupported {

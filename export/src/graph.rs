@@ -7,8 +7,8 @@
 //! few scratch buffers; a [`Layer::Copy`] keeps a value that an in-place layer
 //! would destroy (the residual input of a pre-norm block).
 
-use microvalue_trainer::dvf::dense::Affine;
 use microvalue_trainer::int8_grid::round_to_grid;
+use microvalue_trainer::mlp::DenseLayer;
 
 /// Index of a tensor of a [`Graph`].
 pub type TensorId = usize;
@@ -23,7 +23,7 @@ pub enum Layer {
         /// Tensor written (distinct from `input`).
         output: TensorId,
         /// Weights `[outputs][inputs]` and bias.
-        affine: Affine,
+        affine: DenseLayer,
         /// A ReLU follows (fused into the output clamp in `w8a8`).
         relu: bool,
     },
@@ -128,7 +128,7 @@ impl Graph {
     }
 
     /// Adds a Dense layer writing a new tensor, which it returns.
-    pub fn dense(&mut self, input: TensorId, affine: &Affine, relu: bool) -> TensorId {
+    pub fn dense(&mut self, input: TensorId, affine: &DenseLayer, relu: bool) -> TensorId {
         let output = self.tensor(affine.outputs);
         self.layers.push(Layer::Dense {
             input,
@@ -269,8 +269,8 @@ impl Graph {
 mod tests {
     use super::*;
 
-    fn affine(inputs: usize, outputs: usize, first: f32) -> Affine {
-        Affine {
+    fn affine(inputs: usize, outputs: usize, first: f32) -> DenseLayer {
+        DenseLayer {
             inputs,
             outputs,
             weight: (0..inputs * outputs)

@@ -1,7 +1,6 @@
 //! microvalue export: from a trained checkpoint to a model blob.
 //!
-//! * [`source`]: reading WVF and DVF checkpoints (manifest, safetensors or the f32
-//!   model file; no burn).
+//! * [`source`]: reading WVF and DVF checkpoints (manifest and safetensors weights; no burn).
 //! * [`graph`] and [`networks`]: the trained networks as graphs laid out for the
 //!   runtime's controllers; [`lower`]: the graphs as runtime ops in `f32`, `w8` or `w8a8`.
 //! * [`probes`] and [`goals`]: calibration and held-out states, the goal set.

@@ -26,7 +26,7 @@
 use std::collections::BTreeMap;
 
 use microvalue_runtime::format::Activation;
-use microvalue_trainer::dvf::dense::Affine;
+use microvalue_trainer::mlp::DenseLayer;
 
 use crate::blob::NetworkBuilder;
 use crate::graph::{Graph, Layer, TensorId};
@@ -119,7 +119,7 @@ impl Calibration {
 
     /// Layer `layer`'s weights in int8: compensated rounding where it saw
     /// inputs and that rounding was asked for, round to nearest elsewhere.
-    fn weights(&self, layer: usize, affine: &Affine) -> (Vec<i8>, Vec<f32>) {
+    fn weights(&self, layer: usize, affine: &DenseLayer) -> (Vec<i8>, Vec<f32>) {
         match self.moments.get(&layer) {
             Some(moments) => quantise_weights_compensated(&affine.weight, affine.inputs, moments),
             None => quantise_weights(&affine.weight, affine.inputs),
@@ -301,7 +301,7 @@ impl Lowering<'_> {
         index: usize,
         x: u8,
         y: u8,
-        affine: &Affine,
+        affine: &DenseLayer,
     ) -> Result<(), ExportError> {
         match mode {
             Mode::F32 => self.network.dense_f32(x, y, &affine.weight, &affine.bias)?,

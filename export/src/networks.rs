@@ -15,9 +15,8 @@
 
 use microvalue_trainer::dataset::{ACTION_DIM, GOAL_DIM, OBS_DIM};
 use microvalue_trainer::dvf::data::{Normaliser as DvfNormaliser, COND_DIM, CONTEXT_STATES};
-use microvalue_trainer::dvf::dense::Affine;
 use microvalue_trainer::dvf::model::DvfModel;
-use microvalue_trainer::mlp::DenseNetwork;
+use microvalue_trainer::mlp::{DenseLayer, DenseNetwork};
 use microvalue_trainer::wvf::data::Normaliser as WvfNormaliser;
 
 use crate::graph::{Graph, Layer};
@@ -40,22 +39,13 @@ pub const Q_INPUT: usize = OBS_DIM + 2 * GOAL_DIM;
 /// Width of the DVF condition (the trainer's, goal and flag included).
 pub const CONDITION_INPUT: usize = COND_DIM;
 
-fn affine(layer: &microvalue_trainer::mlp::DenseLayer) -> Affine {
-    Affine {
-        inputs: layer.inputs,
-        outputs: layer.outputs,
-        weight: layer.weight.clone(),
-        bias: layer.bias.clone(),
-    }
-}
-
 /// A ReLU MLP (ReLU between layers, none after the last) reading one normalised input.
 fn mlp_graph(name: &str, network: &DenseNetwork, normalisation: (Vec<f32>, Vec<f32>)) -> Graph {
     let mut graph = Graph::new(name);
     let mut x = graph.input(network.inputs(), Some(normalisation));
     let last = network.layers.len() - 1;
     for (i, layer) in network.layers.iter().enumerate() {
-        x = graph.dense(x, &affine(layer), i < last);
+        x = graph.dense(x, layer, i < last);
     }
     graph.outputs.push(x);
     graph
@@ -140,7 +130,7 @@ pub fn condition_graph(model: &DvfModel) -> Graph {
         CONDITION_INPUT,
         Some(condition_normalisation(&model.normaliser)),
     );
-    let projection = Affine {
+    let projection = DenseLayer {
         bias: denoiser.x_in.bias.clone(),
         ..denoiser.c_in.clone()
     };
@@ -174,7 +164,7 @@ pub fn denoiser_graph(model: &DvfModel) -> Graph {
     let x = graph.input(GOAL_DIM, None);
     let hc = graph.input(hidden, None);
     let ht = graph.input(hidden, None);
-    let position = Affine {
+    let position = DenseLayer {
         bias: vec![0.0; hidden],
         ..denoiser.x_in.clone()
     };

@@ -6,7 +6,7 @@ use microvalue_trainer::dvf::data::{Normaliser as DvfNormaliser, COND_DIM};
 use microvalue_trainer::dvf::denoiser::{
     DenoiserShape, DenseBlock, DenseDenoiser, DenseRewardModel,
 };
-use microvalue_trainer::dvf::dense::{Affine, Norm};
+use microvalue_trainer::dvf::dense::Norm;
 use microvalue_trainer::dvf::model::DvfModel;
 use microvalue_trainer::dvf::sampler::Prediction;
 use microvalue_trainer::mlp::{DenseLayer, DenseNetwork};
@@ -24,8 +24,8 @@ fn uniform(rng: &mut ChaCha8Rng, n: usize, amplitude: f32) -> Vec<f32> {
         .collect()
 }
 
-fn affine(rng: &mut ChaCha8Rng, inputs: usize, outputs: usize) -> Affine {
-    Affine {
+fn affine(rng: &mut ChaCha8Rng, inputs: usize, outputs: usize) -> DenseLayer {
+    DenseLayer {
         inputs,
         outputs,
         weight: uniform(rng, inputs * outputs, 1.0 / (inputs as f32).sqrt()),
@@ -173,7 +173,7 @@ pub fn dvf_source() -> DvfSource {
         beta: uniform(rng, 16, 0.1),
         epsilon: 1e-5,
     };
-    let no_bias = |mut a: Affine| {
+    let no_bias = |mut a: DenseLayer| {
         a.bias.iter_mut().for_each(|b| *b = 0.0);
         a
     };

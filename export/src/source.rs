@@ -1,6 +1,5 @@
-//! Reading a trained checkpoint (without burn): a WVF's manifest and safetensors
-//! weights (`trainer/src/checkpoint/FORMAT.md`), or a DVF's manifest and f32 model
-//! file (`trainer/src/dvf/run.rs`).
+//! Reading a trained checkpoint (without burn): its manifest and safetensors weights
+//! (`trainer/src/checkpoint/FORMAT.md`), written by a WVF or the DVF learner.
 use std::path::Path;
 
 use microvalue_trainer::checkpoint::{Checkpoint, MANIFEST_FILE};
@@ -60,11 +59,10 @@ impl Source {
         match manifest.get("kind").and_then(|k| k.as_str()) {
             Some("wvf") => Self::load_wvf(dir),
             Some("dvf") => {
-                let model = microvalue_trainer::dvf::run::load_model(dir)?;
-                let manifest = microvalue_trainer::dvf::run::read_manifest(dir)?;
+                let checkpoint = Checkpoint::load(dir)?;
                 Ok(Source::Dvf(DvfSource {
-                    model,
-                    dataset_digest: manifest.dataset_digest,
+                    model: DvfModel::from_checkpoint(&checkpoint, dir)?,
+                    dataset_digest: checkpoint.manifest.dataset.digest,
                 }))
             }
             Some(other) => Err(unsupported(dir, format!("it holds a {other} model"))),

@@ -6,8 +6,8 @@ use microvalue_runtime::task::TaskExpr;
 use microvalue_trainer::dataset::{self, Dataset, DatasetMeta, Episode};
 use rayon::prelude::*;
 
-use crate::controller::{self, Controller, TaskSpec};
 use crate::env::{self, Action, EnvConfig, Observation, ReachEnv};
+use crate::policy::{self, Policy, TaskSpec};
 use crate::scenario::{self, Scenario};
 
 /// The seeds of episode `index` of a run seeded `seed`: one for the environment,
@@ -44,7 +44,7 @@ pub fn collection_task(scenario: &Scenario) -> TaskSpec {
 /// calling `record(observation, action, step)` after every action; returns the last step.
 pub fn play_episode(
     env: &mut ReachEnv,
-    controller: &mut dyn Controller,
+    controller: &mut dyn Policy,
     task: &TaskSpec,
     seed: u64,
     index: u64,
@@ -67,7 +67,7 @@ pub fn play_episode(
 /// Runs one episode of `controller` from the seeds of episode `index`, recording it.
 pub fn run_episode(
     env: &mut ReachEnv,
-    controller: &mut dyn Controller,
+    controller: &mut dyn Policy,
     task: &TaskSpec,
     seed: u64,
     index: u64,
@@ -81,7 +81,7 @@ pub fn run_episode(
             joint_positions: obs.joint_positions,
             joint_velocities: obs.joint_velocities,
             action,
-            action_index: controller::nearest_table_index(&action),
+            action_index: policy::nearest_table_index(&action),
             reward: goal_reward(
                 success_distance,
                 &step.observation.achieved_goal,
@@ -123,7 +123,7 @@ pub fn collect<C, F>(
     progress: &(dyn Fn() + Sync),
 ) -> Dataset
 where
-    C: Controller,
+    C: Policy,
     F: Fn() -> C + Sync,
 {
     let task = collection_task(scenario);
@@ -153,7 +153,7 @@ where
             success_distance: config.success_distance,
             max_episode_steps: config.max_episode_steps,
             action_scale: config.action_scale,
-            action_table: controller::action_table(),
+            action_table: policy::action_table(),
         },
         episodes,
     }
@@ -162,7 +162,7 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::controller::{NoisyReacher, NoisyReacherSettings};
+    use crate::policy::{NoisyReacher, NoisyReacherSettings};
 
     fn small(threads: usize, scenario: &Scenario) -> Dataset {
         let pool = rayon::ThreadPoolBuilder::new()
@@ -193,7 +193,7 @@ mod tests {
     #[test]
     fn episodes_are_consistent_records() {
         let data = small(2, &Scenario::Reach);
-        let table = controller::action_table();
+        let table = policy::action_table();
         for e in &data.episodes {
             assert!(e.terminated != e.truncated);
             assert!(e.steps.len() <= 50);

@@ -5,8 +5,8 @@ use serde::{Deserialize, Serialize};
 use microvalue_runtime::task::TaskExpr;
 
 use crate::collect::play_episode;
-use crate::controller::{Controller, TaskSpec};
 use crate::env::{EnvConfig, ReachEnv};
+use crate::policy::{Policy, TaskSpec};
 use crate::scenario::Scenario;
 
 /// The outcome of one episode.
@@ -23,7 +23,7 @@ pub struct EpisodeOutcome {
 /// Summary of an evaluation, as printed by `microvalue eval`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EvalReport {
-    /// Controller name.
+    /// Policy name.
     pub controller: String,
     /// Scenario name.
     pub scenario: String,
@@ -62,7 +62,7 @@ pub fn wilson_interval(successes: u64, n: u64, z: f64) -> (f64, f64) {
 /// Runs one episode of `controller` under `task`, with the seeds of episode `index`.
 pub fn run_episode(
     env: &mut ReachEnv,
-    controller: &mut dyn Controller,
+    controller: &mut dyn Policy,
     task: &TaskSpec,
     seed: u64,
     index: u64,
@@ -91,7 +91,7 @@ pub fn evaluate<C, F>(
     seed: u64,
 ) -> Vec<EpisodeOutcome>
 where
-    C: Controller,
+    C: Policy,
     F: Fn() -> C + Sync,
 {
     let env_task = match task {

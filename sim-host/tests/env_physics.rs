@@ -2,10 +2,10 @@
 //! stay within the limits and above the table, and the oracle reaches its goals.
 use glam::DVec3;
 use microvalue_sim::arm::{ArmState, PandaArm, ServoGains};
-use microvalue_sim::controller::{Oracle, TaskSpec};
 use microvalue_sim::env::{EnvConfig, ReachEnv};
 use microvalue_sim::evaluate::{evaluate, EvalReport};
 use microvalue_sim::panda::{self, IkSettings, JOINTS};
+use microvalue_sim::policy::{Oracle, TaskSpec};
 use microvalue_sim::scenario::Scenario;
 use rand::{Rng, SeedableRng};
 

@@ -6,8 +6,8 @@
 use std::process::Command;
 
 use microvalue_sim::collect::collect;
-use microvalue_sim::controller::{NoisyReacher, NoisyReacherSettings};
 use microvalue_sim::env::EnvConfig;
+use microvalue_sim::policy::{NoisyReacher, NoisyReacherSettings};
 use microvalue_sim::scenario::Scenario;
 
 /// Loads the archive with NumPy and prints, per key, dtype and shape, then the

@@ -14,13 +14,13 @@
 //! * `steps ELF BLOB TASK EPISODES`: plays regions4 episodes (layout seed
 //!   0) on the firmware in qemu and prints `steps mean max` of the
 //!   instructions each step took.
-use microvalue_cli::pil::controller::{evaluate_in_turn, PilController};
 use microvalue_cli::pil::firmware::start_qemu;
 use microvalue_cli::pil::link::{Link, LinkSettings};
+use microvalue_cli::pil::policy::{evaluate_in_turn, PilPolicy};
 use microvalue_runtime::wire::Server;
 use microvalue_runtime::Model;
-use microvalue_sim::controller::TaskSpec;
 use microvalue_sim::env::EnvConfig;
+use microvalue_sim::policy::TaskSpec;
 use microvalue_sim::scenario::Scenario;
 use microvalue_tests::controller_blobs::{dvf_blob, random_dvf, DvfActing, Mode, WvfTwin};
 use microvalue_trainer::dvf::denoiser::DenoiserShape;
@@ -109,7 +109,7 @@ fn steps(elf: &str, blob: &str, task: &str, episodes: u64) -> Result<()> {
     };
     Model::from_bytes(&std::fs::read(blob)?)?;
     let transport = start_qemu(elf.as_ref())?;
-    let mut pil = PilController::new(Link::new(Box::new(transport), LinkSettings::default()));
+    let mut pil = PilPolicy::new(Link::new(Box::new(transport), LinkSettings::default()));
     let config = EnvConfig::default();
     evaluate_in_turn(&mut pil, &config, &scenario, &spec, episodes, 1);
     let record = pil.record();

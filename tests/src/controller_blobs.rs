@@ -21,7 +21,7 @@ use microvalue_trainer::dvf::data::{Normaliser as DvfNormaliser, COND_DIM, CONTE
 use microvalue_trainer::dvf::denoiser::{
     DenoiserShape, DenseBlock, DenseDenoiser, DenseRewardModel, REWARD_INPUT,
 };
-use microvalue_trainer::dvf::dense::{Affine, Norm};
+use microvalue_trainer::dvf::dense::Norm;
 use microvalue_trainer::dvf::model::DvfModel;
 use microvalue_trainer::dvf::sampler::Prediction;
 use microvalue_trainer::dvf::schedule::CosineSchedule;
@@ -78,8 +78,8 @@ impl Weights {
     }
 
     /// An `inputs -> outputs` affine map with 1 / sqrt(inputs) weights.
-    pub fn affine(&mut self, inputs: usize, outputs: usize, bias: bool) -> Affine {
-        Affine {
+    pub fn affine(&mut self, inputs: usize, outputs: usize, bias: bool) -> DenseLayer {
+        DenseLayer {
             inputs,
             outputs,
             weight: self.normal(inputs * outputs, 1.0 / (inputs as f32).sqrt()),
@@ -272,7 +272,7 @@ fn metadata() -> BlobMetadata {
 }
 
 /// Per-channel bounds `[lo, hi]` of `W x + b` for `x` in `[lo_x, hi_x]`.
-fn affine_bounds(a: &Affine, lo: &[f32], hi: &[f32]) -> (Vec<f32>, Vec<f32>) {
+fn affine_bounds(a: &DenseLayer, lo: &[f32], hi: &[f32]) -> (Vec<f32>, Vec<f32>) {
     let rows = a.weight.chunks_exact(a.inputs).zip(&a.bias);
     rows.map(|(row, b)| {
         row.iter()
@@ -289,15 +289,6 @@ fn total_range(lo: &[f32], hi: &[f32]) -> ActivationQuant {
     let min = lo.iter().copied().fold(0.0, f32::min);
     let max = hi.iter().copied().fold(0.0, f32::max);
     ActivationQuant::from_range(min, max)
-}
-
-fn to_affine(layer: &DenseLayer) -> Affine {
-    Affine {
-        inputs: layer.inputs,
-        outputs: layer.outputs,
-        weight: layer.weight.clone(),
-        bias: layer.bias.clone(),
-    }
 }
 
 /// A new int8 buffer of `len` elements in `quant`, and the op that quantises
@@ -321,7 +312,7 @@ fn dense(
     net: &mut NetworkBuilder,
     mode: Mode,
     (x, y): (u8, u8),
-    a: &Affine,
+    a: &DenseLayer,
     (lo, hi): (&[f32], &[f32]),
 ) -> (Vec<f32>, Vec<f32>) {
     let bounds = affine_bounds(a, lo, hi);
@@ -381,7 +372,7 @@ fn mlp_network(
                     (quantised(&mut net, current, layer.inputs, quant), quant)
                 }
             };
-            let (l, mut h) = affine_bounds(&to_affine(layer), &lo, &hi);
+            let (l, mut h) = affine_bounds(layer, &lo, &hi);
             let l = if relu { vec![0.0; l.len()] } else { l };
             if relu {
                 h.iter_mut().for_each(|v| *v = v.max(0.0));
@@ -410,7 +401,7 @@ fn mlp_network(
             &mut net,
             mode.with_f32_activations(),
             (current, next),
-            &to_affine(layer),
+            layer,
             (&lo, &hi),
         );
         if relu {
@@ -504,7 +495,7 @@ pub fn dvf_blob(model: &DvfModel, acting: DvfActing, mode: Mode) -> Vec<u8> {
     let c = condition.f32_buffer(COND_DIM as u16).unwrap();
     let hc = condition.f32_buffer(h).unwrap();
     condition.input(c, Some((&offset, &scale))).output(hc);
-    let first_layer = Affine {
+    let first_layer = DenseLayer {
         bias: d.x_in.bias.clone(),
         ..d.c_in.clone()
     };
@@ -552,7 +543,7 @@ pub fn dvf_blob(model: &DvfModel, acting: DvfActing, mode: Mode) -> Vec<u8> {
         .input(dc, None)
         .input(dt, None)
         .output(eps);
-    let x_part = Affine {
+    let x_part = DenseLayer {
         bias: vec![0.0; d.shape.hidden],
         ..d.x_in.clone()
     };

@@ -7,16 +7,16 @@
 //! int8 weights) and a random DVF of the device shape (hidden 24, N = K = 2),
 //! whose observation history the device keeps across steps and forgets at
 //! each episode's reset.
-use microvalue_cli::controllers::blob::{evaluate_blob, BlobController, EvalSeeds};
-use microvalue_cli::pil::controller::{InProcessController, PilController};
 use microvalue_cli::pil::firmware::start_qemu;
 use microvalue_cli::pil::link::Link;
+use microvalue_cli::pil::policy::{InProcessPolicy, PilPolicy};
+use microvalue_cli::policies::blob::{evaluate_blob, BlobPolicy, EvalSeeds};
 use microvalue_export::acting::with_controller;
 use microvalue_runtime::wire::SERIAL_REWARD;
 use microvalue_runtime::Model;
 use microvalue_sim::collect::play_episode;
-use microvalue_sim::controller::{Controller, TaskSpec};
 use microvalue_sim::env::{EnvConfig, ReachEnv};
+use microvalue_sim::policy::{Policy, TaskSpec};
 use microvalue_sim::scenario::Scenario;
 use microvalue_tests::controller_blobs::{dvf_blob, random_dvf, DvfActing, Mode, WvfTwin};
 use microvalue_tests::pil::{firmware_for, reacher_blob, reacher_firmware, test_settings};
@@ -28,7 +28,7 @@ const SEED: u64 = 11;
 type Played = (Vec<Vec<[u32; 3]>>, Vec<bool>);
 
 fn play(
-    controller: &mut dyn Controller,
+    controller: &mut dyn Policy,
     scenario: &Scenario,
     task: &TaskSpec,
     episodes: u64,
@@ -69,19 +69,19 @@ fn assert_identical(
     episodes: u64,
 ) -> (Played, Vec<u32>) {
     let transport = start_qemu(elf).expect("qemu starts");
-    let mut pil = PilController::new(Link::new(Box::new(transport), test_settings()));
+    let mut pil = PilPolicy::new(Link::new(Box::new(transport), test_settings()));
     let device = play(&mut pil, scenario, task, episodes);
     let record = pil.record();
     assert_eq!(record.error, None);
     let steps: usize = device.0.iter().map(Vec::len).sum();
     assert_eq!(record.instructions.len(), steps);
 
-    let mut host = InProcessController::new(blob.to_vec(), SERIAL_REWARD).unwrap();
+    let mut host = InProcessPolicy::new(blob.to_vec(), SERIAL_REWARD).unwrap();
     assert_eq!(play(&mut host, scenario, task, episodes), device);
 
     let model = Model::from_bytes(blob).unwrap();
     let direct = with_controller(&model, SERIAL_REWARD, |inner| {
-        let mut controller = BlobController::new(inner);
+        let mut controller = BlobPolicy::new(inner);
         let played = play(&mut controller, scenario, task, episodes);
         assert_eq!(controller.first_error, None);
         Ok(played)

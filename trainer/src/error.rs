@@ -51,6 +51,17 @@ pub enum TrainerError {
         /// The value.
         value: f32,
     },
+    /// A sampler with an unsupported number of steps.
+    #[error("the fixed sampler takes 1 to {max} steps, not {steps}")]
+    BadSamplingSteps {
+        /// Steps asked for.
+        steps: usize,
+        /// Most steps supported.
+        max: usize,
+    },
+    /// Bad input to a trained model.
+    #[error("bad input: {0}")]
+    BadInput(String),
     /// burn failed to save or load a record.
     #[error("tensor record: {0}")]
     Record(String),

@@ -23,6 +23,7 @@ pub mod dvf;
 pub mod error;
 pub mod int8_grid;
 pub mod mlp;
+mod nets;
 pub mod progress;
 pub mod training;
 pub mod wvf;

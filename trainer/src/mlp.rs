@@ -117,8 +117,10 @@ impl Mlp {
     }
 }
 
-/// One fully connected layer in plain f32: `y = W x + b`, `W` row-major `[outputs][inputs]`.
-#[derive(Clone, Debug, PartialEq)]
+/// One fully connected layer in plain f32: `y = W x + b`, `W` row-major `[outputs][inputs]`
+/// (a row is one output's dot product). Every plain network of the trainer is made of these:
+/// the WVFs' MLPs here, the DVF's denoiser and reward model (`dvf::denoiser`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DenseLayer {
     /// Input width.
     pub inputs: usize,
@@ -126,11 +128,30 @@ pub struct DenseLayer {
     pub outputs: usize,
     /// Weights, row-major `[outputs][inputs]`.
     pub weight: Vec<f32>,
-    /// Biases, `[outputs]`.
+    /// Biases, `[outputs]` (all zero for a layer trained without bias).
     pub bias: Vec<f32>,
 }
 
 impl DenseLayer {
+    /// `y = W x + b`.
+    pub fn apply(&self, x: &[f32]) -> Vec<f32> {
+        let mut y = self.bias.clone();
+        self.accumulate(x, &mut y);
+        y
+    }
+
+    /// `y += W x` (no bias).
+    pub fn accumulate(&self, x: &[f32], y: &mut [f32]) {
+        for (row, out) in self.weight.chunks_exact(self.inputs).zip(y.iter_mut()) {
+            *out += row.iter().zip(x).map(|(w, v)| w * v).sum::<f32>();
+        }
+    }
+
+    /// Multiply-accumulates of one application.
+    pub fn macs(&self) -> usize {
+        self.inputs * self.outputs
+    }
+
     fn forward_into(&self, x: &[f32], y: &mut Vec<f32>) {
         y.clear();
         y.extend(

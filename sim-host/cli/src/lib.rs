@@ -1,12 +1,12 @@
 //! The `microvalue` command line and what only it needs: every subcommand, the trained models
-//! as simulation controllers, processor in the loop, and plots.
+//! as simulation policies, processor in the loop, and plots.
 //!
 //! * [`child`]: child processes that die with their parent;
 //! * [`commands`]: one module per subcommand (`collect`, `train wvf`, `train dvf`, `export`,
 //!   `inspect`, `act`, `eval`, `dvf eval`, `dvf measure`, `sweep`, `demo`) and the options
 //!   they share;
-//! * [`controllers`]: checkpoints and model blobs as
-//!   [`Controller`](microvalue_sim::controller::Controller)s of the simulation;
+//! * [`policies`]: checkpoints and model blobs as
+//!   [`Policy`](microvalue_sim::policy::Policy)s of the simulation;
 //! * [`pil`]: processor in the loop, a controller as Cortex-M4 firmware in qemu;
 //! * [`plot`]: the PNG charts of the reports.
 //!
@@ -16,6 +16,6 @@
 
 pub mod child;
 pub mod commands;
-pub mod controllers;
 pub mod pil;
 pub mod plot;
+pub mod policies;

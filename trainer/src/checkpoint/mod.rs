@@ -101,43 +101,66 @@ impl Weights {
         })
     }
 
-    /// Adds the layers of `network` as `<name>.<i>.weight` and `<name>.<i>.bias`.
-    pub fn insert_network(&mut self, name: &str, network: &DenseNetwork) {
-        for (i, layer) in network.layers.iter().enumerate() {
-            self.tensors.insert(
-                format!("{name}.{i}.weight"),
-                (vec![layer.outputs, layer.inputs], layer.weight.clone()),
-            );
-            self.tensors.insert(
-                format!("{name}.{i}.bias"),
-                (vec![layer.outputs], layer.bias.clone()),
-            );
+    /// Adds the tensor `name` of `shape` (row-major `values`).
+    pub fn insert(&mut self, name: &str, shape: Vec<usize>, values: Vec<f32>) {
+        self.tensors.insert(name.into(), (shape, values));
+    }
+
+    /// The values of the tensor `name`, which must have `shape`.
+    pub fn tensor(&self, name: &str, shape: &[usize]) -> Result<&[f32]> {
+        match self.tensors.get(name) {
+            Some((found, values)) if found == shape => Ok(values),
+            Some((found, _)) => Err(TrainerError::BadConfig(format!(
+                "tensor {name} has shape {found:?}, expected {shape:?}"
+            ))),
+            None => Err(TrainerError::BadConfig(format!("no tensor named {name}"))),
         }
     }
 
-    /// The network stored under `name`.
+    /// Adds `layer` as `<name>.weight` (`[outputs, inputs]`) and `<name>.bias`.
+    pub fn insert_layer(&mut self, name: &str, layer: &DenseLayer) {
+        let shape = vec![layer.outputs, layer.inputs];
+        self.insert(&format!("{name}.weight"), shape, layer.weight.clone());
+        self.insert(
+            &format!("{name}.bias"),
+            vec![layer.outputs],
+            layer.bias.clone(),
+        );
+    }
+
+    /// The layer stored under `name`.
+    pub fn layer(&self, name: &str) -> Result<DenseLayer> {
+        let weight = format!("{name}.weight");
+        let [outputs, inputs] = match self.tensors.get(&weight) {
+            Some((shape, _)) => shape[..].try_into().map_err(|_| {
+                TrainerError::BadConfig(format!("{weight} has rank {}, expected 2", shape.len()))
+            })?,
+            None => return Err(TrainerError::BadConfig(format!("no layer named {name}"))),
+        };
+        Ok(DenseLayer {
+            inputs,
+            outputs,
+            weight: self.tensor(&weight, &[outputs, inputs])?.to_vec(),
+            bias: self.tensor(&format!("{name}.bias"), &[outputs])?.to_vec(),
+        })
+    }
+
+    /// Adds the layers of `network` as the layers `<name>.<i>`.
+    pub fn insert_network(&mut self, name: &str, network: &DenseNetwork) {
+        for (i, layer) in network.layers.iter().enumerate() {
+            self.insert_layer(&format!("{name}.{i}"), layer);
+        }
+    }
+
+    /// The network stored under `name`: its layers `<name>.0`, `<name>.1`, ... up to the first
+    /// missing one.
     pub fn network(&self, name: &str) -> Result<DenseNetwork> {
         let mut layers = Vec::new();
-        while let Some((shape, weight)) =
-            self.tensors.get(&format!("{name}.{}.weight", layers.len()))
+        while self
+            .tensors
+            .contains_key(&format!("{name}.{}.weight", layers.len()))
         {
-            let i = layers.len();
-            let bad = |reason: String| {
-                TrainerError::BadConfig(format!("network {name} layer {i}: {reason}"))
-            };
-            let [outputs, inputs] = shape[..] else {
-                return Err(bad(format!("weight of rank {}", shape.len())));
-            };
-            let (_, bias) = self
-                .tensors
-                .get(&format!("{name}.{i}.bias"))
-                .ok_or_else(|| bad("no bias".into()))?;
-            layers.push(DenseLayer {
-                inputs,
-                outputs,
-                weight: weight.clone(),
-                bias: bias.clone(),
-            });
+            layers.push(self.layer(&format!("{name}.{}", layers.len()))?);
         }
         if layers.is_empty() {
             return Err(TrainerError::BadConfig(format!("no network named {name}")));

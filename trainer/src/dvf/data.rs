@@ -17,7 +17,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::dataset::{Dataset, ACTION_DIM, GOAL_DIM, OBS_DIM};
-use crate::dvf::DvfError;
+use crate::TrainerError;
 
 /// Number of past states in the condition's context (the method's L = 4).
 pub const CONTEXT_STATES: usize = 4;
@@ -49,7 +49,7 @@ pub struct Normaliser {
 
 impl Normaliser {
     /// The normaliser of `dataset`.
-    pub fn fit(dataset: &Dataset) -> Result<Self, DvfError> {
+    pub fn fit(dataset: &Dataset) -> crate::Result<Self> {
         let (mut low, mut high) = dataset.meta.goal_range;
         let mut sum = [0f64; OBS_DIM];
         let mut sum_sq = [0f64; OBS_DIM];
@@ -73,7 +73,7 @@ impl Normaliser {
             }
         }
         if count == 0 {
-            return Err(DvfError::BadDataset("it has no transitions".into()));
+            return Err(TrainerError::BadDataset("it has no transitions".into()));
         }
         let mut obs_mean = [0f32; OBS_DIM];
         let mut obs_std = [0f32; OBS_DIM];
@@ -201,7 +201,7 @@ pub struct RewardSample {
 
 impl OccupancyData {
     /// Prepares `dataset`.
-    pub fn new(dataset: &Dataset) -> Result<Self, DvfError> {
+    pub fn new(dataset: &Dataset) -> crate::Result<Self> {
         let normaliser = Normaliser::fit(dataset)?;
         let mut conditions = Vec::new();
         let mut positions = Vec::new();
@@ -235,7 +235,7 @@ impl OccupancyData {
             }
         }
         if futures.is_empty() {
-            return Err(DvfError::BadDataset("it has no transitions".into()));
+            return Err(TrainerError::BadDataset("it has no transitions".into()));
         }
         Ok(OccupancyData {
             normaliser,

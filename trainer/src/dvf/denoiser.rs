@@ -21,11 +21,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::dataset::GOAL_DIM;
 use crate::dvf::data::COND_DIM;
-use crate::dvf::dense::{self, Affine, Norm};
+use crate::dvf::dense::{self, Norm};
 use crate::int8_grid::WeightGrid;
+use crate::mlp::DenseLayer;
 
 /// LayerNorm epsilon (burn's default), the same in training and in the f32 twin.
-const NORM_EPSILON: f32 = 1e-5;
+pub(crate) const NORM_EPSILON: f32 = 1e-5;
 
 /// Sizes of the denoiser.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -253,7 +254,7 @@ impl RewardModel {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DenseRewardModel {
     /// Layers, input first; Mish between them.
-    pub layers: Vec<Affine>,
+    pub layers: Vec<DenseLayer>,
 }
 
 impl DenseRewardModel {
@@ -277,9 +278,9 @@ pub struct DenseBlock {
     /// Pre-norm.
     pub norm: Norm,
     /// First linear layer.
-    pub first: Affine,
+    pub first: DenseLayer,
     /// Second linear layer.
-    pub second: Affine,
+    pub second: DenseLayer,
 }
 
 /// [`OccupancyDenoiser`] in plain f32, with the cached first-layer parts exposed.
@@ -288,17 +289,17 @@ pub struct DenseDenoiser {
     /// Sizes.
     pub shape: DenoiserShape,
     /// `W_x` and the first layer's bias `b`.
-    pub x_in: Affine,
+    pub x_in: DenseLayer,
     /// `W_t` (no bias).
-    pub t_in: Affine,
+    pub t_in: DenseLayer,
     /// `W_c` (no bias).
-    pub c_in: Affine,
+    pub c_in: DenseLayer,
     /// Residual blocks.
     pub blocks: Vec<DenseBlock>,
     /// Norm before the output layer.
     pub out_norm: Norm,
     /// Output layer.
-    pub out: Affine,
+    pub out: DenseLayer,
 }
 
 impl DenseDenoiser {
@@ -350,11 +351,11 @@ fn tensor_values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
         .expect("f32 tensor data")
 }
 
-fn affine(layer: &Linear, grid: WeightGrid) -> Affine {
+fn affine(layer: &Linear, grid: WeightGrid) -> DenseLayer {
     let weight = layer.weight.val();
-    // burn stores [inputs, outputs]; Affine is row-major [outputs][inputs].
+    // burn stores [inputs, outputs]; DenseLayer is row-major [outputs][inputs].
     let [inputs, outputs] = weight.dims();
-    Affine {
+    DenseLayer {
         inputs,
         outputs,
         weight: grid.stored(tensor_values(weight.transpose()), inputs),

@@ -1,40 +1,7 @@
-//! Plain f32 layers the trained DVF networks are evaluated with outside burn (sampling, acting,
-//! export): affine maps, LayerNorm and Mish, each written out so the runtime can mirror them.
+//! The plain f32 operations the trained DVF networks use beside their dense layers
+//! ([`crate::mlp::DenseLayer`]) outside burn (sampling, acting, export): LayerNorm and Mish,
+//! each written out so the runtime can mirror them.
 use serde::{Deserialize, Serialize};
-
-/// `y = W x + b` with `W` row-major `[outputs][inputs]` (a row is one output's dot product).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Affine {
-    /// Input width.
-    pub inputs: usize,
-    /// Output width.
-    pub outputs: usize,
-    /// Weights, row-major `[outputs][inputs]`.
-    pub weight: Vec<f32>,
-    /// Biases (all zero for a layer trained without bias).
-    pub bias: Vec<f32>,
-}
-
-impl Affine {
-    /// `y = W x + b`.
-    pub fn apply(&self, x: &[f32]) -> Vec<f32> {
-        let mut y = self.bias.clone();
-        self.accumulate(x, &mut y);
-        y
-    }
-
-    /// `y += W x` (no bias).
-    pub fn accumulate(&self, x: &[f32], y: &mut [f32]) {
-        for (row, out) in self.weight.chunks_exact(self.inputs).zip(y.iter_mut()) {
-            *out += row.iter().zip(x).map(|(w, v)| w * v).sum::<f32>();
-        }
-    }
-
-    /// Multiply-accumulates of one application.
-    pub fn macs(&self) -> usize {
-        self.inputs * self.outputs
-    }
-}
 
 /// LayerNorm over one vector: `(x - mean) / sqrt(var + eps) * gamma + beta` (biased variance).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -3,7 +3,7 @@
 //! (Salimans and Ho, 2022) but in one round: the teacher is the trained denoiser sampled with
 //! deterministic DDIM through *every* training timestep, the student has the same architecture,
 //! starts from the teacher's weights and keeps the fixed K-step trailing sampler, so a distilled
-//! model is a drop-in replacement (same networks, same sampler, same model file).
+//! model is a drop-in replacement (same networks, same sampler, same checkpoint layout).
 //!
 //! For a student step from `t_j` to `t_{j+1}` (levels `abar`, `abar'`), a training point
 //! `x_t = sqrt(abar) x_0 + sqrt(1 - abar) eps` from the data is carried by the teacher through

@@ -2,12 +2,12 @@
 //! model's regression loss, each with its own Adam optimiser.
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
-use burn::store::ModuleRecord;
-use burn::tensor::{Bytes, Device, Tensor, TensorData};
+use burn::tensor::{Device, Tensor, TensorData};
 use rand::Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
+use crate::checkpoint::{TrainState, Weights};
 use crate::dataset::GOAL_DIM;
 use crate::dvf::data::{hide_goal, OccupancyData, COND_DIM};
 use crate::dvf::denoiser::DenseDenoiser;
@@ -18,9 +18,10 @@ use crate::dvf::distill::Distiller;
 use crate::dvf::model::DvfModel;
 use crate::dvf::sampler::Prediction;
 use crate::dvf::schedule::CosineSchedule;
-use crate::dvf::DvfError;
 use crate::int8_grid::WeightGrid;
-use crate::training::{decayed_learning_rate, step_rng};
+use crate::nets::{load_module, load_optimiser, module_bytes, optimiser_bytes, state_blob};
+use crate::training::{decayed_learning_rate, step_rng, Learner};
+use crate::{Result, TrainerError};
 
 /// Everything that defines a DVF training run (a resumed run must have the same).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -175,12 +176,12 @@ fn tensor2(values: Vec<f32>, cols: usize, device: &Device) -> Tensor<2> {
 
 impl DvfLearner {
     /// A learner with freshly initialised networks on `device` (which must have autodiff).
-    pub fn new(data: OccupancyData, config: DvfConfig, device: Device) -> Result<Self, DvfError> {
+    pub fn new(data: OccupancyData, config: DvfConfig, device: Device) -> Result<Self> {
         if config.batch == 0
             || config.shape.hidden == 0
             || !config.shape.time_embedding.is_multiple_of(2)
         {
-            return Err(DvfError::BadConfig(format!(
+            return Err(TrainerError::BadConfig(format!(
                 "batch {} and hidden width {} must be positive and the timestep embedding {} even",
                 config.batch, config.shape.hidden, config.shape.time_embedding
             )));
@@ -190,7 +191,7 @@ impl DvfLearner {
             || config.diffusion_steps > microvalue_runtime::format::MAX_TIMESTEPS
             || !(0.0..=1.0).contains(&config.goal_dropout)
         {
-            return Err(DvfError::BadConfig(format!(
+            return Err(TrainerError::BadConfig(format!(
                 "gamma {} must be in [0, 1), the diffusion steps {} in 1..={} and the goal dropout {} in [0, 1]",
                 config.gamma,
                 config.diffusion_steps,
@@ -199,7 +200,7 @@ impl DvfLearner {
             )));
         }
         if config.int8_steps > config.total_steps() {
-            return Err(DvfError::BadConfig(format!(
+            return Err(TrainerError::BadConfig(format!(
                 "{} steps on the int8 grid is more than the run's {} steps",
                 config.int8_steps,
                 config.total_steps()
@@ -231,7 +232,7 @@ impl DvfLearner {
 
     /// Runs optimisation step `step` (0-based): denoiser training for the first `steps`, then
     /// distillation.
-    pub fn train_step(&mut self, step: u64) -> StepLoss {
+    pub fn step_losses(&mut self, step: u64) -> StepLoss {
         let mut rng = step_rng(self.config.seed, step);
         self.grid = WeightGrid::of_step(step, self.config.total_steps(), self.config.int8_steps);
         if step >= self.config.steps {
@@ -367,8 +368,8 @@ impl DvfLearner {
         }
     }
 
-    /// Everything `--resume` needs: both networks and both optimiser states, as named bytes.
-    pub fn state(&self) -> Result<Vec<(String, Vec<u8>)>, DvfError> {
+    /// Everything `--resume` needs: both networks, both optimiser states and the teacher.
+    fn training_state(&self) -> Result<TrainState> {
         Ok(vec![
             ("denoiser".into(), module_bytes(&self.denoiser)?),
             ("denoiser_opt".into(), optimiser_bytes(&self.denoiser_opt)?),
@@ -381,62 +382,50 @@ impl DvfLearner {
             ),
         ])
     }
+}
 
-    /// Restores what [`state`](Self::state) saved.
-    pub fn restore(&mut self, state: &[(String, Vec<u8>)]) -> Result<(), DvfError> {
-        let blob = |name: &str| {
-            state
-                .iter()
-                .find(|(n, _)| n == name)
-                .map(|(_, b)| b.as_slice())
-                .ok_or_else(|| DvfError::Record(format!("training state has no {name:?}")))
-        };
-        self.denoiser = load_module(self.denoiser.clone(), blob("denoiser")?)?;
-        self.reward = load_module(self.reward.clone(), blob("reward")?)?;
-        self.denoiser_opt = load_optimiser(blob("denoiser_opt")?)?;
-        self.reward_opt = load_optimiser(blob("reward_opt")?)?;
-        let teacher: Option<DenseDenoiser> =
-            serde_json::from_slice(blob("teacher")?).map_err(record_error)?;
+impl Learner for DvfLearner {
+    fn train_step(&mut self, step: u64) -> Result<f32> {
+        let loss = self.step_losses(step);
+        if let Some(value) = loss.reward.filter(|v| !v.is_finite()) {
+            return Err(TrainerError::Diverged {
+                step: step + 1,
+                what: "the reward loss".into(),
+                value,
+            });
+        }
+        // The denoiser's loss: the one the progress bar shows and divergence is judged by.
+        Ok(loss.denoise)
+    }
+
+    fn state(&self) -> Result<TrainState> {
+        self.training_state()
+    }
+
+    fn restore(&mut self, state: TrainState) -> Result<()> {
+        self.denoiser = load_module(self.denoiser.clone(), state_blob(&state, "denoiser")?)?;
+        self.reward = load_module(self.reward.clone(), state_blob(&state, "reward")?)?;
+        self.denoiser_opt = load_optimiser(state_blob(&state, "denoiser_opt")?)?;
+        self.reward_opt = load_optimiser(state_blob(&state, "reward_opt")?)?;
+        let teacher: Option<DenseDenoiser> = serde_json::from_slice(state_blob(&state, "teacher")?)
+            .map_err(|e| TrainerError::Record(e.to_string()))?;
         self.teacher =
             teacher.map(|t| Distiller::new(t, &self.schedule, self.config.distill_sampling_steps));
         Ok(())
     }
-}
 
-fn record_error(e: impl std::fmt::Display) -> DvfError {
-    DvfError::Record(e.to_string())
-}
+    fn weights(&self) -> Weights {
+        self.model().weights()
+    }
 
-fn module_bytes<M: Module + Clone>(module: &M) -> Result<Vec<u8>, DvfError> {
-    Ok(module
-        .clone()
-        .into_record()
-        .into_bytes()
-        .map_err(record_error)?
-        .to_vec())
-}
-
-fn load_module<M: Module>(module: M, bytes: &[u8]) -> Result<M, DvfError> {
-    let record =
-        ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec())).map_err(record_error)?;
-    module.try_load_record(record).map_err(record_error)
-}
-
-fn optimiser_bytes(optimiser: &ModuleOptimizer) -> Result<Vec<u8>, DvfError> {
-    Ok(optimiser.into_bytes().map_err(record_error)?.to_vec())
-}
-
-fn load_optimiser(bytes: &[u8]) -> Result<ModuleOptimizer, DvfError> {
-    AdamConfig::new()
-        .init()
-        .from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))
-        .map_err(record_error)
+    fn model_info(&self) -> serde_json::Value {
+        self.model().info()
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dvf::metrics::energy_distance;
     use crate::dvf::testdata::point_reach_dataset;
 
     fn small_config(steps: u64) -> DvfConfig {
@@ -464,10 +453,10 @@ mod tests {
             crate::dvf::testdata::training_device(),
         )
         .unwrap();
-        let first = learner.train_step(0);
+        let first = learner.step_losses(0);
         let mut last = first;
         for step in 1..800 {
-            last = learner.train_step(step);
+            last = learner.step_losses(step);
         }
         assert!(
             last.denoise < 0.6 * first.denoise,
@@ -482,8 +471,15 @@ mod tests {
             last.reward
         );
 
-        // Model samples of a transition's occupancy are closer (energy distance) to its Monte
-        // Carlo futures than the futures of an unrelated transition are.
+        // The mean of the model's samples of a transition's occupancy is closer to the mean of
+        // its Monte Carlo futures than the futures of an unrelated transition are.
+        let mean = |v: &[[f32; 3]]| -> [f64; 3] {
+            std::array::from_fn(|k| v.iter().map(|p| f64::from(p[k])).sum::<f64>() / v.len() as f64)
+        };
+        let gap = |a: &[[f32; 3]], b: &[[f32; 3]]| {
+            let (a, b) = (mean(a), mean(b));
+            (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
+        };
         let model = learner.model();
         let sampler = model.ddim(4).unwrap();
         let mut rng = step_rng(99, 0);
@@ -500,8 +496,8 @@ mod tests {
             let far: Vec<[f32; 3]> = (0..256)
                 .map(|_| data.sample_future(unrelated, 0.95, &mut rng))
                 .collect();
-            own += energy_distance(&samples, &truth);
-            other += energy_distance(&far, &truth);
+            own += gap(&samples, &truth);
+            other += gap(&far, &truth);
         }
         assert!(
             own < 0.5 * other,
@@ -536,7 +532,7 @@ mod tests {
             )
             .unwrap();
             for step in 0..8 + distill_steps {
-                learner.train_step(step);
+                learner.step_losses(step);
             }
             learner
         };

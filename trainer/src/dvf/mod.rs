@@ -12,58 +12,55 @@
 //! * [`device`]: what a control step costs on a Cortex-M4, and the device configuration;
 //! * [`distill`]: distillation of the denoiser into one made for the K-step sampler;
 //! * [`reward`]: analytic rewards (goal distance, region indicators) and the learned one;
-//! * [`model`]: a trained model: sampling futures, Q, and the arg-max action choice;
-//! * [`metrics`]: energy distance, Spearman correlation, relative RMSE;
-//! * [`learner`] and [`run`]: training steps, checkpoints and `--resume`.
-use std::path::Path;
+//! * [`dense`]: LayerNorm and Mish in plain f32;
+//! * [`model`]: a trained model: sampling futures, Q, the arg-max action choice, and the model
+//!   as its checkpoint holds it;
+//! * [`learner`]: the training steps, as a [`Learner`] of the shared training loop, which
+//!   [`train`] runs (progress, checkpoints, `--resume`).
+use crate::checkpoint::DatasetInfo;
+use crate::dataset::Dataset;
+use crate::training::{self, Learner, RunReport, RunSpec};
+use crate::Result;
 
 pub mod data;
 pub mod denoiser;
 pub mod dense;
 pub mod device;
 pub mod distill;
-pub mod evaluate;
 pub mod learner;
-pub mod metrics;
 pub mod model;
 pub mod reward;
-pub mod run;
 pub mod sampler;
 pub mod schedule;
 #[cfg(test)]
 pub(crate) mod testdata;
 
-/// Everything that can go wrong in DVF training and use.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum DvfError {
-    /// A file, checkpoint or resume problem shared with every trainer.
-    #[error(transparent)]
-    Trainer(#[from] crate::TrainerError),
-    /// The dataset cannot train a DVF.
-    #[error("dataset unusable for DVF: {0}")]
-    BadDataset(String),
-    /// An invalid configuration.
-    #[error("invalid DVF configuration: {0}")]
-    BadConfig(String),
-    /// A sampler with an unsupported number of steps.
-    #[error("the fixed sampler takes 1 to {max} steps, not {steps}")]
-    BadSamplingSteps {
-        /// Steps asked for.
-        steps: usize,
-        /// Most steps supported.
-        max: usize,
-    },
-    /// Bad input to a trained model.
-    #[error("bad input: {0}")]
-    BadInput(String),
-    /// burn could not save or load a record.
-    #[error("tensor record: {0}")]
-    Record(String),
+/// Trains `learner` (built on `dataset`) to `learner.config().total_steps()` as `run` says
+/// (progress bar, checkpoints, `--resume`); `run.kind`, `run.config`, `run.dataset` and
+/// `run.steps` are filled in here.
+///
+/// A resumed run must have the same configuration, with one exception: a run without
+/// distillation may be resumed with another step count, which extends (or ends) its training.
+/// With distillation the step count stays part of the configuration, since distillation
+/// follows the training steps.
+pub fn train(
+    learner: &mut learner::DvfLearner,
+    dataset: &Dataset,
+    mut run: RunSpec,
+) -> Result<RunReport> {
+    let config = learner.config();
+    let mut key = serde_json::to_value(config).expect("a configuration always encodes");
+    if config.distill_steps == 0 {
+        if let Some(fields) = key.as_object_mut() {
+            fields.remove("steps");
+        }
+    }
+    run.kind = "dvf".into();
+    run.config = key;
+    run.dataset = DatasetInfo::of(dataset);
+    run.steps = config.total_steps();
+    training::run(learner as &mut dyn Learner, &run)
 }
 
-impl DvfError {
-    pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
-        DvfError::Trainer(crate::TrainerError::io(path, source))
-    }
-}
+#[cfg(test)]
+mod tests;

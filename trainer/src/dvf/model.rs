@@ -1,13 +1,20 @@
-//! A trained DVF in f32: sampling the occupancy, reading out Q, and choosing actions.
+//! A trained DVF in f32: sampling the occupancy, reading out Q, and choosing actions; and the
+//! model as a checkpoint holds it.
+use std::path::Path;
+
 use serde::{Deserialize, Serialize};
 
+use crate::checkpoint::{Checkpoint, Weights};
 use crate::dataset::{ACTION_DIM, GOAL_DIM, OBS_DIM};
 use crate::dvf::data::Normaliser;
-use crate::dvf::denoiser::{DenseDenoiser, DenseRewardModel};
+use crate::dvf::denoiser::{
+    DenoiserShape, DenseBlock, DenseDenoiser, DenseRewardModel, NORM_EPSILON,
+};
+use crate::dvf::dense::Norm;
 use crate::dvf::reward::Reward;
 use crate::dvf::sampler::{Prediction, Sampler};
 use crate::dvf::schedule::CosineSchedule;
-use crate::dvf::DvfError;
+use crate::TrainerError;
 
 /// The trained occupancy model and reward model, with what is needed to use them.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -29,14 +36,140 @@ pub struct DvfModel {
     pub reward: DenseRewardModel,
 }
 
+/// What a DVF checkpoint's manifest holds beside the weights (its `model` field).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct ModelInfo {
+    normaliser: Normaliser,
+    gamma: f32,
+    diffusion_steps: usize,
+    uses_goal: bool,
+    prediction: Prediction,
+    shape: DenoiserShape,
+}
+
 impl DvfModel {
+    /// The networks as a checkpoint's named tensors (`trainer/src/checkpoint/FORMAT.md`):
+    /// `denoiser.{x_in,t_in,c_in,out}`, `denoiser.blocks.<i>.{first,second}` and the layers
+    /// `reward.<i>`, each with `.weight` and `.bias`; the norms' `.gamma` and `.beta` under
+    /// `denoiser.blocks.<i>.norm` and `denoiser.out_norm`.
+    pub fn weights(&self) -> Weights {
+        let d = &self.denoiser;
+        let mut w = Weights::default();
+        for (name, layer) in [
+            ("x_in", &d.x_in),
+            ("t_in", &d.t_in),
+            ("c_in", &d.c_in),
+            ("out", &d.out),
+        ] {
+            w.insert_layer(&format!("denoiser.{name}"), layer);
+        }
+        let insert_norm = |w: &mut Weights, name: &str, norm: &Norm| {
+            w.insert(
+                &format!("{name}.gamma"),
+                vec![norm.gamma.len()],
+                norm.gamma.clone(),
+            );
+            w.insert(
+                &format!("{name}.beta"),
+                vec![norm.beta.len()],
+                norm.beta.clone(),
+            );
+        };
+        for (i, block) in d.blocks.iter().enumerate() {
+            let name = format!("denoiser.blocks.{i}");
+            insert_norm(&mut w, &format!("{name}.norm"), &block.norm);
+            w.insert_layer(&format!("{name}.first"), &block.first);
+            w.insert_layer(&format!("{name}.second"), &block.second);
+        }
+        insert_norm(&mut w, "denoiser.out_norm", &d.out_norm);
+        for (i, layer) in self.reward.layers.iter().enumerate() {
+            w.insert_layer(&format!("reward.{i}"), layer);
+        }
+        w
+    }
+
+    /// What the checkpoint's manifest keeps beside [`weights`](Self::weights).
+    pub fn info(&self) -> serde_json::Value {
+        serde_json::to_value(ModelInfo {
+            normaliser: self.normaliser.clone(),
+            gamma: self.gamma,
+            diffusion_steps: self.diffusion_steps,
+            uses_goal: self.uses_goal,
+            prediction: self.prediction,
+            shape: self.denoiser.shape,
+        })
+        .expect("a model description always encodes")
+    }
+
+    /// The model a DVF checkpoint holds.
+    pub fn from_checkpoint(checkpoint: &Checkpoint, dir: &Path) -> crate::Result<Self> {
+        let bad = |reason: String| TrainerError::BadCheckpoint {
+            path: dir.to_path_buf(),
+            reason,
+        };
+        let manifest = &checkpoint.manifest;
+        if manifest.kind != "dvf" {
+            return Err(bad(format!(
+                "it holds a {} model, not a DVF",
+                manifest.kind
+            )));
+        }
+        let info: ModelInfo = serde_json::from_value(manifest.model.clone())
+            .map_err(|e| bad(format!("model description: {e}")))?;
+        let w = &checkpoint.weights;
+        let h = info.shape.hidden;
+        let norm = |name: &str| -> crate::Result<Norm> {
+            Ok(Norm {
+                gamma: w.tensor(&format!("{name}.gamma"), &[h])?.to_vec(),
+                beta: w.tensor(&format!("{name}.beta"), &[h])?.to_vec(),
+                epsilon: NORM_EPSILON,
+            })
+        };
+        let blocks = (0..info.shape.blocks)
+            .map(|i| {
+                let name = format!("denoiser.blocks.{i}");
+                Ok(DenseBlock {
+                    norm: norm(&format!("{name}.norm"))?,
+                    first: w.layer(&format!("{name}.first"))?,
+                    second: w.layer(&format!("{name}.second"))?,
+                })
+            })
+            .collect::<crate::Result<_>>()?;
+        let denoiser = DenseDenoiser {
+            shape: info.shape,
+            x_in: w.layer("denoiser.x_in")?,
+            t_in: w.layer("denoiser.t_in")?,
+            c_in: w.layer("denoiser.c_in")?,
+            blocks,
+            out_norm: norm("denoiser.out_norm")?,
+            out: w.layer("denoiser.out")?,
+        };
+        let reward = DenseRewardModel {
+            layers: w.network("reward")?.layers,
+        };
+        Ok(DvfModel {
+            normaliser: info.normaliser,
+            gamma: info.gamma,
+            diffusion_steps: info.diffusion_steps,
+            uses_goal: info.uses_goal,
+            prediction: info.prediction,
+            denoiser,
+            reward,
+        })
+    }
+
+    /// Loads the model of the DVF checkpoint in `dir`.
+    pub fn load(dir: &Path) -> crate::Result<Self> {
+        Self::from_checkpoint(&Checkpoint::load(dir)?, dir)
+    }
+
     /// The cosine schedule the model was trained with.
     pub fn schedule(&self) -> CosineSchedule {
         CosineSchedule::new(self.diffusion_steps)
     }
 
     /// The fixed `k`-step DDIM sampler of this model.
-    pub fn ddim(&self, k: usize) -> Result<Sampler, DvfError> {
+    pub fn ddim(&self, k: usize) -> crate::Result<Sampler> {
         Ok(Sampler::Ddim(self.schedule().ddim(k)?))
     }
 
@@ -56,9 +189,9 @@ impl DvfModel {
         goal: Option<[f32; GOAL_DIM]>,
         n: usize,
         seed: u64,
-    ) -> Result<Vec<[f32; GOAL_DIM]>, DvfError> {
+    ) -> crate::Result<Vec<[f32; GOAL_DIM]>> {
         if history.is_empty() {
-            return Err(DvfError::BadInput(
+            return Err(TrainerError::BadInput(
                 "the observation history is empty".into(),
             ));
         }
@@ -114,10 +247,10 @@ pub fn choose_action(
     actions: &[[f32; ACTION_DIM]],
     reward: &Reward,
     step: u64,
-) -> Result<(usize, Vec<f32>), DvfError> {
+) -> crate::Result<(usize, Vec<f32>)> {
     let current = history
         .last()
-        .ok_or_else(|| DvfError::BadInput("the observation history is empty".into()))?;
+        .ok_or_else(|| TrainerError::BadInput("the observation history is empty".into()))?;
     let here = [current[0], current[1], current[2]];
     let mut scores = Vec::with_capacity(actions.len());
     for action in actions {
@@ -150,6 +283,6 @@ pub fn choose_action(
             _ => Some((i, q)),
         })
         .map(|(i, _)| i)
-        .ok_or_else(|| DvfError::BadInput("the action table is empty".into()))?;
+        .ok_or_else(|| TrainerError::BadInput("the action table is empty".into()))?;
     Ok((best, scores))
 }

@@ -2,7 +2,7 @@
 //! (`docs/method.md#few-step-ddim-sampler`).
 use serde::{Deserialize, Serialize};
 
-use crate::dvf::DvfError;
+use crate::TrainerError;
 
 /// Default number of diffusion training steps.
 pub const DEFAULT_TRAIN_STEPS: usize = 100;
@@ -77,7 +77,7 @@ impl CosineSchedule {
     }
 
     /// The K-step DDIM timetable on trailing timesteps.
-    pub fn ddim(&self, sampling_steps: usize) -> Result<DdimSchedule, DvfError> {
+    pub fn ddim(&self, sampling_steps: usize) -> crate::Result<DdimSchedule> {
         DdimSchedule::trailing(self, sampling_steps)
     }
 }
@@ -106,7 +106,7 @@ pub struct DdimStep {
 /// let ddim = CosineSchedule::new(100).ddim(4)?;
 /// let t: Vec<usize> = ddim.steps().iter().map(|s| s.timestep).collect();
 /// assert_eq!(t, [99, 74, 49, 24]);
-/// # Ok::<(), microvalue_trainer::dvf::DvfError>(())
+/// # Ok::<(), microvalue_trainer::TrainerError>(())
 /// ```
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DdimSchedule {
@@ -115,10 +115,10 @@ pub struct DdimSchedule {
 
 impl DdimSchedule {
     /// The trailing timetable of `k` steps over `schedule`.
-    pub fn trailing(schedule: &CosineSchedule, k: usize) -> Result<Self, DvfError> {
+    pub fn trailing(schedule: &CosineSchedule, k: usize) -> crate::Result<Self> {
         let t_total = schedule.steps();
         if k == 0 || k > MAX_SAMPLING_STEPS.min(t_total) {
-            return Err(DvfError::BadSamplingSteps {
+            return Err(TrainerError::BadSamplingSteps {
                 steps: k,
                 max: MAX_SAMPLING_STEPS.min(t_total),
             });
@@ -195,11 +195,11 @@ mod tests {
         let s = CosineSchedule::new(100);
         assert!(matches!(
             s.ddim(0),
-            Err(DvfError::BadSamplingSteps { steps: 0, .. })
+            Err(TrainerError::BadSamplingSteps { steps: 0, .. })
         ));
         assert!(matches!(
             s.ddim(9),
-            Err(DvfError::BadSamplingSteps { steps: 9, max: 8 })
+            Err(TrainerError::BadSamplingSteps { steps: 9, max: 8 })
         ));
     }
 }

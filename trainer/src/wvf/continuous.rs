@@ -15,14 +15,14 @@ use rand::Rng;
 use rand_distr::StandardNormal;
 
 use super::data::{WvfData, STATE_GOAL_DIM};
-use super::nets::{
-    load_module, load_optimiser, module_bytes, optimiser_bytes, state_blob, tensor2,
-};
 use super::policy::ModelInfo;
 use super::WvfConfig;
 use crate::checkpoint::{TrainState, Weights};
 use crate::dataset::{ACTION_DIM, OBS_DIM};
 use crate::mlp::{Mlp, MlpShape};
+use crate::nets::{
+    load_module, load_optimiser, module_bytes, optimiser_bytes, state_blob, tensor2,
+};
 use crate::training::{step_rng, Learner};
 use crate::Result;
 
@@ -60,7 +60,7 @@ pub struct ContinuousLearner {
 impl ContinuousLearner {
     /// A learner with freshly initialised networks (seeded by `config.seed`).
     pub fn new(data: WvfData, config: WvfConfig, info: ModelInfo) -> Self {
-        let (device, _init) = super::nets::seeded_device(config.seed);
+        let (device, _init) = crate::nets::seeded_device(config.seed);
         let heads = data.heads.len();
         let latent = config.cbcq.latent;
         let shape = |input, output| MlpShape {
@@ -82,7 +82,7 @@ impl ContinuousLearner {
         };
         // In a fixed order (targets, then the generator), so that a seed always gives the same
         // weights.
-        super::nets::initialise(&[
+        crate::nets::initialise(&[
             &actor,
             &critics.q1,
             &critics.q2,

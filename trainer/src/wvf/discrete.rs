@@ -34,7 +34,7 @@ use crate::mlp::{Mlp, MlpShape};
 use crate::training::{step_rng, Learner};
 use crate::Result;
 
-use super::nets::{
+use crate::nets::{
     initialise, load_module, load_optimiser, module_bytes, optimiser_bytes, state_blob, tensor2,
 };
 
@@ -60,7 +60,7 @@ impl DiscreteLearner {
     /// A learner with freshly initialised networks (seeded by `config.seed`) for a run of
     /// `total_steps`.
     pub fn new(data: WvfData, config: WvfConfig, info: ModelInfo, total_steps: u64) -> Self {
-        let (device, _init) = super::nets::seeded_device(config.seed);
+        let (device, _init) = crate::nets::seeded_device(config.seed);
         let q_shape = MlpShape {
             input: STATE_GOAL_DIM,
             hidden: config.hidden.clone(),

@@ -22,7 +22,6 @@ pub mod compose;
 pub mod continuous;
 pub mod data;
 pub mod discrete;
-mod nets;
 pub mod policy;
 #[cfg(test)]
 mod synthetic;

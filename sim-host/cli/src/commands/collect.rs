@@ -6,8 +6,8 @@ use anyhow::Context as _;
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use microvalue_sim::collect::collect;
-use microvalue_sim::controller::ControllerKind;
 use microvalue_sim::env::EnvConfig;
+use microvalue_sim::policy::BehaviourKind;
 
 use super::ScenarioArgs;
 
@@ -23,11 +23,11 @@ pub enum Policy {
 }
 
 impl Policy {
-    fn kind(self) -> ControllerKind {
+    fn kind(self) -> BehaviourKind {
         match self {
-            Self::Noisy => ControllerKind::Noisy,
-            Self::Random => ControllerKind::Random,
-            Self::Mixed => ControllerKind::Mixed,
+            Self::Noisy => BehaviourKind::Noisy,
+            Self::Random => BehaviourKind::Random,
+            Self::Mixed => BehaviourKind::Mixed,
         }
     }
 }

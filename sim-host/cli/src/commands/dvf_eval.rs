@@ -7,13 +7,13 @@ use microvalue_runtime::task::TaskExpr;
 use microvalue_trainer::dataset::Dataset;
 use microvalue_trainer::dvf::device::DEVICE;
 use microvalue_trainer::dvf::model::ActingConfig;
-use microvalue_trainer::dvf::run::load_model;
+use microvalue_trainer::dvf::model::DvfModel;
 
 use super::RewardArg;
-use crate::controllers::dvf::DvfController;
-use microvalue_sim::controller::{action_table, TaskSpec};
+use crate::policies::dvf::DvfCheckpointPolicy;
 use microvalue_sim::env::EnvConfig;
 use microvalue_sim::evaluate::{evaluate, EvalReport};
+use microvalue_sim::policy::{action_table, TaskSpec};
 use microvalue_sim::scenario::Scenario;
 
 /// Evaluate the DVF controller.
@@ -63,7 +63,7 @@ pub struct EvalArgs {
 /// Runs the evaluation and prints one line per task.
 pub fn run(args: &EvalArgs) -> anyhow::Result<Vec<EvalReport>> {
     let dataset = Dataset::read(&args.data)?;
-    let model = load_model(&args.checkpoint)?;
+    let model = DvfModel::load(&args.checkpoint)?;
     let (samples, k, behaviour_goals) = if args.device {
         (
             DEVICE.samples,
@@ -104,7 +104,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<Vec<EvalReport>> {
                 exploration: args.exploration,
                 seed: 0,
             };
-            DvfController::new(model.clone(), acting, action_table(), args.reward.into())
+            DvfCheckpointPolicy::new(model.clone(), acting, action_table(), args.reward.into())
                 .expect("the default action table is not empty")
         };
         let outcomes = evaluate(

@@ -1,17 +1,17 @@
 //! `microvalue eval`: success rate, return and length of a controller.
 use std::path::{Path, PathBuf};
 
-use crate::controllers::blob::{evaluate_blob, EvalSeeds};
-use crate::controllers::wvf::WvfController;
-use crate::pil::controller::{evaluate_in_turn, PilController};
 use crate::pil::firmware::{build_serial_firmware, start_qemu};
 use crate::pil::link::{Link, LinkSettings, LinkStats};
+use crate::pil::policy::{evaluate_in_turn, PilPolicy};
+use crate::policies::blob::{evaluate_blob, EvalSeeds};
+use crate::policies::wvf::WvfCheckpointPolicy;
 use anyhow::{bail, Context};
 use clap::Args;
 use microvalue_runtime::task::TaskExpr;
-use microvalue_sim::controller::{ControllerKind, TaskSpec};
 use microvalue_sim::env::EnvConfig;
 use microvalue_sim::evaluate::{evaluate, EvalReport};
+use microvalue_sim::policy::{BehaviourKind, TaskSpec};
 use microvalue_sim::scenario::Scenario;
 
 use super::ScenarioArgs;
@@ -23,7 +23,7 @@ pub struct EvalArgs {
     /// continuous actions), noisy (noisy scripted reacher on the 27-action table) or mixed
     /// (noisy or random, drawn per episode).
     #[arg(long, value_parser = super::controller_kind, default_value = "oracle")]
-    controller: ControllerKind,
+    controller: BehaviourKind,
     /// Evaluate a trained WVF checkpoint directory (`microvalue train wvf --out DIR`) instead.
     #[arg(long, conflicts_with = "controller")]
     checkpoint: Option<PathBuf>,
@@ -131,7 +131,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
             (format!("blob:{}", path.display()), outcomes)
         }
         (None, Some(dir)) => {
-            let mut wvf = WvfController::load(dir)
+            let mut wvf = WvfCheckpointPolicy::load(dir)
                 .with_context(|| format!("cannot load WVF checkpoint {}", dir.display()))?;
             let outcomes = wvf
                 .evaluate(&config, &scenario, &task, args.episodes, args.seed)
@@ -174,10 +174,10 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
 }
 
 /// The serial firmware around `blob`, in qemu, as a controller.
-fn pil_controller(blob: &Path) -> anyhow::Result<PilController> {
+fn pil_controller(blob: &Path) -> anyhow::Result<PilPolicy> {
     let elf = build_serial_firmware(blob)?;
     let transport = start_qemu(&elf)?;
-    Ok(PilController::new(Link::new(
+    Ok(PilPolicy::new(Link::new(
         Box::new(transport),
         LinkSettings::default(),
     )))

@@ -1,6 +1,6 @@
 //! Subcommands of `microvalue`, one module each, and the options they share.
 use clap::Args;
-use microvalue_sim::controller::ControllerKind;
+use microvalue_sim::policy::BehaviourKind;
 use microvalue_sim::scenario::Scenario;
 
 pub mod act;
@@ -98,9 +98,9 @@ impl From<RewardArg> for microvalue_runtime::control::DvfReward {
 }
 
 /// Parses a built-in controller's name (`--controller`), listing the names when it is none.
-pub fn controller_kind(name: &str) -> Result<ControllerKind, String> {
-    ControllerKind::by_name(name).ok_or_else(|| {
-        let names: Vec<_> = ControllerKind::ALL.iter().map(|kind| kind.name()).collect();
+pub fn controller_kind(name: &str) -> Result<BehaviourKind, String> {
+    BehaviourKind::by_name(name).ok_or_else(|| {
+        let names: Vec<_> = BehaviourKind::ALL.iter().map(|kind| kind.name()).collect();
         format!("no controller '{name}': one of {}", names.join(", "))
     })
 }

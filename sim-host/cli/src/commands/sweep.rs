@@ -18,10 +18,10 @@ use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::commands::train_wvf::{self, TrainWvfArgs};
-use crate::plot::draw_text;
+use crate::plot;
 use microvalue_sim::collect::collect;
-use microvalue_sim::controller::ControllerKind;
 use microvalue_sim::env::EnvConfig;
+use microvalue_sim::policy::BehaviourKind;
 use microvalue_sim::scenario::Scenario;
 
 /// Options of `microvalue sweep`.
@@ -241,7 +241,7 @@ fn sweep_data(args: &SweepArgs) -> anyhow::Result<Dataset> {
 
 /// `episodes` reach episodes of the noisy behaviour, collection seed `seed`.
 pub fn noisy_reach_data(episodes: u64, seed: u64) -> Dataset {
-    let kind = ControllerKind::Noisy;
+    let kind = BehaviourKind::Noisy;
     collect(
         &EnvConfig::default(),
         &Scenario::Reach,
@@ -374,90 +374,42 @@ fn table(cells: &[Cell], args: &SweepArgs) -> String {
 /// Colours of the learners' lines, in `--learners` order.
 pub const LINE_COLOURS: [RGBColor; 6] = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
 
-/// Success (y, 0 to 100%, grid every 10%) against log10 of the size (x), one line per learner
-/// with mean ± std error bars, a title, tick labels and a legend in the bitmap font.
+/// Success (y, 0 to 100%) against the dataset size (x, log scale), one line per learner with
+/// mean ± std error bars over the training seeds, a title, axis labels and a legend.
 fn plot(cells: &[Cell], args: &SweepArgs, path: &Path) -> anyhow::Result<()> {
-    // The encoder picks the format from the extension, so the temporary name ends in .png.
-    let tmp = path.with_extension("tmp.png");
-    {
-        let root = BitMapBackend::new(&tmp, (860, 540)).into_drawing_area();
-        root.fill(&WHITE)?;
-        draw_text(&root, (16, 8), "success against dataset size", 2, &BLACK)?;
+    let xs: Vec<f64> = args
+        .sizes
+        .iter()
+        .map(|&s| (s.max(1) as f64).log10())
+        .collect();
+    let lo = xs.iter().copied().fold(f64::INFINITY, f64::min) - 0.2;
+    let hi = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max) + 0.2;
+    plot::render(path, (900, 560), |root| {
+        let (top, chart_area) = root.split_vertically(56);
+        top.draw_text("Success against dataset size", &plot::text(20), (16, 8))?;
         let subtitle = format!(
-            "training seeds: {}, mean +- std; {} steps per run, {} evaluation episodes",
+            "{} training seeds (mean ± std), {} steps per run, {} evaluation episodes",
             args.seeds, args.steps, args.eval_episodes
         );
-        draw_text(&root, (16, 28), &subtitle, 1, &BLACK)?;
-        let xs: Vec<f64> = args
-            .sizes
-            .iter()
-            .map(|&s| (s.max(1) as f64).log10())
-            .collect();
-        let lo = xs.iter().copied().fold(f64::INFINITY, f64::min) - 0.2;
-        let hi = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max) + 0.2;
-        let mut chart = ChartBuilder::on(&root)
-            // Text is drawn on `root` at the chart's backend coordinates, which are root's own.
-            .margin_top(46)
-            .margin_bottom(44)
-            .margin_left(56)
-            .margin_right(170)
+        top.draw_text(&subtitle, &plot::text(13), (16, 34))?;
+        let mut chart = ChartBuilder::on(&chart_area)
+            .margin_right(24)
+            .margin_bottom(8)
+            .x_label_area_size(48)
+            .y_label_area_size(64)
             .build_cartesian_2d(lo..hi, 0.0..100.0)?;
-        for level in (0..=10).map(|i| i * 10) {
-            let (x, y) = chart.backend_coord(&(lo, f64::from(level)));
-            draw_text(
-                &root,
-                (x - 8 - 8 * 4, y - 4),
-                &format!("{level:>3}%"),
-                1,
-                &BLACK,
-            )?;
-        }
-        for (&x, size) in xs.iter().zip(&args.sizes) {
-            let (px, py) = chart.backend_coord(&(x, 0.0));
-            let label = size.to_string();
-            draw_text(
-                &root,
-                (px - 4 * label.len() as i32, py + 8),
-                &label,
-                1,
-                &BLACK,
-            )?;
-        }
-        let (left, bottom) = chart.backend_coord(&(lo, 0.0));
-        draw_text(
-            &root,
-            (left, bottom + 24),
-            "transitions in the dataset (log scale)",
-            1,
-            &BLACK,
-        )?;
-        let (right, top) = chart.backend_coord(&(hi, 100.0));
-        for (i, learner) in args.learners.iter().enumerate() {
-            let colour = LINE_COLOURS[i % LINE_COLOURS.len()];
-            let y = top + 10 + 20 * i as i32;
-            root.draw(&Rectangle::new(
-                [(right + 14, y), (right + 34, y + 8)],
-                colour.filled(),
-            ))?;
-            draw_text(&root, (right + 42, y), &learner.name(), 1, &BLACK)?;
-        }
-        for level in (0..=10).map(|i| f64::from(i) * 10.0) {
-            let shade = if level == 0.0 || level == 100.0 {
-                0.8
-            } else {
-                0.15
-            };
-            chart.draw_series(std::iter::once(PathElement::new(
-                vec![(lo, level), (hi, level)],
-                BLACK.mix(shade),
-            )))?;
-        }
-        for &x in &xs {
-            chart.draw_series(std::iter::once(PathElement::new(
-                vec![(x, 0.0), (x, 100.0)],
-                BLACK.mix(0.15),
-            )))?;
-        }
+        chart
+            .configure_mesh()
+            .x_labels(args.sizes.len() + 2)
+            .x_label_formatter(&|x| format!("{:.0}", 10f64.powf(*x)))
+            .y_label_formatter(&|y| format!("{y:.0}%"))
+            .x_desc("transitions in the dataset (log scale)")
+            .y_desc("success rate")
+            .label_style(plot::text(12))
+            .axis_desc_style(plot::text(14))
+            .light_line_style(BLACK.mix(0.05))
+            .bold_line_style(BLACK.mix(0.15))
+            .draw()?;
         for (i, learner) in args.learners.iter().enumerate() {
             let colour = LINE_COLOURS[i % LINE_COLOURS.len()];
             // Small horizontal offsets keep overlapping error bars apart.
@@ -468,10 +420,15 @@ fn plot(cells: &[Cell], args: &SweepArgs, path: &Path) -> anyhow::Result<()> {
                 .zip(&xs)
                 .map(|(c, &x)| (x + shift, 100.0 * c.mean, 100.0 * c.std))
                 .collect();
-            chart.draw_series(std::iter::once(PathElement::new(
-                points.iter().map(|&(x, m, _)| (x, m)).collect::<Vec<_>>(),
-                colour.stroke_width(2),
-            )))?;
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    points.iter().map(|&(x, m, _)| (x, m)).collect::<Vec<_>>(),
+                    colour.stroke_width(2),
+                )))?
+                .label(learner.name())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                });
             // Error bars: a vertical line from mean - std to mean + std with caps.
             let cap = 0.02;
             for &(x, m, s) in &points {
@@ -493,8 +450,13 @@ fn plot(cells: &[Cell], args: &SweepArgs, path: &Path) -> anyhow::Result<()> {
                     .map(|&(x, m, _)| Circle::new((x, m), 4, colour.filled())),
             )?;
         }
-        root.present()?;
-    }
-    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
-    Ok(())
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .label_font(plot::text(13))
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK.mix(0.4))
+            .draw()?;
+        Ok(())
+    })
 }

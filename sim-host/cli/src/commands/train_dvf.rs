@@ -2,13 +2,15 @@
 use std::path::PathBuf;
 
 use clap::Args;
+use microvalue_trainer::checkpoint::DatasetInfo;
 use microvalue_trainer::dataset::Dataset;
+use microvalue_trainer::dvf;
 use microvalue_trainer::dvf::data::OccupancyData;
 use microvalue_trainer::dvf::denoiser::DenoiserShape;
 use microvalue_trainer::dvf::device::DEVICE;
 use microvalue_trainer::dvf::learner::{DvfConfig, DvfLearner};
-use microvalue_trainer::dvf::run::{self, RunOptions};
 use microvalue_trainer::dvf::sampler::Prediction;
+use microvalue_trainer::training::RunSpec;
 
 /// What the denoiser's output predicts (see `Prediction`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -136,24 +138,27 @@ pub fn run(args: &TrainDvfArgs) -> anyhow::Result<()> {
     let device = microvalue_trainer::backend::training_device();
     let mut learner = DvfLearner::new(data, config, device)?;
     if args.resume {
-        // The DVF's checkpoint keeps its manifest under the same name as the WVFs'.
         super::train_wvf::say_if_nothing_to_resume(
             &args.out,
             microvalue_trainer::checkpoint::MANIFEST_FILE,
         );
     }
-    let options = RunOptions {
+    let run = RunSpec {
+        kind: String::new(),
+        config: serde_json::Value::Null,
+        dataset: DatasetInfo::of(&dataset),
+        steps: 0,
+        checkpoint_every: args.checkpoint_every,
         out: args.out.clone(),
         resume: args.resume,
         progress: !args.quiet,
-        checkpoint_every: args.checkpoint_every,
         stop_after: None,
     };
-    let manifest = run::train(&mut learner, &dataset, &options)?;
+    let manifest = dvf::train(&mut learner, &dataset, run)?.manifest;
     println!(
         "dvf: {} steps on {} transitions in {:.1} s ({:.2} ms/step); checkpoint {}",
         manifest.step,
-        manifest.transitions,
+        manifest.dataset.transitions,
         manifest.train_seconds,
         manifest.train_seconds * 1000.0 / manifest.step.max(1) as f64,
         args.out.display()

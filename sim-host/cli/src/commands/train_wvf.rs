@@ -10,9 +10,9 @@ use microvalue_trainer::dataset::Dataset;
 use microvalue_trainer::training::RunSpec;
 use microvalue_trainer::wvf::{self, Algo, ModelInfo, WvfConfig};
 
-use crate::controllers::wvf::WvfController;
-use microvalue_sim::controller::TaskSpec;
+use crate::policies::wvf::WvfCheckpointPolicy;
 use microvalue_sim::env::EnvConfig;
+use microvalue_sim::policy::TaskSpec;
 use microvalue_sim::scenario::Scenario;
 
 /// The regions tasks evaluated by default: the four base tasks, then compositions of each
@@ -235,7 +235,7 @@ pub fn evaluate_checkpoint(
             })
             .collect::<anyhow::Result<_>>()?,
     };
-    let mut controller = WvfController::load(dir)?;
+    let mut controller = WvfCheckpointPolicy::load(dir)?;
     let config = EnvConfig::default();
     let mut out = Vec::new();
     for (name, spec) in specs {

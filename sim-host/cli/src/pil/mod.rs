@@ -6,11 +6,11 @@
 //! * [`faults`]: a transport that corrupts, truncates, duplicates or drops
 //!   frames, for the link's tests;
 //! * [`firmware`]: builds the serial firmware around a blob and starts qemu;
-//! * [`controller`]: [`controller::PilController`] (the firmware) and
-//!   [`controller::InProcessController`] (the same protocol server on the
-//!   host), both `Controller`s for the evaluator.
+//! * [`policy`]: [`policy::PilPolicy`] (the firmware) and
+//!   [`policy::InProcessPolicy`] (the same protocol server on the
+//!   host), both `Policy`s for the evaluator.
 
-pub mod controller;
 pub mod faults;
 pub mod firmware;
 pub mod link;
+pub mod policy;

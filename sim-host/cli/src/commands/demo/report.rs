@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
-use crate::plot::{bar_chart, Axis, Bar, Panel};
+use crate::plot::{bar_chart, heat_map, Bar, Grid, Panel, Rate};
 use anyhow::Context;
 use microvalue_sim::evaluate::EvalReport;
 use serde::Serialize;
@@ -111,48 +111,57 @@ impl Report {
         let json = serde_json::to_string_pretty(self)?;
         write_atomically(&dir.join("report.json"), json.as_bytes())?;
         let png = dir.join("success.png");
-        bar_chart(
+        heat_map(
             &png,
-            "success rate, 95% interval",
-            &self.panels(),
-            Axis::Fraction,
+            "Success per controller and task (in-process episodes)",
+            &self.success_grid(),
         )?;
         let costs = dir.join("costs.png");
         bar_chart(
             &costs,
-            "blob costs per controller and mode",
+            "Blob costs per controller and mode",
             &self.cost_panels(),
-            Axis::PerPanel,
         )?;
         write_atomically(&dir.join("report.md"), self.markdown(dir).as_bytes())
     }
 
-    /// One panel per scenario and task.
-    fn panels(&self) -> Vec<Panel> {
-        let mut panels: BTreeMap<(String, String), Vec<Bar>> = BTreeMap::new();
-        let mut order = Vec::new();
+    /// Controllers (rows, in evaluation order) by scenario and task (columns).
+    fn success_grid(&self) -> Grid {
+        let mut rows: Vec<String> = Vec::new();
+        let mut columns: Vec<(String, String)> = Vec::new();
+        let mut rates = BTreeMap::new();
         for row in &self.evaluations {
-            let key = (row.result.scenario.clone(), task_name(&row.result));
-            if !panels.contains_key(&key) {
-                order.push(key.clone());
+            let task = match &row.result.task {
+                Some(task) => format!("task {task}"),
+                None => "the episode's goal".into(),
+            };
+            let column = (row.result.scenario.clone(), task);
+            if !rows.contains(&row.controller) {
+                rows.push(row.controller.clone());
             }
-            panels.entry(key).or_default().push(Bar::rate(
-                &row.controller,
-                row.result.success_rate,
-                row.result.success_interval_95,
-            ));
+            if !columns.contains(&column) {
+                columns.push(column.clone());
+            }
+            let rate = Rate {
+                value: row.result.success_rate,
+                interval: row.result.success_interval_95,
+            };
+            rates.insert((row.controller.clone(), column), rate);
         }
-        order
-            .into_iter()
-            .map(|key| Panel {
-                title: if key.0 == key.1 {
-                    key.0.clone()
-                } else {
-                    format!("{}: {}", key.0, key.1)
-                },
-                bars: panels.remove(&key).unwrap_or_default(),
+        let cells = rows
+            .iter()
+            .map(|r| {
+                columns
+                    .iter()
+                    .map(|c| rates.get(&(r.clone(), c.clone())).copied())
+                    .collect()
             })
-            .collect()
+            .collect();
+        Grid {
+            rows,
+            columns,
+            cells,
+        }
     }
 
     fn markdown(&self, dir: &Path) -> String {

@@ -1,12 +1,12 @@
-//! A model blob as a [`Controller`] of the evaluator: the runtime's own WVF or DVF
+//! A model blob as a [`Policy`] of the evaluator: the runtime's own WVF or DVF
 //! controller (the code that runs on the microcontroller) chooses every action.
 use microvalue_export::acting::with_controller;
 use microvalue_runtime::control::{Controller as RuntimeController, DvfReward, Objective};
 use microvalue_runtime::Model;
 
-use microvalue_sim::controller::{Controller, TaskSpec};
 use microvalue_sim::env::{Action, EnvConfig, Observation, ReachEnv};
 use microvalue_sim::evaluate::{run_episode, EpisodeOutcome};
+use microvalue_sim::policy::{Policy, TaskSpec};
 use microvalue_sim::scenario::Scenario;
 
 /// The objective of `task` at `obs`: the episode's goal (reach) or the task expression.
@@ -34,7 +34,7 @@ pub struct EvalSeeds {
 }
 
 /// A runtime controller driving the simulation.
-pub struct BlobController<'c> {
+pub struct BlobPolicy<'c> {
     inner: &'c mut dyn RuntimeController,
     seed: u64,
     controller_seed: u64,
@@ -43,10 +43,10 @@ pub struct BlobController<'c> {
     pub first_error: Option<String>,
 }
 
-impl<'c> BlobController<'c> {
+impl<'c> BlobPolicy<'c> {
     /// Wraps a runtime controller.
     pub fn new(inner: &'c mut dyn RuntimeController) -> Self {
-        BlobController {
+        BlobPolicy {
             inner,
             seed: 0,
             controller_seed: 0,
@@ -57,14 +57,14 @@ impl<'c> BlobController<'c> {
 
     /// The same controller with its noise re-drawn by `seed` (0: unchanged).
     pub fn with_controller_seed(self, seed: u64) -> Self {
-        BlobController {
+        BlobPolicy {
             controller_seed: seed,
             ..self
         }
     }
 }
 
-impl Controller for BlobController<'_> {
+impl Policy for BlobPolicy<'_> {
     fn reset(&mut self, seed: u64) {
         self.inner.reset();
         self.seed = seed;
@@ -116,7 +116,7 @@ pub fn evaluate_blob(
                         let mut env = ReachEnv::new(config.clone(), scenario.clone());
                         env.set_task(env_task);
                         let mut controller =
-                            BlobController::new(inner).with_controller_seed(seeds.controller);
+                            BlobPolicy::new(inner).with_controller_seed(seeds.controller);
                         let outcomes: Vec<EpisodeOutcome> = (start..(start + chunk).min(episodes))
                             .map(|i| {
                                 run_episode(&mut env, &mut controller, task, seeds.episodes, i)
@@ -179,7 +179,7 @@ mod tests {
 
     fn seeds_of(controller_seed: u64, episode_seed: u64) -> Vec<u64> {
         let mut inner = Seeds(Vec::new());
-        let mut controller = BlobController::new(&mut inner).with_controller_seed(controller_seed);
+        let mut controller = BlobPolicy::new(&mut inner).with_controller_seed(controller_seed);
         controller.reset(episode_seed);
         let observation = Observation {
             observation: [0.0; 6],
@@ -194,7 +194,7 @@ mod tests {
         inner.0
     }
 
-    /// Controller seed 0 draws the firmware's seeds (`step_seed` of the episode's),
+    /// Policy seed 0 draws the firmware's seeds (`step_seed` of the episode's),
     /// others draw different ones, the same on every run.
     #[test]
     fn controller_seed_redraws_noise_and_zero_keeps_it() {

@@ -1,4 +1,5 @@
-//! Small burn helpers the WVF learners share: tensors from host rows, and records as bytes.
+//! The burn helpers every learner shares: a seeded device, tensors from host rows, and
+//! networks and optimisers as the bytes of a checkpoint's training state.
 use burn::module::Module;
 use burn::optim::{AdamConfig, ModuleOptimizer};
 use burn::store::ModuleRecord;

@@ -5,6 +5,12 @@
 //! value accuracy of N draws of the rollouts' own occupancy (independent, and on a Latin
 //! hypercube); a markdown table, a CSV of every probe's values and a PNG of sampled beside
 //! rollout futures.
+//!
+//! * [`accuracy`]: probes, their rollouts' values, and the measurement itself;
+//! * [`metrics`]: energy distance, Spearman correlation, relative RMSE.
+pub mod accuracy;
+pub mod metrics;
+
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -12,20 +18,22 @@ use anyhow::Context;
 use clap::Args;
 use microvalue_trainer::dataset::{Dataset, GOAL_DIM, OBS_DIM};
 use microvalue_trainer::dvf::data::CONTEXT_STATES;
-use microvalue_trainer::dvf::evaluate::{measure, Measurement, Probe, Rollout};
 use microvalue_trainer::dvf::model::DvfModel;
 use microvalue_trainer::dvf::reward::Reward;
-use microvalue_trainer::dvf::run::load_model;
 use microvalue_trainer::dvf::sampler::Sampler;
 use plotters::prelude::*;
+use plotters::style::text_anchor::HPos;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use microvalue_sim::collect::{collection_task, episode_seeds};
-use microvalue_sim::controller::{action_table, Controller, ControllerKind, TaskSpec};
 use microvalue_sim::env::{Action, EnvConfig, Observation, ReachEnv, SimState};
+use microvalue_sim::policy::{action_table, BehaviourKind, Policy, TaskSpec};
 use microvalue_sim::scenario::Scenario;
+
+use crate::plot;
+use accuracy::{measure, Measurement, Probe, Rollout};
 
 /// Measure a trained DVF against simulator rollouts of the behaviour.
 #[derive(Args, Debug)]
@@ -76,9 +84,9 @@ struct ProbeState {
     actions: Vec<Action>,
 }
 
-fn behaviour(dataset: &Dataset) -> anyhow::Result<ControllerKind> {
+fn behaviour(dataset: &Dataset) -> anyhow::Result<BehaviourKind> {
     let name = &dataset.meta.behaviour;
-    ControllerKind::by_name(name)
+    BehaviourKind::by_name(name)
         .ok_or_else(|| anyhow::anyhow!("dataset behaviour {name:?} is no built-in controller"))
 }
 
@@ -93,7 +101,7 @@ fn scenario(dataset: &Dataset) -> Scenario {
 /// Runs the behaviour for a random number of steps of a fresh episode and keeps that state.
 fn probe_state(
     env: &mut ReachEnv,
-    kind: ControllerKind,
+    kind: BehaviourKind,
     task: &TaskSpec,
     seed: u64,
     index: u64,
@@ -130,7 +138,7 @@ fn probe_state(
 /// One rollout: restore, take `action`, then follow a fresh behaviour until the episode ends.
 fn rollout(
     env: &mut ReachEnv,
-    kind: ControllerKind,
+    kind: BehaviourKind,
     task: &TaskSpec,
     state: &SimState,
     action: Action,
@@ -219,7 +227,7 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<()> {
     );
     anyhow::ensure!(args.repeats > 0, "--repeats must be at least 1");
     let dataset = Dataset::read(&args.data)?;
-    let model = load_model(&args.checkpoint)?;
+    let model = DvfModel::load(&args.checkpoint)?;
     let probes = probes(&dataset, args)?;
     let mut samplers: Vec<Sampler> = SAMPLING_STEPS
         .iter()
@@ -344,29 +352,29 @@ fn table(m: &Measurement, probes: usize, args: &MeasureArgs) -> String {
     s
 }
 
-/// Top (x-y) and side (x-z) views of four probes: rollout futures in blue, model samples in
-/// red, the current position in black, the goal in green.
+/// Top (x-y) and side (x-z) views of four probes: futures of the rollouts' own discounted
+/// occupancy in blue, the model's sampled futures in red, the tool's position in black, the
+/// reward's goal in green; axes in metres over the dataset's goal bounds.
 fn plot_futures(
     model: &DvfModel,
     probes: &[Probe],
     sampler: &Sampler,
     path: &Path,
 ) -> anyhow::Result<()> {
-    let root = BitMapBackend::new(path, (1200, 600)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let panels = root.split_evenly((2, 4));
+    const FUTURES: usize = 256;
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let step = (probes.len() / 4).max(1);
-    for (col, probe) in probes.iter().step_by(step).take(4).enumerate() {
+    let mut shown = Vec::new();
+    for (col, (index, probe)) in probes.iter().enumerate().step_by(step).take(4).enumerate() {
         let samples = model.sample_futures(
             sampler,
             &probe.history,
             &probe.action,
             probe.goal,
-            256,
+            FUTURES,
             col as u64,
         )?;
-        let truth: Vec<[f32; 3]> = (0..256)
+        let truth: Vec<[f32; 3]> = (0..FUTURES)
             .map(|i| probe.rollouts[i % probe.rollouts.len()].sample(model.gamma, &mut rng))
             .collect();
         let here = probe.history[probe.history.len() - 1];
@@ -374,39 +382,76 @@ fn plot_futures(
             Reward::GoalDistance { goal } => *goal,
             _ => [here[0], here[1], here[2]],
         };
-        for (row, (a, b)) in [(0usize, 1usize), (0, 2)].into_iter().enumerate() {
-            let area = &panels[row * 4 + col];
-            let (lo, hi) = (model.normaliser.low, model.normaliser.high);
-            let (w, h) = area.dim_in_pixel();
-            area.draw(&Rectangle::new(
-                [(0, 0), (w as i32 - 1, h as i32 - 1)],
-                BLACK.stroke_width(1),
-            ))?;
-            let mut chart = ChartBuilder::on(area)
-                .margin(8)
-                .build_cartesian_2d(lo[a]..hi[a], lo[b]..hi[b])?;
-            chart.draw_series(
-                truth
-                    .iter()
-                    .map(|p| Circle::new((p[a], p[b]), 2, BLUE.mix(0.35).filled())),
-            )?;
-            chart.draw_series(
-                samples
-                    .iter()
-                    .map(|p| Circle::new((p[a], p[b]), 2, RED.mix(0.35).filled())),
-            )?;
-            chart.draw_series(std::iter::once(Circle::new(
-                (here[a], here[b]),
-                5,
-                BLACK.filled(),
-            )))?;
-            chart.draw_series(std::iter::once(Circle::new(
-                (goal[a], goal[b]),
-                5,
-                GREEN.filled(),
-            )))?;
-        }
+        shown.push((index, samples, truth, [here[0], here[1], here[2]], goal));
     }
-    root.present()?;
-    Ok(())
+    let (lo, hi) = (model.normaliser.low, model.normaliser.high);
+    plot::render(path, (1400, 780), |root| {
+        let (top, grid) = root.split_vertically(74);
+        top.draw_text(
+            &format!(
+                "DVF futures per probe: {FUTURES} from the rollouts' discounted occupancy, \
+                 {FUTURES} sampled by the model ({} DDIM steps)",
+                sampler.passes()
+            ),
+            &plot::text(20),
+            (16, 10),
+        )?;
+        let legend = [
+            (RGBColor(40, 90, 200), "rollout futures (the truth)"),
+            (RED, "model samples"),
+            (BLACK, "tool now"),
+            (RGBColor(0, 150, 60), "goal of the reward"),
+        ];
+        let mut x = 16;
+        for (colour, label) in legend {
+            top.draw(&Circle::new((x + 6, 52), 6, colour.filled()))?;
+            top.draw_text(
+                label,
+                &plot::anchored(plot::text(14), HPos::Left),
+                (x + 18, 52),
+            )?;
+            x += 40 + 8 * label.len() as i32;
+        }
+        let panels = grid.split_evenly((2, 4));
+        for (col, (index, samples, truth, here, goal)) in shown.iter().enumerate() {
+            for (row, (a, b, view)) in [(0usize, 1usize, "top view"), (0, 2, "side view")]
+                .into_iter()
+                .enumerate()
+            {
+                let area = &panels[row * 4 + col];
+                let mut chart = ChartBuilder::on(area)
+                    .caption(format!("probe {index}: {view}"), plot::text(14))
+                    .margin(6)
+                    .x_label_area_size(34)
+                    .y_label_area_size(48)
+                    .build_cartesian_2d(lo[a]..hi[a], lo[b]..hi[b])?;
+                chart
+                    .configure_mesh()
+                    .x_labels(5)
+                    .y_labels(5)
+                    .x_label_formatter(&|v| format!("{v:.2}"))
+                    .y_label_formatter(&|v| format!("{v:.2}"))
+                    .x_desc(AXES[a])
+                    .y_desc(AXES[b])
+                    .label_style(plot::text(11))
+                    .axis_desc_style(plot::text(12))
+                    .light_line_style(TRANSPARENT)
+                    .bold_line_style(BLACK.mix(0.1))
+                    .draw()?;
+                let dot = |p: &[f32; 3], colour: RGBColor| {
+                    Circle::new((p[a], p[b]), 2, colour.mix(0.35).filled())
+                };
+                chart.draw_series(truth.iter().map(|p| dot(p, legend[0].0)))?;
+                chart.draw_series(samples.iter().map(|p| dot(p, legend[1].0)))?;
+                chart.draw_series([
+                    Circle::new((here[a], here[b]), 5, BLACK.filled()),
+                    Circle::new((goal[a], goal[b]), 5, legend[3].0.filled()),
+                ])?;
+            }
+        }
+        Ok(())
+    })
 }
+
+/// Axis titles of the goal space's coordinates.
+const AXES: [&str; 3] = ["x (m)", "y (m)", "z (m)"];

@@ -23,7 +23,7 @@ fn mean_distance(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
 /// identical samples, positive for different laws as the samples grow.
 ///
 /// ```
-/// use microvalue_trainer::dvf::metrics::energy_distance;
+/// use microvalue_cli::commands::dvf_measure::metrics::energy_distance;
 /// let a = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]];
 /// assert_eq!(energy_distance(&a, &a), 0.0);
 /// assert!(energy_distance(&a, &[[5.0, 0.0, 0.0]]) > 0.0);
@@ -68,7 +68,7 @@ fn pearson(a: &[f64], b: &[f64]) -> f64 {
 /// either side is constant or the lengths differ.
 ///
 /// ```
-/// use microvalue_trainer::dvf::metrics::spearman;
+/// use microvalue_cli::commands::dvf_measure::metrics::spearman;
 /// assert!((spearman(&[1.0, 2.0, 3.0], &[10.0, 20.0, 35.0]) - 1.0).abs() < 1e-12);
 /// ```
 pub fn spearman(a: &[f64], b: &[f64]) -> f64 {

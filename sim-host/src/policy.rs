@@ -1,4 +1,4 @@
-//! The `Controller` interface the evaluator drives, and the behaviour policies
+//! The `Policy` interface the evaluator drives, and the behaviour policies
 //! that collect data: oracle, uniform random, noisy scripted reacher, mixed.
 use microvalue_runtime::task::TaskExpr;
 use microvalue_trainer::dataset::Region;
@@ -25,7 +25,7 @@ pub enum TaskSpec {
 
 /// Anything that chooses actions: behaviour policies now, trained models and the
 /// microcontroller runtime later.
-pub trait Controller {
+pub trait Policy {
     /// Called before each episode with a seed for the controller's own randomness.
     fn reset(&mut self, seed: u64);
     /// The action for observation `obs` under `task`.
@@ -49,7 +49,7 @@ pub fn nearest_table_index(action: &Action) -> u8 {
 #[derive(Clone, Debug, Default)]
 pub struct Oracle;
 
-impl Controller for Oracle {
+impl Policy for Oracle {
     fn reset(&mut self, _seed: u64) {}
 
     fn act(&mut self, obs: &Observation, task: &TaskSpec) -> Action {
@@ -87,11 +87,11 @@ fn proportional(position: &[f32; 3], target: &[f32; 3], gain: f32) -> Action {
 
 /// Uniform continuous actions in [-1, 1]^3.
 #[derive(Clone, Debug)]
-pub struct RandomController {
+pub struct RandomPolicy {
     rng: ChaCha8Rng,
 }
 
-impl RandomController {
+impl RandomPolicy {
     /// A random controller (seeded again by every `reset`).
     pub fn new() -> Self {
         Self {
@@ -100,13 +100,13 @@ impl RandomController {
     }
 }
 
-impl Default for RandomController {
+impl Default for RandomPolicy {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl Controller for RandomController {
+impl Policy for RandomPolicy {
     fn reset(&mut self, seed: u64) {
         self.rng = ChaCha8Rng::seed_from_u64(seed);
     }
@@ -156,7 +156,7 @@ impl NoisyReacher {
     }
 }
 
-impl Controller for NoisyReacher {
+impl Policy for NoisyReacher {
     fn reset(&mut self, seed: u64) {
         self.rng = ChaCha8Rng::seed_from_u64(seed);
     }
@@ -178,7 +178,7 @@ impl Controller for NoisyReacher {
 #[derive(Clone, Debug)]
 pub struct Mixed {
     noisy: NoisyReacher,
-    random: RandomController,
+    random: RandomPolicy,
     use_noisy: bool,
 }
 
@@ -187,13 +187,13 @@ impl Mixed {
     pub fn new(settings: NoisyReacherSettings) -> Self {
         Self {
             noisy: NoisyReacher::new(settings),
-            random: RandomController::new(),
+            random: RandomPolicy::new(),
             use_noisy: true,
         }
     }
 }
 
-impl Controller for Mixed {
+impl Policy for Mixed {
     fn reset(&mut self, seed: u64) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         self.use_noisy = rng.random_bool(0.5);
@@ -213,7 +213,7 @@ impl Controller for Mixed {
 
 /// The built-in controllers, by the names datasets record and the command line takes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ControllerKind {
+pub enum BehaviourKind {
     /// Straight line to the goal.
     Oracle,
     /// Uniform random continuous actions.
@@ -224,7 +224,7 @@ pub enum ControllerKind {
     Mixed,
 }
 
-impl ControllerKind {
+impl BehaviourKind {
     /// Every kind, in the order `--help` lists them.
     pub const ALL: [Self; 4] = [Self::Oracle, Self::Random, Self::Noisy, Self::Mixed];
 
@@ -234,10 +234,10 @@ impl ControllerKind {
     }
 
     /// A fresh controller of this kind with default settings.
-    pub fn build(self) -> Box<dyn Controller> {
+    pub fn build(self) -> Box<dyn Policy> {
         match self {
             Self::Oracle => Box::new(Oracle),
-            Self::Random => Box::new(RandomController::new()),
+            Self::Random => Box::new(RandomPolicy::new()),
             Self::Noisy => Box::new(NoisyReacher::new(NoisyReacherSettings::default())),
             Self::Mixed => Box::new(Mixed::new(NoisyReacherSettings::default())),
         }
@@ -254,7 +254,7 @@ impl ControllerKind {
     }
 }
 
-impl Controller for Box<dyn Controller> {
+impl Policy for Box<dyn Policy> {
     fn reset(&mut self, seed: u64) {
         (**self).reset(seed);
     }
@@ -334,7 +334,7 @@ mod tests {
 
     #[test]
     fn random_is_uniform_in_the_box_and_reseeds() {
-        let mut random = RandomController::new();
+        let mut random = RandomPolicy::new();
         random.reset(3);
         let obs = obs_at([0.0; 3], [0.0; 3]);
         let first: Vec<Action> = (0..500)

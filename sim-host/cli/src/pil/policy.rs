@@ -1,6 +1,6 @@
-//! The blob's controller as a `Controller` of the evaluator, on the device
-//! ([`PilController`]: the serial firmware in qemu) or in process
-//! ([`InProcessController`]: the same `wire::Server` on a thread of the
+//! The blob's controller as a `Policy` of the evaluator, on the device
+//! ([`PilPolicy`]: the serial firmware in qemu) or in process
+//! ([`InProcessPolicy`]: the same `wire::Server` on a thread of the
 //! host, fed the same frames). Both run the blob's real WVF or DVF
 //! controller, which keeps state across the steps of an episode (a DVF's
 //! observation history), so episodes play one after another
@@ -15,10 +15,10 @@ use microvalue_runtime::wire::{
 use microvalue_runtime::Model;
 
 use super::link::{Link, Transport};
-use crate::controllers::blob::step_seed;
-use microvalue_sim::controller::{Controller, TaskSpec};
+use crate::policies::blob::step_seed;
 use microvalue_sim::env::{Action, EnvConfig, Observation, ReachEnv};
 use microvalue_sim::evaluate::{run_episode, EpisodeOutcome};
+use microvalue_sim::policy::{Policy, TaskSpec};
 use microvalue_sim::scenario::Scenario;
 
 /// The task's text as the wire carries it.
@@ -79,16 +79,16 @@ pub struct PilRecord {
 }
 
 /// The firmware in qemu as a controller (one qemu, one episode at a time).
-pub struct PilController {
+pub struct PilPolicy {
     link: Link<Box<dyn Transport + Send>>,
     record: PilRecord,
     steps: Steps,
 }
 
-impl PilController {
+impl PilPolicy {
     /// A controller over `link`.
     pub fn new(link: Link<Box<dyn Transport + Send>>) -> Self {
-        PilController {
+        PilPolicy {
             link,
             record: PilRecord::default(),
             steps: Steps::default(),
@@ -106,7 +106,7 @@ impl PilController {
     }
 }
 
-impl Controller for PilController {
+impl Policy for PilPolicy {
     fn reset(&mut self, seed: u64) {
         self.steps = Steps::starting(seed);
     }
@@ -149,14 +149,14 @@ fn checked(response: Response) -> Result<Response, String> {
 /// The same protocol server as the firmware's, on a thread of its own that
 /// owns the model and the scratch (as the device does) and answers the
 /// frames this controller sends it.
-pub struct InProcessController {
+pub struct InProcessPolicy {
     requests: mpsc::Sender<Vec<u8>>,
     responses: mpsc::Receiver<Vec<u8>>,
     sequence: u32,
     steps: Steps,
 }
 
-impl InProcessController {
+impl InProcessPolicy {
     /// A controller for `blob` (a DVF values futures with `reward`; the
     /// firmware uses [`microvalue_runtime::wire::SERIAL_REWARD`]); fails if the blob does not load.
     pub fn new(blob: Vec<u8>, reward: DvfReward) -> Result<Self, microvalue_runtime::Error> {
@@ -164,7 +164,7 @@ impl InProcessController {
         let (requests, inbox) = mpsc::channel::<Vec<u8>>();
         let (outbox, responses) = mpsc::channel();
         std::thread::spawn(move || serve(&blob, reward, inbox, outbox));
-        Ok(InProcessController {
+        Ok(InProcessPolicy {
             requests,
             responses,
             sequence: 0,
@@ -193,7 +193,7 @@ impl InProcessController {
     }
 }
 
-/// The server loop of an [`InProcessController`]'s thread: one response
+/// The server loop of an [`InProcessPolicy`]'s thread: one response
 /// frame (without its delimiter) per request frame, until the controller
 /// is dropped.
 fn serve(
@@ -219,7 +219,7 @@ fn serve(
     }
 }
 
-impl Controller for InProcessController {
+impl Policy for InProcessPolicy {
     fn reset(&mut self, seed: u64) {
         self.steps = Steps::starting(seed);
     }
@@ -235,7 +235,7 @@ impl Controller for InProcessController {
 /// controller (the device holds one episode's state at a time); episode
 /// `i` is seeded as `evaluate::evaluate` seeds it.
 pub fn evaluate_in_turn(
-    controller: &mut dyn Controller,
+    controller: &mut dyn Policy,
     config: &EnvConfig,
     scenario: &Scenario,
     task: &TaskSpec,

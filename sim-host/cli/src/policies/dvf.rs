@@ -1,4 +1,4 @@
-//! The DVF as a [`Controller`]: for each entry of the action table, `Q(s, a)` from N sampled
+//! The DVF as a [`Policy`]: for each entry of the action table, `Q(s, a)` from N sampled
 //! futures of the occupancy model, then the arg-max. One occupancy model serves every task;
 //! only the reward changes.
 //!
@@ -15,11 +15,11 @@ use microvalue_trainer::dvf::model::{choose_action, ActingConfig, DvfModel};
 use microvalue_trainer::dvf::reward::{behaviour_goals, Reward};
 
 use microvalue_runtime::control::DvfReward;
-use microvalue_sim::controller::{Controller, TaskSpec};
 use microvalue_sim::env::{Action, Observation};
+use microvalue_sim::policy::{Policy, TaskSpec};
 
 /// A trained DVF choosing actions from a discrete table.
-pub struct DvfController {
+pub struct DvfCheckpointPolicy {
     model: DvfModel,
     acting: ActingConfig,
     actions: Vec<[f32; ACTION_DIM]>,
@@ -28,7 +28,7 @@ pub struct DvfController {
     step: u64,
 }
 
-impl DvfController {
+impl DvfCheckpointPolicy {
     /// A controller over `actions` (not empty) that values futures with `reward`.
     pub fn new(
         model: DvfModel,
@@ -40,7 +40,7 @@ impl DvfController {
             !actions.is_empty(),
             "the DVF controller needs a non-empty action table"
         );
-        Ok(DvfController {
+        Ok(DvfCheckpointPolicy {
             model,
             acting,
             actions,
@@ -66,7 +66,7 @@ impl DvfController {
     }
 }
 
-impl Controller for DvfController {
+impl Policy for DvfCheckpointPolicy {
     fn reset(&mut self, seed: u64) {
         self.history.clear();
         self.step = 0;

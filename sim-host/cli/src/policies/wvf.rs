@@ -1,31 +1,31 @@
-//! A trained World Value Function checkpoint as a [`Controller`].
+//! A trained World Value Function checkpoint as a [`Policy`].
 use std::path::Path;
 
 use microvalue_runtime::task::TaskExpr;
 use microvalue_trainer::wvf::WvfPolicy;
 
-use microvalue_sim::controller::{Controller, TaskSpec};
 use microvalue_sim::env::{Action, EnvConfig, Observation, ReachEnv};
 use microvalue_sim::evaluate::{evaluate, EpisodeOutcome};
+use microvalue_sim::policy::{Policy, TaskSpec};
 use microvalue_sim::scenario::Scenario;
 
 /// Acts with a WVF checkpoint: `argmax_a max_{g in G} Q(s, g, a)` for the episode's goal
 /// (reach) or for the composition of the base WVFs that the task expression names (regions).
 #[derive(Clone)]
-pub struct WvfController {
+pub struct WvfCheckpointPolicy {
     policy: WvfPolicy,
 }
 
-impl WvfController {
+impl WvfCheckpointPolicy {
     /// Loads the checkpoint in `dir`.
     pub fn load(dir: &Path) -> microvalue_trainer::Result<Self> {
-        Ok(WvfController {
+        Ok(WvfCheckpointPolicy {
             policy: WvfPolicy::load(dir, 0)?,
         })
     }
 
     /// Checks that the model can act on `task` (a regions model for a task expression whose
-    /// regions it has WVFs for; any model for reach), so that [`act`](Controller::act) cannot
+    /// regions it has WVFs for; any model for reach), so that [`act`](Policy::act) cannot
     /// fail during an evaluation.
     pub fn check(
         &mut self,
@@ -68,7 +68,7 @@ impl WvfController {
     }
 }
 
-impl Controller for WvfController {
+impl Policy for WvfCheckpointPolicy {
     fn reset(&mut self, seed: u64) {
         self.policy.reseed(seed);
     }

@@ -3,7 +3,7 @@
 //!
 //! A [`Probe`] is one `(s, a)`: the observation history, the action, and the futures of at least
 //! 64 rollouts that restored that exact simulator state, took `a`, and then followed the
-//! behaviour. The rollouts are read with the training targets' conventions ([`crate::dvf::data`]):
+//! behaviour. The rollouts are read with the training targets' conventions (`microvalue_trainer::dvf::data`):
 //! a rollout that ended in an absorbing state stays there; one cut by the time limit has its
 //! offsets conditioned on staying inside it. So the rollout value of a reward `r` is
 //!
@@ -17,13 +17,14 @@ use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::dataset::{ACTION_DIM, GOAL_DIM, OBS_DIM};
-use crate::dvf::data::geometric_offset;
-use crate::dvf::metrics::{energy_distance, relative_rmse, spearman};
-use crate::dvf::model::DvfModel;
-use crate::dvf::reward::Reward;
-use crate::dvf::sampler::Sampler;
-use crate::dvf::DvfError;
+use anyhow::ensure;
+use microvalue_trainer::dataset::{ACTION_DIM, GOAL_DIM, OBS_DIM};
+use microvalue_trainer::dvf::data::geometric_offset;
+use microvalue_trainer::dvf::model::DvfModel;
+use microvalue_trainer::dvf::reward::Reward;
+use microvalue_trainer::dvf::sampler::Sampler;
+
+use super::metrics::{energy_distance, relative_rmse, spearman};
 
 /// The sampler label of the accuracy rows whose futures are drawn independently from the
 /// rollouts' own occupancy: what N futures of an exact occupancy model, without the
@@ -163,19 +164,15 @@ pub fn measure(
     (sample_counts, repeats): (&[usize], usize),
     occupancy_samples: usize,
     rng: &mut impl Rng,
-) -> Result<Measurement, DvfError> {
-    if repeats == 0 {
-        return Err(DvfError::BadInput("at least one repeat is needed".into()));
-    }
+) -> anyhow::Result<Measurement> {
+    ensure!(repeats > 0, "at least one repeat is needed");
     let rewards = probes.first().map_or(0, |p| p.rewards.len());
-    if probes
-        .iter()
-        .any(|p| p.rollouts.is_empty() || p.rewards.len() != rewards)
-    {
-        return Err(DvfError::BadInput(
-            "every probe needs rollouts and the same rewards".into(),
-        ));
-    }
+    ensure!(
+        probes
+            .iter()
+            .all(|p| !p.rollouts.is_empty() && p.rewards.len() == rewards),
+        "every probe needs rollouts and the same rewards"
+    );
     // Rollout values of every probe for each reward, from the rollouts `keep` selects.
     let values = |r: usize, keep: &dyn Fn(usize) -> bool| -> Vec<f64> {
         probes
@@ -237,14 +234,14 @@ pub fn measure(
                 &truth,
                 |i, seed| {
                     let probe = &probes[i];
-                    model.sample_futures(
+                    Ok(model.sample_futures(
                         sampler,
                         &probe.history,
                         &probe.action,
                         probe.goal,
                         n,
                         seed,
-                    )
+                    )?)
                 },
             )?;
             measurement.accuracy.extend(rows);
@@ -327,8 +324,8 @@ fn accuracy(
     (n, repeats): (usize, usize),
     probes: &[Probe],
     truth: &[Vec<f64>],
-    mut draw: impl FnMut(usize, u64) -> Result<Vec<[f32; GOAL_DIM]>, DvfError>,
-) -> Result<Vec<AccuracyRow>, DvfError> {
+    mut draw: impl FnMut(usize, u64) -> anyhow::Result<Vec<[f32; GOAL_DIM]>>,
+) -> anyhow::Result<Vec<AccuracyRow>> {
     let rewards = truth.len();
     // Per reward, the Spearman correlation and relative RMSE of each repeat, and the sum of
     // each probe's Q over the repeats.
@@ -377,13 +374,16 @@ fn mean_and_sd(v: &[f64]) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dvf::data::OccupancyData;
-    use crate::dvf::learner::{DvfConfig, DvfLearner};
-    use crate::dvf::testdata::{point_reach_dataset, training_device};
+    use microvalue_trainer::backend::training_device;
+    use microvalue_trainer::dvf::data::OccupancyData;
+    use microvalue_trainer::dvf::learner::{DvfConfig, DvfLearner};
 
-    /// A freshly initialised model of a small point-reach dataset.
+    use crate::commands::sweep::noisy_reach_data;
+
+    /// A freshly initialised model of a few simulated reach episodes: the tests value probes
+    /// with hand-made rollouts, so the model only has to exist.
     fn untrained_model() -> DvfModel {
-        let dataset = point_reach_dataset(5, 0.5, 0);
+        let dataset = noisy_reach_data(3, 0);
         DvfLearner::new(
             OccupancyData::new(&dataset).unwrap(),
             DvfConfig::default(),
@@ -456,7 +456,7 @@ mod tests {
             let mut rng = ChaCha8Rng::seed_from_u64(1);
             measure(&model, &probes, &samplers, (&[4], repeats), 8, &mut rng)
         };
-        assert!(matches!(run(0), Err(DvfError::BadInput(_))));
+        assert!(run(0).is_err(), "no repeats");
         let (a, b) = (run(4).unwrap(), run(4).unwrap());
         // (The split-half Spearman is NaN here: one rollout per probe has no odd half.)
         // Compared as text: a Spearman correlation may be NaN (a repeat in which every draw
