@@ -9,7 +9,7 @@ use crate::blob::BlobError;
 pub enum ExportError {
     /// The checkpoint could not be read (the trainer's error says why).
     #[error(transparent)]
-    Checkpoint(#[from] microvalue_trainer::TrainerError),
+    Checkpoint(#[from] microvalue_model::ModelError),
     /// The checkpoint holds something the runtime cannot run.
     #[error("checkpoint {path}: {reason}")]
     Unsupported {

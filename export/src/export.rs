@@ -1,17 +1,17 @@
 //! From a checkpoint to a blob: the networks as graphs, their inputs for
 //! calibration and for the report, the blob in the chosen mode and its f32 twin,
 //! and the comparison of the two on held-out inputs.
+use microvalue_model::dataset::{Dataset, Region, ACTION_DIM, GOAL_DIM, OBS_DIM};
+use microvalue_model::dvf::condition::CONTEXT_STATES;
+use microvalue_model::dvf::model::DvfModel;
+use microvalue_model::dvf::sampler::{ddim_step, Prediction};
+use microvalue_model::dvf::schedule::DdimStep;
+use microvalue_model::wvf::Head;
 use microvalue_runtime::control::{required_scratch, DvfReward};
 use microvalue_runtime::format::{
     Head as BlobHead, Prediction as BlobPrediction, Region as BlobRegion, SchedulePair,
 };
 use microvalue_runtime::Model;
-use microvalue_trainer::dataset::{Dataset, Region, ACTION_DIM, GOAL_DIM, OBS_DIM};
-use microvalue_trainer::dvf::data::CONTEXT_STATES;
-use microvalue_trainer::dvf::model::DvfModel;
-use microvalue_trainer::dvf::sampler::{ddim_step, Prediction};
-use microvalue_trainer::dvf::schedule::DdimStep;
-use microvalue_trainer::wvf::Head;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};

@@ -7,8 +7,8 @@
 //! equal share each, by farthest-point selection from the region's goals in the
 //! checkpoint's goal set (which the trainer itself picked from the data's terminal
 //! states), so every region keeps goals spread over its extent.
-use microvalue_trainer::dataset::{Region, GOAL_DIM};
-use microvalue_trainer::wvf::data::{distance, farthest_points};
+use microvalue_model::dataset::{Region, GOAL_DIM};
+use microvalue_model::wvf::inputs::{distance, farthest_points};
 
 /// Default goal-set size: 1 goal for each of 4 regions, as the trainer's own default
 /// (`docs/method.md#wvf-acting`). Entering a region counts for every goal in it, so more goals

@@ -7,8 +7,8 @@
 //! few scratch buffers; a [`Layer::Copy`] keeps a value that an in-place layer
 //! would destroy (the residual input of a pre-norm block).
 
-use microvalue_trainer::int8_grid::round_to_grid;
-use microvalue_trainer::mlp::DenseLayer;
+use microvalue_model::dense::DenseLayer;
+use microvalue_model::int8_grid::round_to_grid;
 
 /// Index of a tensor of a [`Graph`].
 pub type TensorId = usize;
@@ -228,14 +228,14 @@ impl Graph {
                 }
                 Layer::Mish(t) => values[*t]
                     .iter_mut()
-                    .for_each(|v| *v = microvalue_trainer::dvf::dense::mish(*v)),
+                    .for_each(|v| *v = microvalue_model::dvf::dense::mish(*v)),
                 Layer::LayerNorm {
                     tensor,
                     gain,
                     bias,
                     epsilon,
                 } => {
-                    let norm = microvalue_trainer::dvf::dense::Norm {
+                    let norm = microvalue_model::dvf::dense::Norm {
                         gamma: gain.clone(),
                         beta: bias.clone(),
                         epsilon: *epsilon,

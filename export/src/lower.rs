@@ -25,8 +25,8 @@
 
 use std::collections::BTreeMap;
 
+use microvalue_model::dense::DenseLayer;
 use microvalue_runtime::format::Activation;
-use microvalue_trainer::mlp::DenseLayer;
 
 use crate::blob::NetworkBuilder;
 use crate::graph::{Graph, Layer, TensorId};

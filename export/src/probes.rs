@@ -7,8 +7,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
-use microvalue_trainer::dataset::{Dataset, ACTION_DIM, GOAL_DIM, OBS_DIM};
-use microvalue_trainer::dvf::data::CONTEXT_STATES;
+use microvalue_model::dataset::{Dataset, ACTION_DIM, GOAL_DIM, OBS_DIM};
+use microvalue_model::dvf::condition::CONTEXT_STATES;
 
 /// One state with what the networks are asked about it.
 #[derive(Debug, Clone, PartialEq)]

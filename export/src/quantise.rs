@@ -5,7 +5,7 @@
 //! inputs, so as to disturb its outputs least ([`quantise_weights_compensated`]);
 //! the scales, and so the format and kernels, are the same either way.
 
-use microvalue_trainer::int8_grid::{channel_step, grid_levels};
+use microvalue_model::int8_grid::{channel_step, grid_levels};
 
 use crate::blob::W8A8Layer;
 
@@ -310,7 +310,7 @@ pub fn integer_dense_w8a8(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use microvalue_trainer::int8_grid::round_to_grid;
+    use microvalue_model::int8_grid::round_to_grid;
     use proptest::prelude::*;
 
     proptest! {

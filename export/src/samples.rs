@@ -1,17 +1,15 @@
 //! Untrained models with random weights and a random-walk dataset, for tests and
 //! examples of the exporter, the runtime controllers and the command line: the
 //! shapes and tables of real checkpoints, none of the training time.
-use microvalue_trainer::dataset::{Dataset, DatasetMeta, Episode, Region, Step};
-use microvalue_trainer::dvf::data::{Normaliser as DvfNormaliser, COND_DIM};
-use microvalue_trainer::dvf::denoiser::{
-    DenoiserShape, DenseBlock, DenseDenoiser, DenseRewardModel,
-};
-use microvalue_trainer::dvf::dense::Norm;
-use microvalue_trainer::dvf::model::DvfModel;
-use microvalue_trainer::dvf::sampler::Prediction;
-use microvalue_trainer::mlp::{DenseLayer, DenseNetwork};
-use microvalue_trainer::wvf::data::Normaliser;
-use microvalue_trainer::wvf::{Algo, Head, ModelInfo, Rewards};
+use microvalue_model::dataset::{Dataset, DatasetMeta, Episode, Region, Step};
+use microvalue_model::dense::{DenseLayer, DenseNetwork};
+use microvalue_model::dvf::condition::{Normaliser as DvfNormaliser, COND_DIM};
+use microvalue_model::dvf::dense::Norm;
+use microvalue_model::dvf::model::DvfModel;
+use microvalue_model::dvf::networks::{DenoiserShape, DenseBlock, DenseDenoiser, DenseRewardModel};
+use microvalue_model::dvf::sampler::Prediction;
+use microvalue_model::wvf::inputs::Normaliser;
+use microvalue_model::wvf::{Algo, Head, ModelInfo, Rewards};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

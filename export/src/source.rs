@@ -1,11 +1,11 @@
 //! Reading a trained checkpoint (without burn): its manifest and safetensors weights
-//! (`trainer/src/checkpoint/FORMAT.md`), written by a WVF or the DVF learner.
+//! (`trainer/model/src/checkpoint/FORMAT.md`), written by a WVF or the DVF learner.
 use std::path::Path;
 
-use microvalue_trainer::checkpoint::{Checkpoint, MANIFEST_FILE};
-use microvalue_trainer::dvf::model::DvfModel;
-use microvalue_trainer::mlp::DenseNetwork;
-use microvalue_trainer::wvf::{Algo, ModelInfo};
+use microvalue_model::checkpoint::{Checkpoint, MANIFEST_FILE};
+use microvalue_model::dense::DenseNetwork;
+use microvalue_model::dvf::model::DvfModel;
+use microvalue_model::wvf::{Algo, ModelInfo};
 
 use crate::{ExportError, Result};
 

@@ -157,7 +157,7 @@ fn weights_on_the_int8_grid_export_to_w8_unchanged() {
     for network in networks {
         for layer in &mut network.layers {
             layer.weight =
-                microvalue_trainer::int8_grid::round_to_grid(&layer.weight, layer.inputs, 8);
+                microvalue_model::int8_grid::round_to_grid(&layer.weight, layer.inputs, 8);
         }
     }
     let source = Source::Wvf(source);

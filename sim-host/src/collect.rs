@@ -2,8 +2,8 @@
 //!
 //! Episode `i` is simulated from seeds derived from `(seed, i)` alone, so the
 //! dataset is the same whatever the number of threads.
+use microvalue_model::dataset::{self, Dataset, DatasetMeta, Episode};
 use microvalue_runtime::task::TaskExpr;
-use microvalue_trainer::dataset::{self, Dataset, DatasetMeta, Episode};
 use rayon::prelude::*;
 
 use crate::env::{self, Action, EnvConfig, Observation, ReachEnv};

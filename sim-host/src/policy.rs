@@ -1,7 +1,7 @@
 //! The `Policy` interface the evaluator drives, and the behaviour policies
 //! that collect data: oracle, uniform random, noisy scripted reacher, mixed.
+use microvalue_model::dataset::Region;
 use microvalue_runtime::task::TaskExpr;
-use microvalue_trainer::dataset::Region;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};

@@ -1,6 +1,6 @@
 //! Scenarios: single-goal reach and multi-goal region layouts (`docs/method.md`).
+use microvalue_model::dataset::Region;
 use microvalue_runtime::task::MAX_REGIONS;
-use microvalue_trainer::dataset::Region;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

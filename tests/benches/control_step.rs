@@ -9,11 +9,11 @@
 //! `cargo bench -p microvalue-tests --bench control_step`
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use microvalue_model::dvf::networks::DenoiserShape;
 use microvalue_runtime::control::{Controller, DvfController, DvfReward, Objective, WvfController};
 use microvalue_runtime::task::TaskExpr;
 use microvalue_runtime::Model;
 use microvalue_tests::controller_blobs::{dvf_blob, random_dvf, DvfActing, Mode, WvfTwin};
-use microvalue_trainer::dvf::denoiser::DenoiserShape;
 
 const OBSERVATION: [f32; 6] = [0.05, -0.02, 0.18, 0.1, 0.0, -0.1];
 

@@ -17,13 +17,13 @@
 use microvalue_cli::pil::firmware::start_qemu;
 use microvalue_cli::pil::link::{Link, LinkSettings};
 use microvalue_cli::pil::policy::{evaluate_in_turn, PilPolicy};
+use microvalue_model::dvf::networks::DenoiserShape;
 use microvalue_runtime::wire::Server;
 use microvalue_runtime::Model;
 use microvalue_sim::env::EnvConfig;
 use microvalue_sim::policy::TaskSpec;
 use microvalue_sim::scenario::Scenario;
 use microvalue_tests::controller_blobs::{dvf_blob, random_dvf, DvfActing, Mode, WvfTwin};
-use microvalue_trainer::dvf::denoiser::DenoiserShape;
 use microvalue_trainer::dvf::device::DEVICE;
 
 type Result<T> = std::result::Result<T, Box<dyn std::error::Error>>;

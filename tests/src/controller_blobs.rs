@@ -14,19 +14,19 @@ use microvalue_export::blob::{
 };
 use microvalue_export::export::blob_prediction;
 use microvalue_export::quantise::{quantise_dense_w8a8, quantise_weights, ActivationQuant};
-use microvalue_runtime::control::NoiseRng;
-use microvalue_runtime::format::{Activation, Head, Op, Region, SchedulePair};
-use microvalue_trainer::dataset::{ACTION_DIM, GOAL_DIM, OBS_DIM};
-use microvalue_trainer::dvf::data::{Normaliser as DvfNormaliser, COND_DIM, CONTEXT_STATES};
-use microvalue_trainer::dvf::denoiser::{
+use microvalue_model::dataset::{ACTION_DIM, GOAL_DIM, OBS_DIM};
+use microvalue_model::dense::{DenseLayer, DenseNetwork};
+use microvalue_model::dvf::condition::{Normaliser as DvfNormaliser, COND_DIM, CONTEXT_STATES};
+use microvalue_model::dvf::dense::Norm;
+use microvalue_model::dvf::model::DvfModel;
+use microvalue_model::dvf::networks::{
     DenoiserShape, DenseBlock, DenseDenoiser, DenseRewardModel, REWARD_INPUT,
 };
-use microvalue_trainer::dvf::dense::Norm;
-use microvalue_trainer::dvf::model::DvfModel;
-use microvalue_trainer::dvf::sampler::Prediction;
-use microvalue_trainer::dvf::schedule::CosineSchedule;
-use microvalue_trainer::mlp::{DenseLayer, DenseNetwork};
-use microvalue_trainer::wvf::data::Normaliser as WvfNormaliser;
+use microvalue_model::dvf::sampler::Prediction;
+use microvalue_model::dvf::schedule::CosineSchedule;
+use microvalue_model::wvf::inputs::Normaliser as WvfNormaliser;
+use microvalue_runtime::control::NoiseRng;
+use microvalue_runtime::format::{Activation, Head, Op, Region, SchedulePair};
 
 /// How a blob's dense layers compute (FORMAT.md, `DenseLayer`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

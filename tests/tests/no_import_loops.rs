@@ -5,8 +5,9 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 /// The source folders of the workspace's crates, relative to the repository root.
-const CRATES: [&str; 5] = [
+const CRATES: [&str; 6] = [
     "runtime/src",
+    "trainer/model/src",
     "trainer/src",
     "export/src",
     "sim-host/src",

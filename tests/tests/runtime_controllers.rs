@@ -22,6 +22,17 @@
 use std::path::PathBuf;
 
 use microvalue_export::blob::default_action_table;
+use microvalue_model::checkpoint::{Checkpoint, DatasetInfo, Manifest, Weights as Tensors};
+use microvalue_model::dataset::{Region as TrainerRegion, OBS_DIM};
+use microvalue_model::dvf::condition::CONTEXT_STATES;
+use microvalue_model::dvf::model::DvfModel;
+use microvalue_model::dvf::networks::{timestep_embedding, DenoiserShape};
+use microvalue_model::dvf::reward::{behaviour_goals as nearest_behaviour_goals, Reward};
+use microvalue_model::dvf::sampler::{ddim_step, Prediction, Sampler};
+use microvalue_model::dvf::schedule::DdimSchedule;
+use microvalue_model::wvf::compose::HeadValues;
+use microvalue_model::wvf::inputs::Head as TrainerHead;
+use microvalue_model::wvf::{Algo, ModelInfo, Rewards, WvfPolicy};
 use microvalue_runtime::control::{
     Controller, DvfController, DvfReward, NoiseRng, Objective, WvfController,
 };
@@ -31,17 +42,6 @@ use microvalue_runtime::{Error, Model};
 use microvalue_tests::controller_blobs::{
     random_dvf, regions4, DvfActing, Mode, Weights, WvfTwin, ACTIONS,
 };
-use microvalue_trainer::checkpoint::{Checkpoint, DatasetInfo, Manifest, Weights as Tensors};
-use microvalue_trainer::dataset::{Region as TrainerRegion, OBS_DIM};
-use microvalue_trainer::dvf::data::CONTEXT_STATES;
-use microvalue_trainer::dvf::denoiser::{timestep_embedding, DenoiserShape};
-use microvalue_trainer::dvf::model::DvfModel;
-use microvalue_trainer::dvf::reward::{behaviour_goals as nearest_behaviour_goals, Reward};
-use microvalue_trainer::dvf::sampler::{ddim_step, Prediction, Sampler};
-use microvalue_trainer::dvf::schedule::DdimSchedule;
-use microvalue_trainer::wvf::compose::HeadValues;
-use microvalue_trainer::wvf::data::Head as TrainerHead;
-use microvalue_trainer::wvf::{Algo, ModelInfo, Rewards, WvfPolicy};
 
 const TOLERANCE: f32 = 1e-5;
 /// Sampler outputs of a noise-predicting DVF: over ten times the difference seen,

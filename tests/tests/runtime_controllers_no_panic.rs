@@ -3,6 +3,7 @@
 //! typed error, and so do damaged controller blobs that still load.
 
 use microvalue_export::blob::frame_payload;
+use microvalue_model::dvf::networks::DenoiserShape;
 use microvalue_runtime::control::{
     required_scratch, Controller, DvfController, DvfReward, Objective, WvfController,
 };
@@ -10,7 +11,6 @@ use microvalue_runtime::format::ControllerDesc;
 use microvalue_runtime::task::TaskExpr;
 use microvalue_runtime::{Error, Model};
 use microvalue_tests::controller_blobs::{dvf_blob, random_dvf, DvfActing, Mode, WvfTwin};
-use microvalue_trainer::dvf::denoiser::DenoiserShape;
 use proptest::prelude::*;
 
 fn wvf_blob() -> Vec<u8> {

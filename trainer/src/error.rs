@@ -5,22 +5,9 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum TrainerError {
-    /// A file could not be read or written.
-    #[error("{path}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// What the operating system said.
-        source: std::io::Error,
-    },
-    /// A checkpoint is missing a piece or holds something this version cannot read.
-    #[error("checkpoint {path}: {reason}")]
-    BadCheckpoint {
-        /// The checkpoint directory or file.
-        path: PathBuf,
-        /// What is wrong with it.
-        reason: String,
-    },
+    /// A dataset, checkpoint or model could not be read or used (`microvalue-model` says why).
+    #[error(transparent)]
+    Model(#[from] microvalue_model::ModelError),
     /// `--resume` was asked for a run whose configuration or data differ from the saved one.
     #[error(
         "cannot resume {path}: {reason} (start a fresh run in another directory, or drop --resume)"
@@ -51,17 +38,6 @@ pub enum TrainerError {
         /// The value.
         value: f32,
     },
-    /// A sampler with an unsupported number of steps.
-    #[error("the fixed sampler takes 1 to {max} steps, not {steps}")]
-    BadSamplingSteps {
-        /// Steps asked for.
-        steps: usize,
-        /// Most steps supported.
-        max: usize,
-    },
-    /// Bad input to a trained model.
-    #[error("bad input: {0}")]
-    BadInput(String),
     /// burn failed to save or load a record.
     #[error("tensor record: {0}")]
     Record(String),
@@ -69,12 +45,3 @@ pub enum TrainerError {
 
 /// Result with [`TrainerError`].
 pub type Result<T> = std::result::Result<T, TrainerError>;
-
-impl TrainerError {
-    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        TrainerError::Io {
-            path: path.into(),
-            source,
-        }
-    }
-}

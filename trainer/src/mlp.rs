@@ -1,16 +1,17 @@
-//! Multilayer perceptrons: the burn module that trains, and its plain f32 twin that acts.
+//! Multilayer perceptrons in burn, the WVF learners' networks.
 //!
-//! Both compute `y = W_n relu(... relu(W_1 x + b_1) ...) + b_n`. The f32 twin
-//! ([`DenseNetwork`]) is what controllers evaluate and what the exporter quantises, so a trained
-//! network leaves burn through [`Mlp::to_dense`] and never needs burn again.
+//! An [`Mlp`] computes `y = W_n relu(... relu(W_1 x + b_1) ...) + b_n`, as its f32 twin
+//! `microvalue_model`'s [`DenseNetwork`] does. The twin is what controllers evaluate and what
+//! the exporter quantises, so a trained network leaves burn through [`Mlp::to_dense`] and never
+//! needs burn again.
 use burn::module::Module;
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
-use crate::int8_grid::WeightGrid;
-use crate::{Result, TrainerError};
+use crate::weight_grid::WeightGrid;
+use microvalue_model::dense::{DenseLayer, DenseNetwork};
 
 /// Layer sizes of an MLP.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -114,121 +115,6 @@ impl Mlp {
             })
             .collect();
         DenseNetwork { layers }
-    }
-}
-
-/// One fully connected layer in plain f32: `y = W x + b`, `W` row-major `[outputs][inputs]`
-/// (a row is one output's dot product). Every plain network of the trainer is made of these:
-/// the WVFs' MLPs here, the DVF's denoiser and reward model (`dvf::denoiser`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct DenseLayer {
-    /// Input width.
-    pub inputs: usize,
-    /// Output width.
-    pub outputs: usize,
-    /// Weights, row-major `[outputs][inputs]`.
-    pub weight: Vec<f32>,
-    /// Biases, `[outputs]` (all zero for a layer trained without bias).
-    pub bias: Vec<f32>,
-}
-
-impl DenseLayer {
-    /// `y = W x + b`.
-    pub fn apply(&self, x: &[f32]) -> Vec<f32> {
-        let mut y = self.bias.clone();
-        self.accumulate(x, &mut y);
-        y
-    }
-
-    /// `y += W x` (no bias).
-    pub fn accumulate(&self, x: &[f32], y: &mut [f32]) {
-        for (row, out) in self.weight.chunks_exact(self.inputs).zip(y.iter_mut()) {
-            *out += row.iter().zip(x).map(|(w, v)| w * v).sum::<f32>();
-        }
-    }
-
-    /// Multiply-accumulates of one application.
-    pub fn macs(&self) -> usize {
-        self.inputs * self.outputs
-    }
-
-    fn forward_into(&self, x: &[f32], y: &mut Vec<f32>) {
-        y.clear();
-        y.extend(
-            self.weight
-                .chunks_exact(self.inputs)
-                .zip(&self.bias)
-                .map(|(row, b)| row.iter().zip(x).map(|(w, v)| w * v).sum::<f32>() + b),
-        );
-    }
-}
-
-/// An MLP in plain f32 (ReLU between layers, none after the last), for acting and export.
-#[derive(Clone, Debug, PartialEq)]
-pub struct DenseNetwork {
-    /// The layers, input first.
-    pub layers: Vec<DenseLayer>,
-}
-
-impl DenseNetwork {
-    /// Builds a network from layers, checking that consecutive widths agree.
-    pub fn new(layers: Vec<DenseLayer>) -> Result<Self> {
-        if layers.is_empty() {
-            return Err(TrainerError::BadConfig(
-                "a network needs at least one layer".into(),
-            ));
-        }
-        for (i, layer) in layers.iter().enumerate() {
-            if layer.weight.len() != layer.inputs * layer.outputs
-                || layer.bias.len() != layer.outputs
-            {
-                return Err(TrainerError::BadConfig(format!(
-                    "layer {i}: {} weights and {} biases for {}x{}",
-                    layer.weight.len(),
-                    layer.bias.len(),
-                    layer.outputs,
-                    layer.inputs
-                )));
-            }
-            if i > 0 && layers[i - 1].outputs != layer.inputs {
-                return Err(TrainerError::BadConfig(format!(
-                    "layer {i} takes {} inputs but layer {} gives {}",
-                    layer.inputs,
-                    i - 1,
-                    layers[i - 1].outputs
-                )));
-            }
-        }
-        Ok(DenseNetwork { layers })
-    }
-
-    /// Input width.
-    pub fn inputs(&self) -> usize {
-        self.layers[0].inputs
-    }
-
-    /// Output width.
-    pub fn outputs(&self) -> usize {
-        self.layers[self.layers.len() - 1].outputs
-    }
-
-    /// Forward pass of one input vector.
-    ///
-    /// # Panics
-    /// If `x.len()` is not [`inputs`](Self::inputs).
-    pub fn forward(&self, x: &[f32]) -> Vec<f32> {
-        assert_eq!(x.len(), self.inputs(), "network input width");
-        let mut current = x.to_vec();
-        let mut next = Vec::new();
-        let last = self.layers.len() - 1;
-        for (i, layer) in self.layers.iter().enumerate() {
-            layer.forward_into(&current, &mut next);
-            if i < last {
-                next.iter_mut().for_each(|v| *v = v.max(0.0));
-            }
-            std::mem::swap(&mut current, &mut next);
-        }
-        current
     }
 }
 

@@ -5,8 +5,8 @@ use burn::optim::{AdamConfig, ModuleOptimizer};
 use burn::store::ModuleRecord;
 use burn::tensor::{Bytes, Device, Tensor, TensorData};
 
-use crate::checkpoint::TrainState;
 use crate::{Result, TrainerError};
+use microvalue_model::checkpoint::TrainState;
 
 /// Held while a learner seeds the device and initialises its networks: the device's generator
 /// is shared by every learner in the process, so two learners built at once (tests run in

@@ -11,11 +11,11 @@ use std::time::Instant;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::checkpoint::{
-    Checkpoint, DatasetInfo, Manifest, TrainState, Weights, CHECKPOINT_VERSION,
-};
 use crate::progress::TrainProgress;
 use crate::{Result, TrainerError};
+use microvalue_model::checkpoint::{
+    Checkpoint, DatasetInfo, Manifest, TrainState, Weights, CHECKPOINT_VERSION,
+};
 
 /// A model being trained step by step.
 pub trait Learner {
@@ -156,7 +156,10 @@ pub fn run(learner: &mut dyn Learner, spec: &RunSpec) -> Result<RunReport> {
 }
 
 fn start_point(learner: &mut dyn Learner, spec: &RunSpec) -> Result<(u64, f64)> {
-    let existing = spec.out.join(crate::checkpoint::MANIFEST_FILE).exists();
+    let existing = spec
+        .out
+        .join(microvalue_model::checkpoint::MANIFEST_FILE)
+        .exists();
     if !existing {
         return Ok((0, 0.0));
     }
@@ -220,7 +223,12 @@ fn save(learner: &dyn Learner, spec: &RunSpec, step: u64, seconds: f64) -> Resul
             value,
         });
     }
-    Checkpoint::save(&spec.out, manifest, &weights, &learner.state()?)
+    Ok(Checkpoint::save(
+        &spec.out,
+        manifest,
+        &weights,
+        &learner.state()?,
+    )?)
 }
 
 /// True when `dir` holds a finished checkpoint of at least `steps` steps.
@@ -231,7 +239,7 @@ pub fn is_complete(dir: &Path, steps: u64) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mlp::{DenseLayer, DenseNetwork};
+    use microvalue_model::dense::{DenseLayer, DenseNetwork};
 
     /// A learner whose one weight is `step` and whose loss turns NaN at `nan_loss_at`, or
     /// whose weight turns NaN at `nan_weight_at` (0-based steps).

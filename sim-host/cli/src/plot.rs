@@ -12,7 +12,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use microvalue_trainer::atomic_file;
+use microvalue_model::atomic_file;
 
 /// The area every chart draws on.
 pub type Canvas<'b> = DrawingArea<BitMapBackend<'b>, Shift>;

@@ -4,7 +4,7 @@
 use std::process::Command;
 
 use microvalue_cli::commands::sweep::noisy_reach_data;
-use microvalue_trainer::dataset::{Dataset, DatasetError, HEADER_LEN};
+use microvalue_model::dataset::{Dataset, DatasetError, HEADER_LEN};
 
 /// `bytes` with the header's CRC-32 recomputed over its payload, so only the checks behind the
 /// checksum can refuse it.

@@ -5,7 +5,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use microvalue_cli::commands::sweep::noisy_reach_data;
-use microvalue_trainer::checkpoint::Checkpoint;
+use microvalue_model::checkpoint::Checkpoint;
 
 const STEPS: u64 = 1200;
 

@@ -13,7 +13,7 @@
 //! and [`INSTRUCTIONS_PER_PASS`] for each pass's sampler step, reward and op dispatch.
 use serde::{Deserialize, Serialize};
 
-use crate::dvf::denoiser::DenoiserShape;
+use microvalue_model::dvf::networks::DenoiserShape;
 
 /// Instructions per f32 multiply-accumulate on the Cortex-M4 (fitted).
 pub const INSTRUCTIONS_PER_MAC: usize = 5;
@@ -150,7 +150,7 @@ mod tests {
             behaviour_goals: 1,
         };
         let pass = 3 * 16 + 2 * 16 * 16 + 16 * 3;
-        let condition = crate::dvf::data::COND_DIM * 16;
+        let condition = microvalue_model::dvf::condition::COND_DIM * 16;
         assert_eq!(c.macs(1), 27 * 8 * pass + 27 * condition + 2 * 16 * 16);
         assert_eq!(c.macs(2), 2 * c.macs(1));
         assert_eq!(c.activations(1), 27 * 8 * 3 * 16);

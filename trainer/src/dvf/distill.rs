@@ -19,11 +19,11 @@
 //! sampler's blur comes from its last step jumping from `t = 24` straight to clean data, where
 //! the posterior mean collapses structure finer than that step's noise; the distilled last step
 //! lands where the fine ODE does instead.
-use crate::dataset::GOAL_DIM;
-use crate::dvf::data::COND_DIM;
-use crate::dvf::denoiser::DenseDenoiser;
-use crate::dvf::sampler::{ddim_step, Prediction};
-use crate::dvf::schedule::{CosineSchedule, DdimStep};
+use microvalue_model::dataset::GOAL_DIM;
+use microvalue_model::dvf::condition::COND_DIM;
+use microvalue_model::dvf::networks::DenseDenoiser;
+use microvalue_model::dvf::sampler::{ddim_step, Prediction};
+use microvalue_model::dvf::schedule::{CosineSchedule, DdimStep};
 
 /// A frozen teacher and the student's K-step timetable.
 #[derive(Clone, Debug)]
@@ -107,8 +107,9 @@ impl Distiller {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dvf::denoiser::{DenoiserShape, OccupancyDenoiser};
-    use crate::int8_grid::WeightGrid;
+    use crate::dvf::denoiser::OccupancyDenoiser;
+    use crate::weight_grid::WeightGrid;
+    use microvalue_model::dvf::networks::DenoiserShape;
 
     #[test]
     fn the_targets_make_one_student_step_land_where_the_teacher_goes() {

@@ -7,21 +7,21 @@ use rand::Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
-use crate::checkpoint::{TrainState, Weights};
-use crate::dataset::GOAL_DIM;
-use crate::dvf::data::{hide_goal, OccupancyData, COND_DIM};
-use crate::dvf::denoiser::DenseDenoiser;
-use crate::dvf::denoiser::{
-    timestep_embedding, DenoiserShape, OccupancyDenoiser, RewardModel, REWARD_INPUT,
-};
+use crate::dvf::data::OccupancyData;
+use crate::dvf::denoiser::{OccupancyDenoiser, RewardModel};
 use crate::dvf::distill::Distiller;
-use crate::dvf::model::DvfModel;
-use crate::dvf::sampler::Prediction;
-use crate::dvf::schedule::CosineSchedule;
-use crate::int8_grid::WeightGrid;
 use crate::nets::{load_module, load_optimiser, module_bytes, optimiser_bytes, state_blob};
 use crate::training::{decayed_learning_rate, step_rng, Learner};
+use crate::weight_grid::WeightGrid;
 use crate::{Result, TrainerError};
+use microvalue_model::checkpoint::{TrainState, Weights};
+use microvalue_model::dataset::GOAL_DIM;
+use microvalue_model::dvf::condition::{hide_goal, COND_DIM};
+use microvalue_model::dvf::model::DvfModel;
+use microvalue_model::dvf::networks::DenseDenoiser;
+use microvalue_model::dvf::networks::{timestep_embedding, DenoiserShape, REWARD_INPUT};
+use microvalue_model::dvf::sampler::Prediction;
+use microvalue_model::dvf::schedule::CosineSchedule;
 
 /// Everything that defines a DVF training run (a resumed run must have the same).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -67,9 +67,9 @@ pub struct DvfConfig {
     pub distill_lr: f64,
     /// The last this many steps of the run (training or distillation) compute the denoiser
     /// with its weights on the int8 grid, and its checkpoints hold those weights
-    /// ([`crate::int8_grid`]); 0 (the default, also for a checkpoint without the field):
+    /// ([`crate::weight_grid`]); 0 (the default, also for a checkpoint without the field):
     /// float weights throughout.
-    #[serde(default, skip_serializing_if = "crate::int8_grid::no_int8_steps")]
+    #[serde(default, skip_serializing_if = "crate::weight_grid::no_int8_steps")]
     pub int8_steps: u64,
 }
 
@@ -93,7 +93,7 @@ impl Default for DvfConfig {
             lr: 1e-3,
             lr_decay_steps: 0,
             gamma: 0.95,
-            diffusion_steps: crate::dvf::schedule::DEFAULT_TRAIN_STEPS,
+            diffusion_steps: microvalue_model::dvf::schedule::DEFAULT_TRAIN_STEPS,
             shape: DenoiserShape::default(),
             reward_hidden: vec![64, 64],
             goal_dropout: 0.0,
@@ -511,7 +511,7 @@ mod tests {
         layers.extend(d.blocks.iter().flat_map(|b| [&b.first, &b.second]));
         layers
             .iter()
-            .map(|l| crate::int8_grid::off_grid(&l.weight, l.inputs))
+            .map(|l| crate::weight_grid::off_grid(&l.weight, l.inputs))
             .sum()
     }
 
@@ -554,7 +554,7 @@ mod tests {
         assert!(teacher_off_grid(&distilled) > 500);
         // Trained on the grid, not the float model rounded at the end.
         let float = learner(0, 0).model().denoiser.out;
-        let rounded = crate::int8_grid::round_to_grid(&float.weight, float.inputs, 8);
+        let rounded = microvalue_model::int8_grid::round_to_grid(&float.weight, float.inputs, 8);
         assert_ne!(rounded, learner(0, 2).model().denoiser.out.weight);
         let err = DvfLearner::new(
             data,

@@ -1,37 +1,26 @@
-//! The Diffusion Value Function (`docs/method.md#diffusion-value-function`): a conditional
+//! Training the Diffusion Value Function (`docs/method.md#diffusion-value-function`): a conditional
 //! diffusion model of the behaviour's discounted occupancy over future tool (TCP) positions, a
 //! reward model, and the value read-out `Q(s, a) = mean r(x) / (1 - gamma)` that one model
-//! serves for every task.
+//! serves for every task. The trained model (condition, f32 networks, samplers, rewards,
+//! acting) is `microvalue_model::dvf`.
 //!
-//! * [`schedule`]: the cosine schedule (`T = 100`, betas clipped at 0.999) and the K-step
-//!   DDIM timetable on trailing timesteps with explicit `(abar_t, abar_prev)` pairs;
-//! * [`data`]: normalisation, conditions `c = (s, a, last L = 4 states, behaviour goal)` and
-//!   the Monte Carlo geometric-offset targets, with the handling of episode ends;
+//! * [`data`]: conditions for every transition and the Monte Carlo geometric-offset targets,
+//!   with the handling of episode ends;
 //! * [`denoiser`]: the denoiser and reward model in burn, and their f32 twins;
-//! * [`sampler`]: the deterministic K-step DDIM sampler and 100-step ancestral sampling;
 //! * [`device`]: what a control step costs on a Cortex-M4, and the device configuration;
 //! * [`distill`]: distillation of the denoiser into one made for the K-step sampler;
-//! * [`reward`]: analytic rewards (goal distance, region indicators) and the learned one;
-//! * [`dense`]: LayerNorm and Mish in plain f32;
-//! * [`model`]: a trained model: sampling futures, Q, the arg-max action choice, and the model
-//!   as its checkpoint holds it;
 //! * [`learner`]: the training steps, as a [`Learner`] of the shared training loop, which
 //!   [`train`] runs (progress, checkpoints, `--resume`).
-use crate::checkpoint::DatasetInfo;
-use crate::dataset::Dataset;
 use crate::training::{self, Learner, RunReport, RunSpec};
 use crate::Result;
+use microvalue_model::checkpoint::DatasetInfo;
+use microvalue_model::dataset::Dataset;
 
 pub mod data;
 pub mod denoiser;
-pub mod dense;
 pub mod device;
 pub mod distill;
 pub mod learner;
-pub mod model;
-pub mod reward;
-pub mod sampler;
-pub mod schedule;
 #[cfg(test)]
 pub(crate) mod testdata;
 

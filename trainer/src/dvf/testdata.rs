@@ -2,7 +2,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::dataset::{Dataset, DatasetMeta, Episode, Step, JOINTS};
+use microvalue_model::dataset::{Dataset, DatasetMeta, Episode, Step, JOINTS};
 
 fn meta(scenario: &str) -> DatasetMeta {
     DatasetMeta {

@@ -3,14 +3,15 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use super::data::OccupancyData;
-use super::denoiser::DenoiserShape;
 use super::learner::{DvfConfig, DvfLearner};
-use super::model::DvfModel;
 use super::testdata::{point_reach_dataset, training_device};
 use super::train;
-use crate::checkpoint::DatasetInfo;
 use crate::training::{RunReport, RunSpec};
 use crate::{Result, TrainerError};
+use microvalue_model::checkpoint::DatasetInfo;
+use microvalue_model::dvf::model::DvfModel;
+use microvalue_model::dvf::networks::DenoiserShape;
+use microvalue_model::ModelError;
 
 /// Held by each test here that trains: learners draw their initial weights lazily from
 /// the device's one shared generator, so two of these tests training at once would
@@ -58,7 +59,7 @@ fn step(run: Result<RunReport>) -> u64 {
     run.unwrap().manifest.step
 }
 
-fn load_model(dir: &Path) -> Result<DvfModel> {
+fn load_model(dir: &Path) -> microvalue_model::Result<DvfModel> {
     DvfModel::load(dir)
 }
 
@@ -209,7 +210,7 @@ fn a_corrupted_weights_file_is_refused() {
     fs::write(&path, bytes).unwrap();
     assert!(matches!(
         load_model(&out),
-        Err(TrainerError::BadCheckpoint { .. })
+        Err(ModelError::BadCheckpoint { .. })
     ));
     fs::remove_dir_all(&out).unwrap();
 }

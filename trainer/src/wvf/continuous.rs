@@ -14,17 +14,18 @@ use burn::tensor::{Device, Tensor, TensorData};
 use rand::Rng;
 use rand_distr::StandardNormal;
 
-use super::data::{WvfData, STATE_GOAL_DIM};
-use super::policy::ModelInfo;
+use super::data::WvfData;
 use super::WvfConfig;
-use crate::checkpoint::{TrainState, Weights};
-use crate::dataset::{ACTION_DIM, OBS_DIM};
 use crate::mlp::{Mlp, MlpShape};
 use crate::nets::{
     load_module, load_optimiser, module_bytes, optimiser_bytes, state_blob, tensor2,
 };
 use crate::training::{step_rng, Learner};
 use crate::Result;
+use microvalue_model::checkpoint::{TrainState, Weights};
+use microvalue_model::dataset::{ACTION_DIM, OBS_DIM};
+use microvalue_model::wvf::inputs::STATE_GOAL_DIM;
+use microvalue_model::wvf::ModelInfo;
 
 /// The conditional VAE generator of data actions.
 #[derive(Module, Debug)]

@@ -25,14 +25,16 @@ use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::activation::softmax;
 use burn::tensor::{Device, Int, Tensor, TensorData};
 
-use super::data::{WvfData, STATE_GOAL_DIM};
-use super::policy::ModelInfo;
-use super::{Algo, WvfConfig};
-use crate::checkpoint::{TrainState, Weights};
-use crate::int8_grid::WeightGrid;
+use super::data::WvfData;
+use super::WvfConfig;
 use crate::mlp::{Mlp, MlpShape};
 use crate::training::{step_rng, Learner};
+use crate::weight_grid::WeightGrid;
 use crate::Result;
+use microvalue_model::checkpoint::{TrainState, Weights};
+use microvalue_model::wvf::inputs::STATE_GOAL_DIM;
+use microvalue_model::wvf::Algo;
+use microvalue_model::wvf::ModelInfo;
 
 use crate::nets::{
     initialise, load_module, load_optimiser, module_bytes, optimiser_bytes, state_blob, tensor2,

@@ -8,91 +8,26 @@
 //! * [`data`]: transitions, the goal buffer (terminal achieved states of the data), hindsight
 //!   goal sampling and the extended reward;
 //! * [`discrete`]: offline DQN and discrete BCQ over the action table;
-//! * [`continuous`]: continuous BCQ (VAE generator, perturbation actor, twin critics);
-//! * [`compose`]: OR / AND / NOT of base WVFs at evaluation time, without retraining;
-//! * [`policy`]: a trained checkpoint as a policy: arg-max over actions of the max over goals.
+//! * [`continuous`]: continuous BCQ (VAE generator, perturbation actor, twin critics).
+//!
+//! The trained model (heads, inputs, composition, acting) is `microvalue_model::wvf`.
 use serde::{Deserialize, Serialize};
 
-use crate::checkpoint::DatasetInfo;
-use crate::dataset::Dataset;
 use crate::training::{self, Learner, RunReport, RunSpec};
 use crate::{Result, TrainerError};
+use microvalue_model::checkpoint::DatasetInfo;
+use microvalue_model::dataset::Dataset;
+use microvalue_model::wvf::{Algo, CbcqConfig, Head};
 
-pub mod compose;
 pub mod continuous;
 pub mod data;
 pub mod discrete;
-pub mod policy;
 #[cfg(test)]
 mod synthetic;
 #[cfg(test)]
 mod tests;
 
-pub use data::{GoalSampling, Head, Rewards, WvfData};
-pub use policy::{ModelInfo, WvfPolicy};
-
-/// Which offline learner trains the WVF.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Algo {
-    /// Offline DQN over the action table.
-    Dqn,
-    /// Discrete BCQ over the action table.
-    Bcq,
-    /// Continuous BCQ over continuous actions.
-    Cbcq,
-}
-
-impl std::str::FromStr for Algo {
-    type Err = TrainerError;
-    fn from_str(s: &str) -> Result<Self> {
-        match s {
-            "dqn" => Ok(Algo::Dqn),
-            "bcq" => Ok(Algo::Bcq),
-            "cbcq" => Ok(Algo::Cbcq),
-            other => Err(TrainerError::BadConfig(format!(
-                "unknown algorithm {other:?}: use dqn, bcq or cbcq"
-            ))),
-        }
-    }
-}
-
-impl std::fmt::Display for Algo {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            Algo::Dqn => "dqn",
-            Algo::Bcq => "bcq",
-            Algo::Cbcq => "cbcq",
-        })
-    }
-}
-
-/// Continuous-BCQ settings (the method's defaults, `docs/method.md#continuous-bcq`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct CbcqConfig {
-    /// Latent width of the VAE generator.
-    pub latent: usize,
-    /// Latent samples are clipped to `[-latent_clip, latent_clip]` when decoding.
-    pub latent_clip: f32,
-    /// Largest perturbation the actor adds, Phi.
-    pub phi: f32,
-    /// Candidate actions sampled per state, n.
-    pub candidates: usize,
-    /// Weight of the smaller twin critic in the target, lambda.
-    pub lambda: f32,
-}
-
-impl Default for CbcqConfig {
-    fn default() -> Self {
-        CbcqConfig {
-            latent: 6,
-            latent_clip: 0.5,
-            phi: 0.05,
-            candidates: 10,
-            lambda: 0.75,
-        }
-    }
-}
+pub use data::{GoalSampling, WvfData};
 
 /// Configuration of a WVF training run (everything but the number of steps, which may grow on
 /// resume).
@@ -135,11 +70,11 @@ pub struct WvfConfig {
     pub cbcq: CbcqConfig,
     /// Offline DQN and discrete BCQ: the last this many steps of the run compute every network
     /// with its weights on the int8 grid, and the checkpoints written then hold those weights
-    /// ([`crate::int8_grid`]); 0 (the default, also for a checkpoint without the field):
+    /// ([`crate::weight_grid`]); 0 (the default, also for a checkpoint without the field):
     /// float weights throughout. The phase counts back from the steps the run is
     /// asked for now: resumed with more steps, it ends at the new end, and the int8 steps already
     /// run stay as they were.
-    #[serde(default, skip_serializing_if = "crate::int8_grid::no_int8_steps")]
+    #[serde(default, skip_serializing_if = "crate::weight_grid::no_int8_steps")]
     pub int8_steps: u64,
 }
 
@@ -213,7 +148,7 @@ pub fn train(dataset: &Dataset, config: &WvfConfig, mut run: RunSpec) -> Result<
     } else {
         data.goal_set(config.goals_per_region)
     };
-    let info = policy::ModelInfo {
+    let info = microvalue_model::wvf::ModelInfo {
         algo: config.algo,
         heads: data.heads.clone(),
         normaliser: data.normaliser.clone(),

@@ -5,8 +5,10 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::data::distance;
-use crate::dataset::{Dataset, DatasetMeta, Episode, Region, Step, GOAL_DIM, JOINTS, OBS_DIM};
+use microvalue_model::dataset::{
+    Dataset, DatasetMeta, Episode, Region, Step, GOAL_DIM, JOINTS, OBS_DIM,
+};
+use microvalue_model::wvf::inputs::distance;
 
 const RANGE: ([f32; 3], [f32; 3]) = ([-0.15, -0.15, 0.0], [0.15, 0.15, 0.3]);
 const SCALE: f32 = 0.05;

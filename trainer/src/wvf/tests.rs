@@ -5,8 +5,9 @@ use microvalue_runtime::task::TaskExpr;
 
 use super::synthetic;
 use super::*;
-use crate::checkpoint::Checkpoint;
 use crate::training::RunSpec;
+use microvalue_model::checkpoint::Checkpoint;
+use microvalue_model::wvf::WvfPolicy;
 
 fn spec(out: PathBuf, steps: u64) -> RunSpec {
     RunSpec {
@@ -241,7 +242,7 @@ fn rounded_float_weights(dir: &std::path::Path) -> Vec<(String, Vec<f32>)> {
                 .layers
                 .iter()
                 .flat_map(|l| {
-                    let grid = crate::int8_grid::round_to_grid(&l.weight, l.inputs, 8);
+                    let grid = microvalue_model::int8_grid::round_to_grid(&l.weight, l.inputs, 8);
                     grid.into_iter().chain(l.bias.iter().copied())
                 })
                 .collect();
@@ -257,7 +258,7 @@ fn off_grid_weights(dir: &std::path::Path) -> usize {
         .iter()
         .filter_map(|net| ckpt.weights.network(net).ok())
         .flat_map(|dense| dense.layers)
-        .map(|l| crate::int8_grid::off_grid(&l.weight, l.inputs))
+        .map(|l| crate::weight_grid::off_grid(&l.weight, l.inputs))
         .sum()
 }
 

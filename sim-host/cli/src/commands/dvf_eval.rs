@@ -3,11 +3,11 @@
 use std::path::PathBuf;
 
 use clap::Args;
+use microvalue_model::dataset::Dataset;
+use microvalue_model::dvf::model::ActingConfig;
+use microvalue_model::dvf::model::DvfModel;
 use microvalue_runtime::task::TaskExpr;
-use microvalue_trainer::dataset::Dataset;
 use microvalue_trainer::dvf::device::DEVICE;
-use microvalue_trainer::dvf::model::ActingConfig;
-use microvalue_trainer::dvf::model::DvfModel;
 
 use super::RewardArg;
 use crate::policies::dvf::DvfCheckpointPolicy;

@@ -9,7 +9,7 @@ use microvalue_export::quantise::WeightRounding;
 use microvalue_export::source::Source;
 use microvalue_export::vectors::vectors_path;
 use microvalue_export::{export, ExportOptions, Mode, PRECISION_SWEEP_BITS};
-use microvalue_trainer::dataset::Dataset;
+use microvalue_model::dataset::Dataset;
 
 /// Options of `microvalue export`.
 #[derive(Args, Debug)]

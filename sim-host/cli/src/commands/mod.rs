@@ -15,11 +15,11 @@ pub mod sweep;
 pub mod train_dvf;
 pub mod train_wvf;
 
-/// Writes `bytes` to `path` atomically ([`microvalue_trainer::atomic_file::write`]), with the
+/// Writes `bytes` to `path` atomically ([`microvalue_model::atomic_file::write`]), with the
 /// path in the error.
 pub fn write_atomically(path: &std::path::Path, bytes: &[u8]) -> anyhow::Result<()> {
     use anyhow::Context as _;
-    microvalue_trainer::atomic_file::write(path, bytes)
+    microvalue_model::atomic_file::write(path, bytes)
         .with_context(|| format!("writing {}", path.display()))
 }
 

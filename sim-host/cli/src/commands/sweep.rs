@@ -12,8 +12,8 @@ use super::write_atomically;
 use anyhow::{bail, Context};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use microvalue_trainer::dataset::Dataset;
-use microvalue_trainer::wvf::Algo;
+use microvalue_model::dataset::Dataset;
+use microvalue_model::wvf::Algo;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -110,7 +110,7 @@ impl std::str::FromStr for LearnerSpec {
             None if s == "dqn" || s == "cbcq" => Ok(LearnerSpec {
                 algo: s
                     .parse()
-                    .map_err(|e: microvalue_trainer::TrainerError| e.to_string())?,
+                    .map_err(|e: microvalue_model::ModelError| e.to_string())?,
                 bcq_tau: None,
             }),
             _ => Err(format!("unknown learner {s:?}: use dqn, bcq-TAU or cbcq")),

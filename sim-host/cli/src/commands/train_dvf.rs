@@ -2,14 +2,14 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use microvalue_trainer::checkpoint::DatasetInfo;
-use microvalue_trainer::dataset::Dataset;
+use microvalue_model::checkpoint::DatasetInfo;
+use microvalue_model::dataset::Dataset;
+use microvalue_model::dvf::networks::DenoiserShape;
+use microvalue_model::dvf::sampler::Prediction;
 use microvalue_trainer::dvf;
 use microvalue_trainer::dvf::data::OccupancyData;
-use microvalue_trainer::dvf::denoiser::DenoiserShape;
 use microvalue_trainer::dvf::device::DEVICE;
 use microvalue_trainer::dvf::learner::{DvfConfig, DvfLearner};
-use microvalue_trainer::dvf::sampler::Prediction;
 use microvalue_trainer::training::RunSpec;
 
 /// What the denoiser's output predicts (see `Prediction`).
@@ -140,7 +140,7 @@ pub fn run(args: &TrainDvfArgs) -> anyhow::Result<()> {
     if args.resume {
         super::train_wvf::say_if_nothing_to_resume(
             &args.out,
-            microvalue_trainer::checkpoint::MANIFEST_FILE,
+            microvalue_model::checkpoint::MANIFEST_FILE,
         );
     }
     let run = RunSpec {

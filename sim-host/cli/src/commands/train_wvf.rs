@@ -4,11 +4,12 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::Args;
+use microvalue_model::checkpoint::Checkpoint;
+use microvalue_model::dataset::Dataset;
+use microvalue_model::wvf::{Algo, ModelInfo};
 use microvalue_runtime::task::TaskExpr;
-use microvalue_trainer::checkpoint::Checkpoint;
-use microvalue_trainer::dataset::Dataset;
 use microvalue_trainer::training::RunSpec;
-use microvalue_trainer::wvf::{self, Algo, ModelInfo, WvfConfig};
+use microvalue_trainer::wvf::{self, WvfConfig};
 
 use crate::policies::wvf::WvfCheckpointPolicy;
 use microvalue_sim::env::EnvConfig;
@@ -84,7 +85,7 @@ pub struct TrainWvfArgs {
 
 fn parse_algo(s: &str) -> Result<Algo, String> {
     s.parse()
-        .map_err(|e: microvalue_trainer::TrainerError| e.to_string())
+        .map_err(|e: microvalue_model::ModelError| e.to_string())
 }
 
 /// The command line of `train wvf` alone, to build [`TrainWvfArgs`] with its defaults.
@@ -168,12 +169,12 @@ pub fn train(
     args: &TrainWvfArgs,
 ) -> anyhow::Result<microvalue_trainer::training::RunReport> {
     if args.resume {
-        say_if_nothing_to_resume(&args.out, microvalue_trainer::checkpoint::MANIFEST_FILE);
+        say_if_nothing_to_resume(&args.out, microvalue_model::checkpoint::MANIFEST_FILE);
     }
     let spec = RunSpec {
         kind: String::new(),
         config: serde_json::Value::Null,
-        dataset: microvalue_trainer::checkpoint::DatasetInfo::of(dataset),
+        dataset: microvalue_model::checkpoint::DatasetInfo::of(dataset),
         steps: args.steps,
         checkpoint_every: args.checkpoint_every,
         out: args.out.clone(),

@@ -1,8 +1,8 @@
 //! A trained World Value Function checkpoint as a [`Policy`].
 use std::path::Path;
 
+use microvalue_model::wvf::WvfPolicy;
 use microvalue_runtime::task::TaskExpr;
-use microvalue_trainer::wvf::WvfPolicy;
 
 use microvalue_sim::env::{Action, EnvConfig, Observation, ReachEnv};
 use microvalue_sim::evaluate::{evaluate, EpisodeOutcome};
@@ -18,7 +18,7 @@ pub struct WvfCheckpointPolicy {
 
 impl WvfCheckpointPolicy {
     /// Loads the checkpoint in `dir`.
-    pub fn load(dir: &Path) -> microvalue_trainer::Result<Self> {
+    pub fn load(dir: &Path) -> microvalue_model::Result<Self> {
         Ok(WvfCheckpointPolicy {
             policy: WvfPolicy::load(dir, 0)?,
         })
@@ -27,11 +27,7 @@ impl WvfCheckpointPolicy {
     /// Checks that the model can act on `task` (a regions model for a task expression whose
     /// regions it has WVFs for; any model for reach), so that [`act`](Policy::act) cannot
     /// fail during an evaluation.
-    pub fn check(
-        &mut self,
-        task: &TaskSpec,
-        probe: &Observation,
-    ) -> microvalue_trainer::Result<()> {
+    pub fn check(&mut self, task: &TaskSpec, probe: &Observation) -> microvalue_model::Result<()> {
         self.choose(probe, task).map(|_| ())
     }
 
@@ -44,7 +40,7 @@ impl WvfCheckpointPolicy {
         task: &TaskSpec,
         episodes: u64,
         seed: u64,
-    ) -> microvalue_trainer::Result<Vec<EpisodeOutcome>> {
+    ) -> microvalue_model::Result<Vec<EpisodeOutcome>> {
         let mut probe_env = ReachEnv::new(config.clone(), scenario.clone());
         if let TaskSpec::Regions { task, .. } = task {
             probe_env.set_task(Some(TaskExpr::clone(task)));
@@ -60,7 +56,7 @@ impl WvfCheckpointPolicy {
         ))
     }
 
-    fn choose(&mut self, obs: &Observation, task: &TaskSpec) -> microvalue_trainer::Result<Action> {
+    fn choose(&mut self, obs: &Observation, task: &TaskSpec) -> microvalue_model::Result<Action> {
         match task {
             TaskSpec::Reach => self.policy.act_goal(&obs.observation, &obs.desired_goal),
             TaskSpec::Regions { task, .. } => self.policy.act_task(&obs.observation, task),

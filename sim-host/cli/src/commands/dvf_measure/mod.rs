@@ -16,11 +16,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::Args;
-use microvalue_trainer::dataset::{Dataset, GOAL_DIM, OBS_DIM};
-use microvalue_trainer::dvf::data::CONTEXT_STATES;
-use microvalue_trainer::dvf::model::DvfModel;
-use microvalue_trainer::dvf::reward::Reward;
-use microvalue_trainer::dvf::sampler::Sampler;
+use microvalue_model::dataset::{Dataset, GOAL_DIM, OBS_DIM};
+use microvalue_model::dvf::condition::CONTEXT_STATES;
+use microvalue_model::dvf::model::DvfModel;
+use microvalue_model::dvf::reward::Reward;
+use microvalue_model::dvf::sampler::Sampler;
 use plotters::prelude::*;
 use plotters::style::text_anchor::HPos;
 use rand::{Rng, SeedableRng};

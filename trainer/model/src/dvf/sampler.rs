@@ -10,8 +10,8 @@ use serde::{Deserialize, Serialize};
 use microvalue_runtime::control::NoiseRng;
 
 use crate::dataset::GOAL_DIM;
-use crate::dvf::data::COND_DIM;
-use crate::dvf::denoiser::DenseDenoiser;
+use crate::dvf::condition::COND_DIM;
+use crate::dvf::networks::DenseDenoiser;
 use crate::dvf::schedule::{CosineSchedule, DdimSchedule};
 
 /// What the denoiser's output `o` is trained to predict, at noise level `abar` of

@@ -1,5 +1,5 @@
 //! The plain f32 operations the trained DVF networks use beside their dense layers
-//! ([`crate::mlp::DenseLayer`]) outside burn (sampling, acting, export): LayerNorm and Mish,
+//! ([`crate::dense::DenseLayer`]) outside burn (sampling, acting, export): LayerNorm and Mish,
 //! each written out so the runtime can mirror them.
 use serde::{Deserialize, Serialize};
 

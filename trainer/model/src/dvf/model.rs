@@ -6,15 +6,15 @@ use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{Checkpoint, Weights};
 use crate::dataset::{ACTION_DIM, GOAL_DIM, OBS_DIM};
-use crate::dvf::data::Normaliser;
-use crate::dvf::denoiser::{
+use crate::dvf::condition::Normaliser;
+use crate::dvf::dense::Norm;
+use crate::dvf::networks::{
     DenoiserShape, DenseBlock, DenseDenoiser, DenseRewardModel, NORM_EPSILON,
 };
-use crate::dvf::dense::Norm;
 use crate::dvf::reward::Reward;
 use crate::dvf::sampler::{Prediction, Sampler};
 use crate::dvf::schedule::CosineSchedule;
-use crate::TrainerError;
+use crate::ModelError;
 
 /// The trained occupancy model and reward model, with what is needed to use them.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -48,7 +48,7 @@ struct ModelInfo {
 }
 
 impl DvfModel {
-    /// The networks as a checkpoint's named tensors (`trainer/src/checkpoint/FORMAT.md`):
+    /// The networks as a checkpoint's named tensors (`trainer/model/src/checkpoint/FORMAT.md`):
     /// `denoiser.{x_in,t_in,c_in,out}`, `denoiser.blocks.<i>.{first,second}` and the layers
     /// `reward.<i>`, each with `.weight` and `.bias`; the norms' `.gamma` and `.beta` under
     /// `denoiser.blocks.<i>.norm` and `denoiser.out_norm`.
@@ -103,7 +103,7 @@ impl DvfModel {
 
     /// The model a DVF checkpoint holds.
     pub fn from_checkpoint(checkpoint: &Checkpoint, dir: &Path) -> crate::Result<Self> {
-        let bad = |reason: String| TrainerError::BadCheckpoint {
+        let bad = |reason: String| ModelError::BadCheckpoint {
             path: dir.to_path_buf(),
             reason,
         };
@@ -191,7 +191,7 @@ impl DvfModel {
         seed: u64,
     ) -> crate::Result<Vec<[f32; GOAL_DIM]>> {
         if history.is_empty() {
-            return Err(TrainerError::BadInput(
+            return Err(ModelError::BadInput(
                 "the observation history is empty".into(),
             ));
         }
@@ -250,7 +250,7 @@ pub fn choose_action(
 ) -> crate::Result<(usize, Vec<f32>)> {
     let current = history
         .last()
-        .ok_or_else(|| TrainerError::BadInput("the observation history is empty".into()))?;
+        .ok_or_else(|| ModelError::BadInput("the observation history is empty".into()))?;
     let here = [current[0], current[1], current[2]];
     let mut scores = Vec::with_capacity(actions.len());
     for action in actions {
@@ -283,6 +283,6 @@ pub fn choose_action(
             _ => Some((i, q)),
         })
         .map(|(i, _)| i)
-        .ok_or_else(|| TrainerError::BadInput("the action table is empty".into()))?;
+        .ok_or_else(|| ModelError::BadInput("the action table is empty".into()))?;
     Ok((best, scores))
 }

@@ -1,5 +1,5 @@
 //! Files written atomically: a reader, or a process started after a crash, sees the old
-//! content or the new, never a torn file. Every file the project writes goes through [`write`].
+//! content or the new, never a torn file. Every file the project writes goes through [`write()`].
 //!
 //! A temporary is never left behind by a process that is told to stop: on Unix, SIGINT and
 //! SIGTERM (where nothing else handles them) first remove the temporaries being written, then

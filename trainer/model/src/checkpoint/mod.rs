@@ -19,8 +19,8 @@ use safetensors::tensor::{Dtype, TensorView};
 use serde::{Deserialize, Serialize};
 
 use crate::dataset::Dataset;
-use crate::mlp::{DenseLayer, DenseNetwork};
-use crate::{Result, TrainerError};
+use crate::dense::{DenseLayer, DenseNetwork};
+use crate::{ModelError, Result};
 
 /// Current checkpoint format version.
 pub const CHECKPOINT_VERSION: u32 = 1;
@@ -110,10 +110,10 @@ impl Weights {
     pub fn tensor(&self, name: &str, shape: &[usize]) -> Result<&[f32]> {
         match self.tensors.get(name) {
             Some((found, values)) if found == shape => Ok(values),
-            Some((found, _)) => Err(TrainerError::BadConfig(format!(
+            Some((found, _)) => Err(ModelError::BadConfig(format!(
                 "tensor {name} has shape {found:?}, expected {shape:?}"
             ))),
-            None => Err(TrainerError::BadConfig(format!("no tensor named {name}"))),
+            None => Err(ModelError::BadConfig(format!("no tensor named {name}"))),
         }
     }
 
@@ -133,9 +133,9 @@ impl Weights {
         let weight = format!("{name}.weight");
         let [outputs, inputs] = match self.tensors.get(&weight) {
             Some((shape, _)) => shape[..].try_into().map_err(|_| {
-                TrainerError::BadConfig(format!("{weight} has rank {}, expected 2", shape.len()))
+                ModelError::BadConfig(format!("{weight} has rank {}, expected 2", shape.len()))
             })?,
-            None => return Err(TrainerError::BadConfig(format!("no layer named {name}"))),
+            None => return Err(ModelError::BadConfig(format!("no layer named {name}"))),
         };
         Ok(DenseLayer {
             inputs,
@@ -163,7 +163,7 @@ impl Weights {
             layers.push(self.layer(&format!("{name}.{}", layers.len()))?);
         }
         if layers.is_empty() {
-            return Err(TrainerError::BadConfig(format!("no network named {name}")));
+            return Err(ModelError::BadConfig(format!("no network named {name}")));
         }
         DenseNetwork::new(layers)
     }
@@ -227,7 +227,7 @@ impl Checkpoint {
     /// Reads the manifest of the checkpoint in `dir`.
     pub fn read_manifest(dir: &Path) -> Result<Manifest> {
         let path = dir.join(MANIFEST_FILE);
-        let text = fs::read_to_string(&path).map_err(|e| TrainerError::io(&path, e))?;
+        let text = fs::read_to_string(&path).map_err(|e| ModelError::io(&path, e))?;
         let manifest: Manifest =
             serde_json::from_str(&text).map_err(|e| bad(&path, e.to_string()))?;
         if manifest.format_version != CHECKPOINT_VERSION {
@@ -266,7 +266,7 @@ impl Checkpoint {
         weights: &Weights,
         state: &TrainState,
     ) -> Result<Manifest> {
-        fs::create_dir_all(dir).map_err(|e| TrainerError::io(dir, e))?;
+        fs::create_dir_all(dir).map_err(|e| ModelError::io(dir, e))?;
         let weights_bytes = weights.to_safetensors();
         let state_bytes = postcard::to_allocvec(state).expect("byte blobs always encode");
         manifest.format_version = CHECKPOINT_VERSION;
@@ -283,8 +283,8 @@ impl Checkpoint {
     }
 }
 
-fn bad(path: &Path, reason: String) -> TrainerError {
-    TrainerError::BadCheckpoint {
+fn bad(path: &Path, reason: String) -> ModelError {
+    ModelError::BadCheckpoint {
         path: path.to_path_buf(),
         reason,
     }
@@ -295,7 +295,7 @@ fn read_checked(dir: &Path, name: &str, crc: u32) -> Result<Vec<u8>> {
         return Err(bad(dir, format!("file name {name:?} leaves the directory")));
     }
     let path = dir.join(name);
-    let bytes = fs::read(&path).map_err(|e| TrainerError::io(&path, e))?;
+    let bytes = fs::read(&path).map_err(|e| ModelError::io(&path, e))?;
     let actual = crc32fast::hash(&bytes);
     if actual != crc {
         return Err(bad(
@@ -308,11 +308,11 @@ fn read_checked(dir: &Path, name: &str, crc: u32) -> Result<Vec<u8>> {
 
 /// Writes `bytes` to `path` atomically ([`crate::atomic_file::write`]).
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    crate::atomic_file::write(path, bytes).map_err(|e| TrainerError::io(path, e))
+    crate::atomic_file::write(path, bytes).map_err(|e| ModelError::io(path, e))
 }
 
 fn remove_stale(dir: &Path, manifest: &Manifest) -> Result<()> {
-    let entries = fs::read_dir(dir).map_err(|e| TrainerError::io(dir, e))?;
+    let entries = fs::read_dir(dir).map_err(|e| ModelError::io(dir, e))?;
     for entry in entries.flatten() {
         let name = entry.file_name();
         let Some(name) = name.to_str() else { continue };
@@ -320,7 +320,7 @@ fn remove_stale(dir: &Path, manifest: &Manifest) -> Result<()> {
             || (name.starts_with("state-") && name.ends_with(".bin"))
             || name.contains(".tmp");
         if ours && name != manifest.weights_file && name != manifest.state_file {
-            fs::remove_file(entry.path()).map_err(|e| TrainerError::io(entry.path(), e))?;
+            fs::remove_file(entry.path()).map_err(|e| ModelError::io(entry.path(), e))?;
         }
     }
     Ok(())
@@ -427,7 +427,7 @@ mod tests {
         bytes[last] ^= 0xff;
         fs::write(&path, bytes).unwrap();
         let err = Checkpoint::load(&dir).unwrap_err();
-        assert!(matches!(err, TrainerError::BadCheckpoint { .. }), "{err}");
+        assert!(matches!(err, ModelError::BadCheckpoint { .. }), "{err}");
         fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -1,8 +1,7 @@
-//! The int8 weight grid, and training on it (quantisation-aware training).
+//! Training on the int8 weight grid (quantisation-aware training).
 //!
-//! The exporter stores a dense layer's weights as symmetric per-output-channel int8
-//! (`docs/quantisation.md`): row `j` on the grid `k s_j`, `s_j = max_i |W_ji| / 127`, `k` in `-127..=127`.
-//! A network trained with `--int8-steps N` computes every forward pass of its last `N`
+//! The exporter stores a dense layer's weights as symmetric per-output-channel int8 (the grid
+//! of `microvalue_model::int8_grid`). A network trained with `--int8-steps N` computes every forward pass of its last `N`
 //! optimisation steps with its weight matrices rounded to that grid; its biases stay float.
 //! The gradient passes the rounding as if it were the identity (the straight-through
 //! estimator), so the float weights go on learning while the loss sees the rounded ones. Its
@@ -59,39 +58,7 @@ pub(crate) fn no_int8_steps(steps: &u64) -> bool {
     *steps == 0
 }
 
-/// Steps on each side of 0 of a `bits`-bit symmetric grid (`bits` clamped to `2..=24`).
-pub fn grid_levels(bits: u32) -> f32 {
-    ((1u64 << (bits.clamp(2, 24) - 1)) - 1) as f32
-}
-
-/// The grid step of one output channel's weights with `levels` steps on each side of 0: its
-/// largest magnitude is the last.
-pub fn channel_step(row: &[f32], levels: f32) -> f32 {
-    row.iter().fold(0.0f32, |m, w| m.max(w.abs())) / levels
-}
-
-/// Finite row-major `[outputs][inputs]` weights rounded to nearest on the per-channel symmetric
-/// grid of a `bits`-bit integer ([`grid_levels`] steps on each side of 0, the row's largest
-/// magnitude the last; `bits` in `2..=24`), back in f32. For 8 bits these are exactly the
-/// values the exporter's int8 weights stand for; the export report's precision sweep builds
-/// f32 blobs from other widths to see how many bits a model's decisions need. A row of zeros
-/// stays zero.
-pub fn round_to_grid(weights: &[f32], inputs: usize, bits: u32) -> Vec<f32> {
-    let levels = grid_levels(bits);
-    weights
-        .chunks(inputs.max(1))
-        .flat_map(|row| {
-            let scale = channel_step(row, levels);
-            row.iter().map(move |&w| {
-                if scale == 0.0 {
-                    0.0
-                } else {
-                    (w / scale).round().clamp(-levels, levels) * scale
-                }
-            })
-        })
-        .collect()
-}
+use microvalue_model::int8_grid::{grid_levels, round_to_grid};
 
 /// How many of the row-major weights (`inputs` wide) the int8 grid would move: 0 for a
 /// checkpoint of the int8 phase.

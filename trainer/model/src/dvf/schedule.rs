@@ -2,7 +2,7 @@
 //! (`docs/method.md#few-step-ddim-sampler`).
 use serde::{Deserialize, Serialize};
 
-use crate::TrainerError;
+use crate::ModelError;
 
 /// Default number of diffusion training steps.
 pub const DEFAULT_TRAIN_STEPS: usize = 100;
@@ -17,7 +17,7 @@ pub const MAX_SAMPLING_STEPS: usize = 8;
 /// is the noisiest).
 ///
 /// ```
-/// use microvalue_trainer::dvf::schedule::CosineSchedule;
+/// use microvalue_model::dvf::schedule::CosineSchedule;
 /// let s = CosineSchedule::new(100);
 /// assert!(s.abar(99) > 1e-7 && s.abar(99) < 5e-7); // abar(99) ~ 2e-7
 /// ```
@@ -102,11 +102,11 @@ pub struct DdimStep {
 /// spacing), and 1 after the last step.
 ///
 /// ```
-/// use microvalue_trainer::dvf::schedule::CosineSchedule;
+/// use microvalue_model::dvf::schedule::CosineSchedule;
 /// let ddim = CosineSchedule::new(100).ddim(4)?;
 /// let t: Vec<usize> = ddim.steps().iter().map(|s| s.timestep).collect();
 /// assert_eq!(t, [99, 74, 49, 24]);
-/// # Ok::<(), microvalue_trainer::TrainerError>(())
+/// # Ok::<(), microvalue_model::ModelError>(())
 /// ```
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DdimSchedule {
@@ -118,7 +118,7 @@ impl DdimSchedule {
     pub fn trailing(schedule: &CosineSchedule, k: usize) -> crate::Result<Self> {
         let t_total = schedule.steps();
         if k == 0 || k > MAX_SAMPLING_STEPS.min(t_total) {
-            return Err(TrainerError::BadSamplingSteps {
+            return Err(ModelError::BadSamplingSteps {
                 steps: k,
                 max: MAX_SAMPLING_STEPS.min(t_total),
             });
@@ -195,11 +195,11 @@ mod tests {
         let s = CosineSchedule::new(100);
         assert!(matches!(
             s.ddim(0),
-            Err(TrainerError::BadSamplingSteps { steps: 0, .. })
+            Err(ModelError::BadSamplingSteps { steps: 0, .. })
         ));
         assert!(matches!(
             s.ddim(9),
-            Err(TrainerError::BadSamplingSteps { steps: 9, max: 8 })
+            Err(ModelError::BadSamplingSteps { steps: 9, max: 8 })
         ));
     }
 }

@@ -4,7 +4,7 @@
 //! `NOT A = (SUP + INF) - A`: a [`TaskAlgebra`] over which the runtime's [`TaskExpr`] folds.
 use microvalue_runtime::task::{TaskAlgebra, TaskExpr};
 
-use super::data::Head;
+use super::inputs::Head;
 
 /// Why a formula cannot be composed from a model's heads.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]

@@ -10,12 +10,12 @@ use serde::{Deserialize, Serialize};
 use microvalue_runtime::task::TaskExpr;
 
 use super::compose::{ComposeError, HeadValues};
-use super::data::{Head, Normaliser, Rewards};
+use super::inputs::{Head, Normaliser, Rewards};
 use super::{Algo, CbcqConfig};
 use crate::checkpoint::Checkpoint;
 use crate::dataset::{Region, ACTION_DIM, GOAL_DIM, OBS_DIM};
-use crate::mlp::DenseNetwork;
-use crate::{Result, TrainerError};
+use crate::dense::DenseNetwork;
+use crate::{ModelError, Result};
 
 /// What acting needs beside the weights; stored in the checkpoint manifest's `model` field.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -69,14 +69,14 @@ impl WvfPolicy {
     pub fn load(dir: &Path, seed: u64) -> Result<Self> {
         let checkpoint = Checkpoint::load(dir)?;
         if checkpoint.manifest.kind != "wvf" {
-            return Err(TrainerError::BadCheckpoint {
+            return Err(ModelError::BadCheckpoint {
                 path: dir.to_path_buf(),
                 reason: format!("it holds a {} model, not a WVF", checkpoint.manifest.kind),
             });
         }
         let info: ModelInfo =
             serde_json::from_value(checkpoint.manifest.model.clone()).map_err(|e| {
-                TrainerError::BadCheckpoint {
+                ModelError::BadCheckpoint {
                     path: dir.to_path_buf(),
                     reason: format!("model description: {e}"),
                 }
@@ -91,7 +91,7 @@ impl WvfPolicy {
                 };
                 if let Some((model, _)) = &behaviour {
                     if model.inputs() != q.inputs() {
-                        return Err(TrainerError::BadCheckpoint {
+                        return Err(ModelError::BadCheckpoint {
                             path: dir.to_path_buf(),
                             reason: format!(
                                 "its behaviour model takes {} inputs, not the {} state-goal inputs \
@@ -146,7 +146,7 @@ impl WvfPolicy {
     pub fn act_task(&mut self, obs: &[f32; OBS_DIM], task: &TaskExpr) -> Result<[f32; ACTION_DIM]> {
         let goals = self.info.goal_set.clone();
         if goals.is_empty() {
-            return Err(TrainerError::BadConfig(
+            return Err(ModelError::BadConfig(
                 "this model has no goal set (a single-goal reach model acts on goals, not task expressions)".into(),
             ));
         }
@@ -160,7 +160,7 @@ impl WvfPolicy {
         goals: &[[f32; GOAL_DIM]],
         score: &dyn Fn(&HeadValues) -> std::result::Result<Vec<f32>, ComposeError>,
     ) -> Result<[f32; ACTION_DIM]> {
-        let compose_err = |e: ComposeError| TrainerError::BadConfig(e.to_string());
+        let compose_err = |e: ComposeError| ModelError::BadConfig(e.to_string());
         let heads = &self.info.heads;
         let norm = &self.info.normaliser;
         match &mut self.networks {

@@ -1,0 +1,194 @@
+//! What a WVF network reads and answers: its task heads, the extended reward's constants, the
+//! observation normaliser, and the goal set a controller asks about.
+use serde::{Deserialize, Serialize};
+
+use crate::dataset::{Dataset, GOAL_DIM, OBS_DIM};
+
+/// Width of a WVF state-goal input: normalised observation, normalised goal, and their
+/// difference in position (which lets one network generalise across goals).
+pub const STATE_GOAL_DIM: usize = OBS_DIM + 2 * GOAL_DIM;
+
+/// One head of a WVF network: the task whose terminal rewards it learns.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Head {
+    /// Single-goal reach: reaching the goal is the task.
+    Reach,
+    /// The base task of one target region: entering it gives R_MAX, entering another R_MIN.
+    Region(char),
+    /// Every region gives R_MAX (the SUP task that NOT needs).
+    Sup,
+    /// Every region gives R_MIN (the INF task that NOT needs).
+    Inf,
+}
+
+impl Head {
+    /// Short name used in manifests and reports.
+    pub fn name(&self) -> String {
+        match self {
+            Head::Reach => "reach".into(),
+            Head::Region(c) => c.to_string(),
+            Head::Sup => "SUP".into(),
+            Head::Inf => "INF".into(),
+        }
+    }
+}
+
+/// The reward constants of the extended reward (`docs/method.md#extended-reward`).
+///
+/// Every non-terminal step costs 1 (the dataset's sparse reward), ending in a desired goal gives
+/// R_MAX = 0 and ending in an undesired one R_MIN = -1 / (1 - gamma), the value of wandering
+/// forever, so every return lies in [R_MIN, R_MAX]. R_bar_MIN = min(R_MIN, (R_MIN - R_MAX) * D)
+/// with D the diameter in steps (goal-range diagonal over the step length).
+///
+/// The step is -1 rather than scaled by (1 - gamma) (step -0.02, R_MIN = -1): at the scaled size
+/// the difference between neighbouring actions (0.02) is below the network's fitting noise and
+/// offline DQN's values drift upwards without bound; at step -1 they converge.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Rewards {
+    /// Reward of ending in a desired goal.
+    pub r_max: f32,
+    /// Reward of ending in an undesired goal.
+    pub r_min: f32,
+    /// Reward of every other step.
+    pub step: f32,
+    /// Extended reward of ending anywhere but the conditioning goal.
+    pub r_bar_min: f32,
+    /// Distance below which an achieved position is the conditioning goal (metres).
+    pub goal_tolerance: f32,
+}
+
+impl Rewards {
+    /// The constants for `dataset` at discount `gamma`.
+    pub fn for_dataset(dataset: &Dataset, gamma: f32) -> Self {
+        let (lo, hi) = dataset.meta.goal_range;
+        let diagonal = (0..GOAL_DIM)
+            .map(|i| (hi[i] - lo[i]).powi(2))
+            .sum::<f32>()
+            .sqrt();
+        let diameter = (diagonal / dataset.meta.action_scale.max(1e-6))
+            .ceil()
+            .max(1.0);
+        let step = -1.0;
+        let (r_max, r_min) = (0.0, step / (1.0 - gamma));
+        Rewards {
+            r_max,
+            r_min,
+            step,
+            r_bar_min: f32::min(r_min, (r_min - r_max) * diameter),
+            goal_tolerance: dataset.meta.success_distance,
+        }
+    }
+
+    /// The range every value lies in: at best R_MAX (no reward exceeds it), at worst wandering
+    /// until an undesired end, R_MIN + R_bar_MIN.
+    ///
+    /// Learning targets are clamped to it: a projection onto values the true `Q_bar` satisfies,
+    /// so it leaves the fixed point alone (`docs/method.md#value-range`). Without it offline
+    /// DQN's values on regions4 drift above 0 at start states, although no return exceeds 0.
+    /// The clamp bounds that drift but does not make offline DQN work there: the values of
+    /// actions the data never took next to the R_bar_MIN cliff are extrapolated, and the max
+    /// over 27 of them picks the worst errors. Discrete BCQ's support constraint is what fixes it.
+    pub fn value_range(&self) -> (f32, f32) {
+        (self.r_min + self.r_bar_min, self.r_max)
+    }
+
+    /// Terminal reward of `head` for an episode that ended in region `region` at the
+    /// conditioning goal.
+    pub fn terminal(&self, head: Head, region: Option<char>) -> f32 {
+        match head {
+            Head::Reach | Head::Sup => self.r_max,
+            Head::Inf => self.r_min,
+            Head::Region(c) if region == Some(c) => self.r_max,
+            Head::Region(_) => self.r_min,
+        }
+    }
+}
+
+/// Per-dimension affine normalisation of observations (goals use the position part).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Normaliser {
+    /// Mean of each observation dimension.
+    pub mean: [f32; OBS_DIM],
+    /// Standard deviation of each observation dimension (at least 1e-3).
+    pub std: [f32; OBS_DIM],
+}
+
+impl Normaliser {
+    /// The per-dimension mean and standard deviation (at least 1e-3) of `observations`.
+    pub fn fit(observations: &[[f32; OBS_DIM]]) -> Self {
+        let n = observations.len().max(1) as f64;
+        let mut mean = [0.0f32; OBS_DIM];
+        let mut std = [0.0f32; OBS_DIM];
+        for d in 0..OBS_DIM {
+            let m = observations.iter().map(|o| o[d] as f64).sum::<f64>() / n;
+            let v = observations
+                .iter()
+                .map(|o| (o[d] as f64 - m).powi(2))
+                .sum::<f64>()
+                / n;
+            mean[d] = m as f32;
+            std[d] = (v.sqrt() as f32).max(1e-3);
+        }
+        Normaliser { mean, std }
+    }
+
+    /// Normalised observation.
+    pub fn observation(&self, obs: &[f32; OBS_DIM]) -> [f32; OBS_DIM] {
+        std::array::from_fn(|d| (obs[d] - self.mean[d]) / self.std[d])
+    }
+
+    /// Appends the network input of state `obs` and goal `goal` to `out`.
+    pub fn push_state_goal(
+        &self,
+        obs: &[f32; OBS_DIM],
+        goal: &[f32; GOAL_DIM],
+        out: &mut Vec<f32>,
+    ) {
+        let o = self.observation(obs);
+        let g: [f32; GOAL_DIM] = std::array::from_fn(|d| (goal[d] - self.mean[d]) / self.std[d]);
+        out.extend_from_slice(&o);
+        out.extend_from_slice(&g);
+        out.extend((0..GOAL_DIM).map(|d| g[d] - o[d]));
+    }
+}
+
+/// Euclidean distance between two positions.
+pub fn distance(a: &[f32; GOAL_DIM], b: &[f32; GOAL_DIM]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f32>()
+        .sqrt()
+}
+
+/// Index of the point nearest the mean of `points` (0 when empty).
+fn medoid(points: &[[f32; GOAL_DIM]]) -> usize {
+    let n = points.len().max(1) as f32;
+    let mean: [f32; GOAL_DIM] =
+        std::array::from_fn(|d| points.iter().map(|p| p[d]).sum::<f32>() / n);
+    (0..points.len())
+        .min_by(|&a, &b| distance(&points[a], &mean).total_cmp(&distance(&points[b], &mean)))
+        .unwrap_or(0)
+}
+
+/// Up to `k` of `points`, each the farthest from those chosen before, starting with the
+/// medoid (deterministic).
+pub fn farthest_points(points: &[[f32; GOAL_DIM]], k: usize) -> Vec<[f32; GOAL_DIM]> {
+    let mut chosen: Vec<[f32; GOAL_DIM]> = Vec::new();
+    let mut nearest = vec![f32::INFINITY; points.len()];
+    while chosen.len() < k.min(points.len()) {
+        let next = if chosen.is_empty() {
+            medoid(points)
+        } else {
+            (0..points.len())
+                .max_by(|&a, &b| nearest[a].total_cmp(&nearest[b]))
+                .unwrap_or(0)
+        };
+        let p = points[next];
+        for (d, q) in nearest.iter_mut().zip(points) {
+            *d = d.min(distance(&p, q));
+        }
+        chosen.push(p);
+    }
+    chosen
+}
