@@ -113,7 +113,7 @@ impl Report {
         let png = dir.join("success.png");
         heat_map(
             &png,
-            "Success per controller and task (in-process episodes)",
+            "Success per controller and task",
             &self.success_grid(),
         )?;
         let costs = dir.join("costs.png");

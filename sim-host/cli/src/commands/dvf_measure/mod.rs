@@ -384,7 +384,6 @@ fn plot_futures(
         };
         shown.push((index, samples, truth, [here[0], here[1], here[2]], goal));
     }
-    let (lo, hi) = (model.normaliser.low, model.normaliser.high);
     plot::render(path, (1400, 780), |root| {
         let (top, grid) = root.split_vertically(74);
         top.draw_text(
@@ -419,18 +418,22 @@ fn plot_futures(
                 .enumerate()
             {
                 let area = &panels[row * 4 + col];
+                let (x_range, y_range) = view_window(
+                    truth.iter().chain(samples.iter()).chain([here, goal]),
+                    (a, b),
+                );
                 let mut chart = ChartBuilder::on(area)
                     .caption(format!("probe {index}: {view}"), plot::text(14))
                     .margin(6)
                     .x_label_area_size(34)
                     .y_label_area_size(48)
-                    .build_cartesian_2d(lo[a]..hi[a], lo[b]..hi[b])?;
+                    .build_cartesian_2d(x_range, y_range)?;
                 chart
                     .configure_mesh()
                     .x_labels(5)
                     .y_labels(5)
-                    .x_label_formatter(&|v| format!("{v:.2}"))
-                    .y_label_formatter(&|v| format!("{v:.2}"))
+                    .x_label_formatter(&metres)
+                    .y_label_formatter(&metres)
                     .x_desc(AXES[a])
                     .y_desc(AXES[b])
                     .label_style(plot::text(11))
@@ -441,8 +444,9 @@ fn plot_futures(
                 let dot = |p: &[f32; 3], colour: RGBColor| {
                     Circle::new((p[a], p[b]), 2, colour.mix(0.35).filled())
                 };
-                chart.draw_series(truth.iter().map(|p| dot(p, legend[0].0)))?;
+                // The model's samples first, so the truth stays visible where they overlap.
                 chart.draw_series(samples.iter().map(|p| dot(p, legend[1].0)))?;
+                chart.draw_series(truth.iter().map(|p| dot(p, legend[0].0)))?;
                 chart.draw_series([
                     Circle::new((here[a], here[b]), 5, BLACK.filled()),
                     Circle::new((goal[a], goal[b]), 5, legend[3].0.filled()),
@@ -455,3 +459,28 @@ fn plot_futures(
 
 /// Axis titles of the goal space's coordinates.
 const AXES: [&str; 3] = ["x (m)", "y (m)", "z (m)"];
+
+/// The window of one view, coordinates `a` and `b` of `points`: their extent with a margin of a
+/// tenth of it (at least 2 cm), both axes as wide as the wider, so that distances read alike.
+fn view_window<'p>(
+    points: impl Iterator<Item = &'p [f32; 3]> + Clone,
+    (a, b): (usize, usize),
+) -> (std::ops::Range<f32>, std::ops::Range<f32>) {
+    let extent = |k: usize| {
+        let (lo, hi) = points
+            .clone()
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), p| {
+                (lo.min(p[k]), hi.max(p[k]))
+            });
+        ((lo + hi) / 2.0, hi - lo)
+    };
+    let ((ca, wa), (cb, wb)) = (extent(a), extent(b));
+    let half = (wa.max(wb) * 1.2 / 2.0).max(0.02);
+    (ca - half..ca + half, cb - half..cb + half)
+}
+
+/// A tick label in metres, two decimals, without a sign on zero.
+fn metres(v: &f32) -> String {
+    let v = if v.abs() < 0.005 { 0.0 } else { *v };
+    format!("{v:.2}")
+}
