@@ -15,6 +15,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use microvalue_model::dataset::Dataset;
 use microvalue_model::wvf::Algo;
 use plotters::prelude::*;
+use plotters::style::text_anchor::HPos;
 use serde::{Deserialize, Serialize};
 
 use crate::commands::train_wvf::{self, TrainWvfArgs};
@@ -388,20 +389,25 @@ fn plot(cells: &[Cell], args: &SweepArgs, path: &Path) -> anyhow::Result<()> {
         let (top, chart_area) = root.split_vertically(56);
         top.draw_text("Success against dataset size", &plot::text(20), (16, 8))?;
         let subtitle = format!(
-            "{} training seeds (mean ± std), {} steps per run, {} evaluation episodes",
-            args.seeds, args.steps, args.eval_episodes
+            "{} training seed{} (mean ± std), {} steps per run, {} evaluation episodes",
+            args.seeds,
+            if args.seeds == 1 { "" } else { "s" },
+            args.steps,
+            args.eval_episodes
         );
         top.draw_text(&subtitle, &plot::text(13), (16, 34))?;
         let mut chart = ChartBuilder::on(&chart_area)
             .margin_right(24)
             .margin_bottom(8)
+            .margin_left(16)
             .x_label_area_size(48)
             .y_label_area_size(64)
             .build_cartesian_2d(lo..hi, 0.0..100.0)?;
+        // The x axis is labelled at the sweep's sizes themselves, below.
         chart
             .configure_mesh()
-            .x_labels(args.sizes.len() + 2)
-            .x_label_formatter(&|x| format!("{:.0}", 10f64.powf(*x)))
+            .x_labels(0)
+            .disable_x_mesh()
             .y_label_formatter(&|y| format!("{y:.0}%"))
             .x_desc("transitions in the dataset (log scale)")
             .y_desc("success rate")
@@ -410,6 +416,18 @@ fn plot(cells: &[Cell], args: &SweepArgs, path: &Path) -> anyhow::Result<()> {
             .light_line_style(BLACK.mix(0.05))
             .bold_line_style(BLACK.mix(0.15))
             .draw()?;
+        for (&x, size) in xs.iter().zip(&args.sizes) {
+            chart.draw_series(std::iter::once(PathElement::new(
+                vec![(x, 0.0), (x, 100.0)],
+                BLACK.mix(0.15),
+            )))?;
+            let (px, py) = chart.backend_coord(&(x, 0.0));
+            root.draw_text(
+                &size.to_string(),
+                &plot::anchored(plot::text(12), HPos::Center),
+                (px, py + 14),
+            )?;
+        }
         for (i, learner) in args.learners.iter().enumerate() {
             let colour = LINE_COLOURS[i % LINE_COLOURS.len()];
             // Small horizontal offsets keep overlapping error bars apart.
