@@ -15,6 +15,8 @@ struct Cli {
 enum Command {
     /// Collect a dataset by running a behaviour policy in the Panda simulation.
     Collect(commands::collect::CollectArgs),
+    /// Convert an existing dataset: its transitions as a NumPy .npz with D4RL-style keys.
+    Convert(commands::convert::ConvertArgs),
     /// Evaluate a controller in the Panda simulation: success rate, return, length.
     Eval(commands::eval::EvalArgs),
     /// The main job: collect, train, evaluate every controller, write a report.
@@ -94,6 +96,7 @@ fn main() -> std::process::ExitCode {
 fn run(command: Command) -> anyhow::Result<()> {
     match command {
         Command::Collect(args) => commands::collect::run(&args),
+        Command::Convert(args) => commands::convert::run(&args),
         Command::Eval(args) => commands::eval::run(&args),
         Command::Demo(args) => commands::demo::run(&args),
         Command::Train(Train::Wvf(args)) => commands::train_wvf::run(&args),

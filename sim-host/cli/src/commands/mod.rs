@@ -5,6 +5,7 @@ use microvalue_sim::scenario::Scenario;
 
 pub mod act;
 pub mod collect;
+pub mod convert;
 pub mod demo;
 pub mod dvf_eval;
 pub mod dvf_measure;
