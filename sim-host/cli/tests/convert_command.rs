@@ -1,6 +1,6 @@
 //! `microvalue convert DATA --npz OUT` writes the archive `collect --npz` writes for the same
 //! dataset, and refuses a damaged dataset without writing anything.
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn temp(name: &str) -> PathBuf {
@@ -14,7 +14,7 @@ fn microvalue(args: &[&str]) -> Output {
         .expect("the binary runs")
 }
 
-fn path(p: &PathBuf) -> &str {
+fn path(p: &Path) -> &str {
     p.to_str().expect("temporary paths are UTF-8")
 }
 
