@@ -4,7 +4,8 @@
 use std::process::Command;
 
 use microvalue_cli::commands::sweep::noisy_reach_data;
-use microvalue_model::dataset::{Dataset, DatasetError, HEADER_LEN};
+use microvalue_model::dataset::{Dataset, HEADER_LEN};
+use microvalue_model::ModelError;
 
 /// `bytes` with the header's CRC-32 recomputed over its payload, so only the checks behind the
 /// checksum can refuse it.
@@ -67,7 +68,7 @@ fn crafted_lengths_are_refused_without_allocating_them() {
     long[12..20].copy_from_slice(&u64::MAX.to_le_bytes());
     assert!(matches!(
         Dataset::from_bytes(&long),
-        Err(DatasetError::Truncated { .. })
+        Err(ModelError::Truncated { .. })
     ));
     // The payload's first length prefix (the scenario name's) claims 2^63 bytes.
     let mut prefix = bytes[..HEADER_LEN].to_vec();
@@ -77,7 +78,7 @@ fn crafted_lengths_are_refused_without_allocating_them() {
     prefix[12..20].copy_from_slice(&length.to_le_bytes());
     assert!(matches!(
         Dataset::from_bytes(&with_crc(prefix)),
-        Err(DatasetError::Decode(_))
+        Err(ModelError::Decode(_))
     ));
 }
 

@@ -4,9 +4,11 @@
 //! never depends on the simulator. The byte layout is specified in `FORMAT.md`
 //! beside this file.
 use std::io::Read as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
+
+use crate::{ModelError, Result};
 
 /// Current dataset format version.
 pub const FORMAT_VERSION: u32 = 1;
@@ -106,98 +108,16 @@ pub const MAGIC: [u8; 8] = *b"MVDATA\r\n";
 /// Bytes before the payload: magic, version, payload length, payload CRC-32.
 pub const HEADER_LEN: usize = 8 + 4 + 8 + 4;
 
-/// Why a dataset could not be read or written.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum DatasetError {
-    /// The file system refused.
-    #[error("{action} {path}")]
-    Io {
-        /// What was being done (`reading`, `writing`, ...).
-        action: &'static str,
-        /// The file.
-        path: PathBuf,
-        /// The operating system's error.
-        source: std::io::Error,
-    },
-    /// The file [`Dataset::read`] read holds no readable dataset; `source` says why.
-    #[error("{path}")]
-    InFile {
-        /// The file.
-        path: PathBuf,
-        /// Why its bytes were refused.
-        source: Box<DatasetError>,
-    },
-    /// The bytes do not start with [`MAGIC`]: not a microvalue dataset.
-    #[error("not a microvalue dataset (first bytes {found:02x?}, expected {MAGIC:02x?})")]
-    BadMagic {
-        /// The first bytes found (up to 8).
-        found: Vec<u8>,
-    },
-    /// Written by another format version; re-collect or convert it.
-    #[error("dataset format version {found} is not supported (this build reads version {FORMAT_VERSION})")]
-    UnsupportedVersion {
-        /// Version in the header.
-        found: u32,
-    },
-    /// Fewer bytes than the header announces: the file was cut short.
-    #[error("dataset truncated: header announces {expected} bytes, {actual} present")]
-    Truncated {
-        /// Bytes the header says the file holds.
-        expected: u64,
-        /// Bytes actually present.
-        actual: u64,
-    },
-    /// More bytes than the header announces.
-    #[error("{extra} unexpected bytes after the dataset payload")]
-    TrailingBytes {
-        /// How many.
-        extra: u64,
-    },
-    /// The payload does not match its checksum: the file is corrupt.
-    #[error("dataset checksum mismatch: header says {expected:#010x}, payload hashes to {actual:#010x}; the file is corrupt")]
-    ChecksumMismatch {
-        /// CRC-32 stored in the header.
-        expected: u32,
-        /// CRC-32 of the payload.
-        actual: u32,
-    },
-    /// The payload passed its checksum but does not decode: written by a buggy writer.
-    #[error("dataset payload does not decode")]
-    Decode(#[from] postcard::Error),
-    /// A number of the dataset is NaN or infinite: nothing can be learned from it.
-    #[error("{place}: {field} is {value}; every number of a dataset must be finite")]
-    NonFinite {
-        /// Where: `metadata`, `episode E` or `episode E, step S`.
-        place: String,
-        /// The field and coordinate, e.g. `observation[2]`.
-        field: String,
-        /// The value found.
-        value: f32,
-    },
-    /// The dataset is too large for one `.npz` member (4 GiB, no zip64).
-    #[error("array {name} is {bytes} bytes, more than an .npz member without zip64 can hold")]
-    TooLargeForNpz {
-        /// The array.
-        name: &'static str,
-        /// Its size.
-        bytes: u64,
-    },
-}
-
-/// Result of dataset operations.
-pub type Result<T, E = DatasetError> = std::result::Result<T, E>;
-
 /// Checks the magic, version and declared payload length of a file of `total` bytes that
 /// starts with `head`; returns the payload's length and CRC-32.
 fn check_header(head: &[u8], total: u64) -> Result<(u64, u32)> {
     if head.len() < MAGIC.len() || head[..MAGIC.len()] != MAGIC {
-        return Err(DatasetError::BadMagic {
+        return Err(ModelError::BadMagic {
             found: head[..head.len().min(MAGIC.len())].to_vec(),
         });
     }
     if head.len() < HEADER_LEN {
-        return Err(DatasetError::Truncated {
+        return Err(ModelError::Truncated {
             expected: HEADER_LEN as u64,
             actual: total,
         });
@@ -205,19 +125,19 @@ fn check_header(head: &[u8], total: u64) -> Result<(u64, u32)> {
     let field = |at: usize, n: usize| &head[at..at + n];
     let version = u32::from_le_bytes(field(8, 4).try_into().expect("4 bytes"));
     if version != FORMAT_VERSION {
-        return Err(DatasetError::UnsupportedVersion { found: version });
+        return Err(ModelError::UnsupportedVersion { found: version });
     }
     let length = u64::from_le_bytes(field(12, 8).try_into().expect("8 bytes"));
     let crc = u32::from_le_bytes(field(20, 4).try_into().expect("4 bytes"));
     let present = total - HEADER_LEN as u64;
     if present < length {
-        return Err(DatasetError::Truncated {
+        return Err(ModelError::Truncated {
             expected: (HEADER_LEN as u64).saturating_add(length),
             actual: total,
         });
     }
     if present > length {
-        return Err(DatasetError::TrailingBytes {
+        return Err(ModelError::TrailingBytes {
             extra: present - length,
         });
     }
@@ -250,7 +170,7 @@ impl Dataset {
         let payload = &bytes[HEADER_LEN..HEADER_LEN + length as usize];
         let actual_crc = crc32fast::hash(payload);
         if actual_crc != expected_crc {
-            return Err(DatasetError::ChecksumMismatch {
+            return Err(ModelError::ChecksumMismatch {
                 expected: expected_crc,
                 actual: actual_crc,
             });
@@ -265,7 +185,7 @@ impl Dataset {
         fn check(place: impl Fn() -> String, field: &str, values: &[f32]) -> Result<()> {
             match values.iter().position(|v| !v.is_finite()) {
                 None => Ok(()),
-                Some(i) => Err(DatasetError::NonFinite {
+                Some(i) => Err(ModelError::NonFinite {
                     place: place(),
                     field: format!("{field}[{i}]"),
                     value: values[i],
@@ -324,12 +244,12 @@ impl Dataset {
     /// Reads and checks a dataset file. The header is checked against the file's size before
     /// the payload is read, so a file that is not a dataset is refused without reading it whole.
     pub fn read(path: &Path) -> Result<Self> {
-        let io = |source| DatasetError::Io {
+        let io = |source| ModelError::Io {
             action: "reading",
             path: path.to_owned(),
             source,
         };
-        let in_file = |source| DatasetError::InFile {
+        let in_file = |source| ModelError::InFile {
             path: path.to_owned(),
             source: Box::new(source),
         };
@@ -451,11 +371,11 @@ fn stored_zip(members: &[NpyMember]) -> Result<Vec<u8>> {
     let mut out = Vec::new();
     let mut central = Vec::new();
     for member in members {
-        let size = u32::try_from(member.bytes.len()).map_err(|_| DatasetError::TooLargeForNpz {
+        let size = u32::try_from(member.bytes.len()).map_err(|_| ModelError::TooLargeForNpz {
             name: member.name,
             bytes: member.bytes.len() as u64,
         })?;
-        let offset = u32::try_from(out.len()).map_err(|_| DatasetError::TooLargeForNpz {
+        let offset = u32::try_from(out.len()).map_err(|_| ModelError::TooLargeForNpz {
             name: member.name,
             bytes: out.len() as u64,
         })?;
@@ -490,7 +410,7 @@ fn stored_zip(members: &[NpyMember]) -> Result<Vec<u8>> {
         central.extend_from_slice(&offset.to_le_bytes());
         central.extend_from_slice(file_name.as_bytes());
     }
-    let central_offset = u32::try_from(out.len()).map_err(|_| DatasetError::TooLargeForNpz {
+    let central_offset = u32::try_from(out.len()).map_err(|_| ModelError::TooLargeForNpz {
         name: "archive",
         bytes: out.len() as u64,
     })?;
@@ -509,7 +429,7 @@ fn stored_zip(members: &[NpyMember]) -> Result<Vec<u8>> {
 
 /// Writes `bytes` to `path` atomically ([`crate::atomic_file::write`]).
 fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
-    crate::atomic_file::write(path, bytes).map_err(|source| DatasetError::Io {
+    crate::atomic_file::write(path, bytes).map_err(|source| ModelError::Io {
         action: "writing",
         path: path.to_owned(),
         source,
@@ -571,7 +491,7 @@ mod tests {
         let mut data = tiny();
         data.meta.action_table[0][1] = f32::INFINITY;
         match Dataset::from_bytes(&data.to_bytes()) {
-            Err(DatasetError::NonFinite { place, field, .. }) => {
+            Err(ModelError::NonFinite { place, field, .. }) => {
                 assert_eq!(
                     (place.as_str(), field.as_str()),
                     ("metadata", "action_table[0][1]")
@@ -583,7 +503,7 @@ mod tests {
         data.episodes[0].final_observation[0] = f32::NEG_INFINITY;
         assert!(matches!(
             Dataset::from_bytes(&data.to_bytes()),
-            Err(DatasetError::NonFinite { .. })
+            Err(ModelError::NonFinite { .. })
         ));
     }
 
@@ -596,11 +516,8 @@ mod tests {
         std::fs::write(&path, &bytes[..bytes.len() - 3]).unwrap();
         let error = Dataset::read(&path).unwrap_err();
         match &error {
-            DatasetError::InFile { source, .. } => {
-                assert!(
-                    matches!(**source, DatasetError::Truncated { .. }),
-                    "{source}"
-                );
+            ModelError::InFile { source, .. } => {
+                assert!(matches!(**source, ModelError::Truncated { .. }), "{source}");
             }
             other => panic!("{other}"),
         }
@@ -663,33 +580,33 @@ mod tests {
         let good = tiny().to_bytes();
         assert!(matches!(
             Dataset::from_bytes(b"PK\x03\x04"),
-            Err(DatasetError::BadMagic { .. })
+            Err(ModelError::BadMagic { .. })
         ));
         let mut version = good.clone();
         version[8] = 2;
         assert!(matches!(
             Dataset::from_bytes(&version),
-            Err(DatasetError::UnsupportedVersion { found: 2 })
+            Err(ModelError::UnsupportedVersion { found: 2 })
         ));
         assert!(matches!(
             Dataset::from_bytes(&good[..good.len() - 1]),
-            Err(DatasetError::Truncated { .. })
+            Err(ModelError::Truncated { .. })
         ));
         assert!(matches!(
             Dataset::from_bytes(&good[..HEADER_LEN - 1]),
-            Err(DatasetError::Truncated { .. })
+            Err(ModelError::Truncated { .. })
         ));
         let mut longer = good.clone();
         longer.push(0);
         assert!(matches!(
             Dataset::from_bytes(&longer),
-            Err(DatasetError::TrailingBytes { extra: 1 })
+            Err(ModelError::TrailingBytes { extra: 1 })
         ));
         let mut flipped = good.clone();
         *flipped.last_mut().unwrap() ^= 1;
         assert!(matches!(
             Dataset::from_bytes(&flipped),
-            Err(DatasetError::ChecksumMismatch { .. })
+            Err(ModelError::ChecksumMismatch { .. })
         ));
     }
 
@@ -708,9 +625,9 @@ mod tests {
         let garbage = dir.join("garbage.mvd");
         std::fs::write(&garbage, b"garbage!garbage!garbage!garbage!").unwrap();
         match Dataset::read(&garbage).unwrap_err() {
-            DatasetError::InFile { path, source } => {
+            ModelError::InFile { path, source } => {
                 assert_eq!(path, garbage);
-                assert!(matches!(*source, DatasetError::BadMagic { .. }), "{source}");
+                assert!(matches!(*source, ModelError::BadMagic { .. }), "{source}");
             }
             other => panic!("expected InFile, got {other}"),
         }

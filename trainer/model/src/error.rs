@@ -1,13 +1,17 @@
 //! The crate's error type.
 use std::path::PathBuf;
 
+use crate::dataset::{FORMAT_VERSION, MAGIC};
+
 /// Everything that can go wrong reading, checking or using a trained model.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum ModelError {
     /// A file could not be read or written.
-    #[error("{path}")]
+    #[error("{action} {path}")]
     Io {
+        /// What was being done (`reading`, `writing`, ...).
+        action: &'static str,
         /// The file.
         path: PathBuf,
         /// What the operating system said.
@@ -38,15 +42,80 @@ pub enum ModelError {
     /// Bad input to a trained model.
     #[error("bad input: {0}")]
     BadInput(String),
+
+    /// The file [`Dataset::read`](crate::dataset::Dataset::read) read holds no readable dataset; `source` says why.
+    #[error("{path}")]
+    InFile {
+        /// The file.
+        path: PathBuf,
+        /// Why its bytes were refused.
+        source: Box<ModelError>,
+    },
+    /// The bytes do not start with [`MAGIC`]: not a microvalue dataset.
+    #[error("not a microvalue dataset (first bytes {found:02x?}, expected {MAGIC:02x?})")]
+    BadMagic {
+        /// The first bytes found (up to 8).
+        found: Vec<u8>,
+    },
+    /// Written by another format version; re-collect or convert it.
+    #[error("dataset format version {found} is not supported (this build reads version {FORMAT_VERSION})")]
+    UnsupportedVersion {
+        /// Version in the header.
+        found: u32,
+    },
+    /// Fewer bytes than the header announces: the file was cut short.
+    #[error("dataset truncated: header announces {expected} bytes, {actual} present")]
+    Truncated {
+        /// Bytes the header says the file holds.
+        expected: u64,
+        /// Bytes actually present.
+        actual: u64,
+    },
+    /// More bytes than the header announces.
+    #[error("{extra} unexpected bytes after the dataset payload")]
+    TrailingBytes {
+        /// How many.
+        extra: u64,
+    },
+    /// The payload does not match its checksum: the file is corrupt.
+    #[error("dataset checksum mismatch: header says {expected:#010x}, payload hashes to {actual:#010x}; the file is corrupt")]
+    ChecksumMismatch {
+        /// CRC-32 stored in the header.
+        expected: u32,
+        /// CRC-32 of the payload.
+        actual: u32,
+    },
+    /// The payload passed its checksum but does not decode: written by a buggy writer.
+    #[error("dataset payload does not decode")]
+    Decode(#[from] postcard::Error),
+    /// A number of the dataset is NaN or infinite: nothing can be learned from it.
+    #[error("{place}: {field} is {value}; every number of a dataset must be finite")]
+    NonFinite {
+        /// Where: `metadata`, `episode E` or `episode E, step S`.
+        place: String,
+        /// The field and coordinate, e.g. `observation[2]`.
+        field: String,
+        /// The value found.
+        value: f32,
+    },
+    /// The dataset is too large for one `.npz` member (4 GiB, no zip64).
+    #[error("array {name} is {bytes} bytes, more than an .npz member without zip64 can hold")]
+    TooLargeForNpz {
+        /// The array.
+        name: &'static str,
+        /// Its size.
+        bytes: u64,
+    },
 }
 
 /// Result with [`ModelError`].
 pub type Result<T> = std::result::Result<T, ModelError>;
 
 impl ModelError {
-    /// An I/O error on `path`.
-    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+    /// An I/O error while `action` (`reading`, `writing`, ...) `path`.
+    pub fn io(action: &'static str, path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         ModelError::Io {
+            action,
             path: path.into(),
             source,
         }

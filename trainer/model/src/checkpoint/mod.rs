@@ -227,7 +227,7 @@ impl Checkpoint {
     /// Reads the manifest of the checkpoint in `dir`.
     pub fn read_manifest(dir: &Path) -> Result<Manifest> {
         let path = dir.join(MANIFEST_FILE);
-        let text = fs::read_to_string(&path).map_err(|e| ModelError::io(&path, e))?;
+        let text = fs::read_to_string(&path).map_err(|e| ModelError::io("reading", &path, e))?;
         let manifest: Manifest =
             serde_json::from_str(&text).map_err(|e| bad(&path, e.to_string()))?;
         if manifest.format_version != CHECKPOINT_VERSION {
@@ -266,7 +266,7 @@ impl Checkpoint {
         weights: &Weights,
         state: &TrainState,
     ) -> Result<Manifest> {
-        fs::create_dir_all(dir).map_err(|e| ModelError::io(dir, e))?;
+        fs::create_dir_all(dir).map_err(|e| ModelError::io("creating", dir, e))?;
         let weights_bytes = weights.to_safetensors();
         let state_bytes = postcard::to_allocvec(state).expect("byte blobs always encode");
         manifest.format_version = CHECKPOINT_VERSION;
@@ -295,7 +295,7 @@ fn read_checked(dir: &Path, name: &str, crc: u32) -> Result<Vec<u8>> {
         return Err(bad(dir, format!("file name {name:?} leaves the directory")));
     }
     let path = dir.join(name);
-    let bytes = fs::read(&path).map_err(|e| ModelError::io(&path, e))?;
+    let bytes = fs::read(&path).map_err(|e| ModelError::io("reading", &path, e))?;
     let actual = crc32fast::hash(&bytes);
     if actual != crc {
         return Err(bad(
@@ -308,11 +308,11 @@ fn read_checked(dir: &Path, name: &str, crc: u32) -> Result<Vec<u8>> {
 
 /// Writes `bytes` to `path` atomically ([`crate::atomic_file::write`]).
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    crate::atomic_file::write(path, bytes).map_err(|e| ModelError::io(path, e))
+    crate::atomic_file::write(path, bytes).map_err(|e| ModelError::io("writing", path, e))
 }
 
 fn remove_stale(dir: &Path, manifest: &Manifest) -> Result<()> {
-    let entries = fs::read_dir(dir).map_err(|e| ModelError::io(dir, e))?;
+    let entries = fs::read_dir(dir).map_err(|e| ModelError::io("listing", dir, e))?;
     for entry in entries.flatten() {
         let name = entry.file_name();
         let Some(name) = name.to_str() else { continue };
@@ -320,7 +320,8 @@ fn remove_stale(dir: &Path, manifest: &Manifest) -> Result<()> {
             || (name.starts_with("state-") && name.ends_with(".bin"))
             || name.contains(".tmp");
         if ours && name != manifest.weights_file && name != manifest.state_file {
-            fs::remove_file(entry.path()).map_err(|e| ModelError::io(entry.path(), e))?;
+            fs::remove_file(entry.path())
+                .map_err(|e| ModelError::io("removing", entry.path(), e))?;
         }
     }
     Ok(())
