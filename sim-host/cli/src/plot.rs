@@ -80,15 +80,13 @@ pub fn success_colour(rate: f64) -> RGBColor {
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
-/// One bar: a label, a value, an optional interval and the text printed after it.
+/// One bar: a label, a value and the text printed after it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Bar {
     /// Label left of the bar.
     pub label: String,
     /// Value, drawn as the bar's length (clamped to the chart's axis).
     pub value: f64,
-    /// (low, high) drawn as an error bar, in the value's units.
-    pub interval: Option<(f64, f64)>,
     /// Printed right of the bar.
     pub text: String,
 }
@@ -134,16 +132,6 @@ pub fn bar_chart(path: &Path, title: &str, panels: &[Panel]) -> anyhow::Result<(
                     [(x0, y + 3), (x_of(bar.value), y + ROW - 3)],
                     RGBColor(70, 120, 190).filled(),
                 ))?;
-                if let Some((low, high)) = bar.interval {
-                    let (lo, hi) = (x_of(low), x_of(high));
-                    root.draw(&PathElement::new(vec![(lo, mid), (hi, mid)], BLACK))?;
-                    for end in [lo, hi] {
-                        root.draw(&PathElement::new(
-                            vec![(end, mid - 4), (end, mid + 4)],
-                            BLACK,
-                        ))?;
-                    }
-                }
                 root.draw_text(
                     &bar.text,
                     &anchored(text(13), HPos::Left),
@@ -296,7 +284,6 @@ mod tests {
         let bar = |label: &str, value| Bar {
             label: label.into(),
             value,
-            interval: None,
             text: format!("{value} B"),
         };
         let panels = vec![Panel {

@@ -18,8 +18,9 @@ use microvalue_model::checkpoint::{TrainState, Weights};
 use microvalue_model::dataset::GOAL_DIM;
 use microvalue_model::dvf::condition::{hide_goal, COND_DIM};
 use microvalue_model::dvf::model::DvfModel;
-use microvalue_model::dvf::networks::DenseDenoiser;
-use microvalue_model::dvf::networks::{timestep_embedding, DenoiserShape, REWARD_INPUT};
+use microvalue_model::dvf::networks::{
+    timestep_embedding, DenoiserShape, DenseDenoiser, REWARD_INPUT,
+};
 use microvalue_model::dvf::sampler::Prediction;
 use microvalue_model::dvf::schedule::CosineSchedule;
 
@@ -367,21 +368,6 @@ impl DvfLearner {
             reward: self.reward.valid().to_dense(),
         }
     }
-
-    /// Everything `--resume` needs: both networks, both optimiser states and the teacher.
-    fn training_state(&self) -> Result<TrainState> {
-        Ok(vec![
-            ("denoiser".into(), module_bytes(&self.denoiser)?),
-            ("denoiser_opt".into(), optimiser_bytes(&self.denoiser_opt)?),
-            ("reward".into(), module_bytes(&self.reward)?),
-            ("reward_opt".into(), optimiser_bytes(&self.reward_opt)?),
-            (
-                "teacher".into(),
-                serde_json::to_vec(&self.teacher.as_ref().map(|t| &t.teacher))
-                    .expect("a dense denoiser always encodes"),
-            ),
-        ])
-    }
 }
 
 impl Learner for DvfLearner {
@@ -398,8 +384,19 @@ impl Learner for DvfLearner {
         Ok(loss.denoise)
     }
 
+    /// Both networks, both optimiser states and the distillation teacher.
     fn state(&self) -> Result<TrainState> {
-        self.training_state()
+        Ok(vec![
+            ("denoiser".into(), module_bytes(&self.denoiser)?),
+            ("denoiser_opt".into(), optimiser_bytes(&self.denoiser_opt)?),
+            ("reward".into(), module_bytes(&self.reward)?),
+            ("reward_opt".into(), optimiser_bytes(&self.reward_opt)?),
+            (
+                "teacher".into(),
+                serde_json::to_vec(&self.teacher.as_ref().map(|t| &t.teacher))
+                    .expect("a dense denoiser always encodes"),
+            ),
+        ])
     }
 
     fn restore(&mut self, state: TrainState) -> Result<()> {

@@ -289,7 +289,6 @@ impl Report {
                     Some(Bar {
                         label: label(e),
                         value,
-                        interval: None,
                         text: format!("{} B", thousands(value)),
                     })
                 })
@@ -303,7 +302,6 @@ impl Report {
                 Some(Bar {
                     label: label(e),
                     value: mean,
-                    interval: None,
                     text: format!("{} ({:.1} ms)", thousands(mean), 1e3 * mean / M4_HZ),
                 })
             })
