@@ -1,11 +1,12 @@
 //! From a checkpoint to a blob: the networks as graphs, their inputs for
 //! calibration and for the report, the blob in the chosen mode and its f32 twin,
 //! and the comparison of the two on held-out inputs.
-use microvalue_model::dataset::{Dataset, Region, ACTION_DIM, GOAL_DIM, OBS_DIM};
+use microvalue_model::dataset::{Dataset, Region};
 use microvalue_model::dvf::condition::CONTEXT_STATES;
 use microvalue_model::dvf::model::DvfModel;
 use microvalue_model::dvf::sampler::{ddim_step, Prediction};
 use microvalue_model::dvf::schedule::DdimStep;
+use microvalue_model::widths::{fixed, ACTION_DIM, GOAL_DIM, OBS_DIM, WIDTHS};
 use microvalue_model::wvf::Head;
 use microvalue_runtime::control::{required_scratch, DvfReward};
 use microvalue_runtime::format::{
@@ -300,7 +301,7 @@ fn blob_region(region: &Region) -> Result<BlobRegion> {
         })?;
     Ok(BlobRegion {
         name,
-        centre: region.centre,
+        centre: fixed(&region.centre),
         radius: region.radius,
     })
 }
@@ -417,6 +418,9 @@ pub fn export(
 ) -> Result<Exported> {
     if options.mode == Mode::W8A8 && dataset.is_none() {
         return Err(ExportError::NoCalibration);
+    }
+    if let Some(data) = dataset {
+        data.meta.require_widths("the exporter", WIDTHS)?;
     }
     if let Some(bits) = options
         .precision_bits

@@ -7,7 +7,8 @@
 //! equal share each, by farthest-point selection from the region's goals in the
 //! checkpoint's goal set (which the trainer itself picked from the data's terminal
 //! states), so every region keeps goals spread over its extent.
-use microvalue_model::dataset::{Region, GOAL_DIM};
+use microvalue_model::dataset::Region;
+use microvalue_model::widths::GOAL_DIM;
 use microvalue_model::wvf::inputs::{distance, farthest_points};
 
 /// Default goal-set size: 1 goal for each of 4 regions, as the trainer's own default
@@ -36,7 +37,7 @@ pub fn select_goals(
         .flat_map(|(i, region)| {
             let inside: Vec<[f32; GOAL_DIM]> = goals
                 .iter()
-                .filter(|g| distance(g, &region.centre) < region.radius)
+                .filter(|g| distance(*g, &region.centre) < region.radius)
                 .copied()
                 .collect();
             farthest_points(&inside, share + usize::from(i < extra))
@@ -52,7 +53,7 @@ mod tests {
     fn each_region_gets_its_share_of_spread_out_goals() {
         let region = |name, x| Region {
             name,
-            centre: [x, 0.0, 0.0],
+            centre: vec![x, 0.0, 0.0],
             radius: 0.1,
         };
         let regions = [region('A', 0.0), region('B', 1.0)];

@@ -13,10 +13,10 @@
 //! * DVF `denoiser`: inputs `x_t` (3), `hc`, `ht`; output 0 = the predicted noise or
 //!   velocity (the model's `prediction`).
 
-use microvalue_model::dataset::{ACTION_DIM, GOAL_DIM, OBS_DIM};
 use microvalue_model::dense::{DenseLayer, DenseNetwork};
 use microvalue_model::dvf::condition::{Normaliser as DvfNormaliser, COND_DIM, CONTEXT_STATES};
 use microvalue_model::dvf::model::DvfModel;
+use microvalue_model::widths::{ACTION_DIM, GOAL_DIM, OBS_DIM};
 use microvalue_model::wvf::inputs::Normaliser as WvfNormaliser;
 
 use crate::graph::{Graph, Layer};

@@ -1,8 +1,9 @@
 //! What an export builds before it chooses a mode: the networks as graphs, their inputs for
 //! calibration and for the report, and what the blob's controller section will say.
-use microvalue_model::dataset::{Region, ACTION_DIM, GOAL_DIM};
+use microvalue_model::dataset::Region;
 use microvalue_model::dvf::sampler::Prediction;
 use microvalue_model::dvf::schedule::DdimStep;
+use microvalue_model::widths::{ACTION_DIM, GOAL_DIM};
 use microvalue_model::wvf::Head;
 
 use crate::blob::BlobMetadata;

@@ -7,8 +7,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
-use microvalue_model::dataset::{Dataset, ACTION_DIM, GOAL_DIM, OBS_DIM};
+use microvalue_model::dataset::Dataset;
 use microvalue_model::dvf::condition::CONTEXT_STATES;
+use microvalue_model::widths::{fixed, ACTION_DIM, GOAL_DIM, OBS_DIM};
 
 /// One state with what the networks are asked about it.
 #[derive(Debug, Clone, PartialEq)]
@@ -65,10 +66,10 @@ impl Probes {
                 target.push(Probe {
                     history: episode.steps[start..=t]
                         .iter()
-                        .map(|s| s.observation)
+                        .map(|s| fixed(&s.observation))
                         .collect(),
-                    action: episode.steps[t].action,
-                    goal: episode.desired_goal,
+                    action: fixed(&episode.steps[t].action),
+                    goal: fixed(&episode.desired_goal),
                 });
             }
         }

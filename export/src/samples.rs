@@ -1,7 +1,7 @@
 //! Untrained models with random weights and a random-walk dataset, for tests and
 //! examples of the exporter, the runtime controllers and the command line: the
 //! shapes and tables of real checkpoints, none of the training time.
-use microvalue_model::dataset::{Dataset, DatasetMeta, Episode, Region, Step};
+use microvalue_model::dataset::{Dataset, DatasetMeta, Dimensions, Episode, Region, Step};
 use microvalue_model::dense::{DenseLayer, DenseNetwork};
 use microvalue_model::dvf::condition::{Normaliser as DvfNormaliser, COND_DIM};
 use microvalue_model::dvf::dense::Norm;
@@ -53,7 +53,7 @@ pub fn regions() -> Vec<Region> {
         .iter()
         .map(|&(name, x)| Region {
             name,
-            centre: [x, 0.0, 0.1],
+            centre: vec![x, 0.0, 0.1],
             radius: 0.05,
         })
         .collect()
@@ -66,7 +66,7 @@ pub fn dataset(episodes: usize) -> Dataset {
     let episodes = (0..episodes)
         .map(|_| {
             let mut p: [f32; 3] = std::array::from_fn(|_| rng.random_range(-0.15..0.15));
-            let goal = std::array::from_fn(|_| rng.random_range(-0.15..0.15));
+            let goal: [f32; 3] = std::array::from_fn(|_| rng.random_range(-0.15..0.15));
             let steps = (0..20)
                 .map(|_| {
                     let index = rng.random_range(0..27usize);
@@ -75,21 +75,20 @@ pub fn dataset(episodes: usize) -> Dataset {
                     let observation = [p[0], p[1], p[2], v[0], v[1], v[2]];
                     p = std::array::from_fn(|d| (p[d] + 0.05 * a[d]).clamp(-0.2, 0.2));
                     Step {
-                        observation,
-                        joint_positions: [0.0; 7],
-                        joint_velocities: [0.0; 7],
-                        action: a,
-                        action_index: index as u8,
+                        observation: observation.to_vec(),
+                        state: Vec::new(),
+                        action: a.to_vec(),
+                        action_index: index as u16,
                         reward: -1.0,
-                        achieved_goal: p,
+                        achieved_goal: p.to_vec(),
                     }
                 })
                 .collect();
             Episode {
-                desired_goal: goal,
+                desired_goal: goal.to_vec(),
                 steps,
-                final_observation: [p[0], p[1], p[2], 0.0, 0.0, 0.0],
-                final_joint_positions: [0.0; 7],
+                final_observation: vec![p[0], p[1], p[2], 0.0, 0.0, 0.0],
+                final_state: Vec::new(),
                 terminated: false,
                 truncated: true,
                 region_entered: None,
@@ -101,12 +100,17 @@ pub fn dataset(episodes: usize) -> Dataset {
             scenario: "regions2".into(),
             behaviour: "random".into(),
             seed: 0,
+            dimensions: Dimensions {
+                state: Vec::new(),
+                ..Dimensions::panda()
+            },
+            goal_in_observation: Some(vec![0, 1, 2]),
+            action_table: table_actions().iter().map(|a| a.to_vec()).collect(),
             regions: regions(),
-            goal_range: ([-0.15, -0.15, 0.0], [0.15, 0.15, 0.3]),
+            goal_range: (vec![-0.15, -0.15, 0.0], vec![0.15, 0.15, 0.3]),
             success_distance: 0.05,
             max_episode_steps: 20,
-            action_scale: 0.05,
-            action_table: table_actions(),
+            goal_step: 0.05,
         },
         episodes,
     }

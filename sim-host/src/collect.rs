@@ -2,7 +2,7 @@
 //!
 //! Episode `i` is simulated from seeds derived from `(seed, i)` alone, so the
 //! dataset is the same whatever the number of threads.
-use microvalue_model::dataset::{self, Dataset, DatasetMeta, Episode};
+use microvalue_model::dataset::{self, Dataset, DatasetMeta, Dimensions, Episode};
 use microvalue_runtime::task::TaskExpr;
 use rayon::prelude::*;
 
@@ -77,29 +77,33 @@ pub fn run_episode(
     let last = play_episode(env, controller, task, seed, index, |obs, action, step| {
         let action = env::executed_action(action);
         steps.push(dataset::Step {
-            observation: obs.observation,
-            joint_positions: obs.joint_positions,
-            joint_velocities: obs.joint_velocities,
-            action,
-            action_index: policy::nearest_table_index(&action),
+            observation: obs.observation.to_vec(),
+            state: simulator_state(obs),
+            action: action.to_vec(),
+            action_index: u16::from(policy::nearest_table_index(&action)),
             reward: goal_reward(
                 success_distance,
                 &step.observation.achieved_goal,
                 &obs.desired_goal,
             ),
-            achieved_goal: step.observation.achieved_goal,
+            achieved_goal: step.observation.achieved_goal.to_vec(),
         });
     });
     let obs = last.observation;
     Episode {
-        desired_goal: obs.desired_goal,
+        desired_goal: obs.desired_goal.to_vec(),
         steps,
-        final_observation: obs.observation,
-        final_joint_positions: obs.joint_positions,
+        final_observation: obs.observation.to_vec(),
+        final_state: simulator_state(&obs),
         terminated: last.terminated,
         truncated: last.truncated,
         region_entered: last.info.region_entered,
     }
+}
+
+/// The state `Dimensions::panda` describes: joint angles, then joint rates.
+fn simulator_state(obs: &Observation) -> Vec<f32> {
+    [obs.joint_positions, obs.joint_velocities].concat()
 }
 
 /// The dataset's reward: sparse, for the episode's desired goal (FORMAT.md).
@@ -148,12 +152,17 @@ where
             scenario: scenario.name(),
             behaviour: behaviour.to_owned(),
             seed,
+            dimensions: Dimensions::panda(),
+            goal_in_observation: Some(vec![0, 1, 2]),
+            action_table: policy::action_table()
+                .iter()
+                .map(|row| row.to_vec())
+                .collect(),
             regions: scenario.region_list().to_vec(),
-            goal_range: (scenario::GOAL_MIN, scenario::GOAL_MAX),
+            goal_range: (scenario::GOAL_MIN.to_vec(), scenario::GOAL_MAX.to_vec()),
             success_distance: config.success_distance,
             max_episode_steps: config.max_episode_steps,
-            action_scale: config.action_scale,
-            action_table: policy::action_table(),
+            goal_step: config.action_scale,
         },
         episodes,
     }

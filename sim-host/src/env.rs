@@ -11,6 +11,7 @@
 //! assert!(!step.terminated && !step.truncated);
 //! ```
 use glam::DVec3;
+use microvalue_model::widths::fixed;
 use microvalue_runtime::task::{RegionSet, TaskExpr};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -197,7 +198,7 @@ impl ReachEnv {
                     panda::tool_down(),
                     &settings,
                 );
-                (q, regions[index].centre, Some(index as u8))
+                (q, fixed(&regions[index].centre), Some(index as u8))
             }
         };
         let arm = ArmState {

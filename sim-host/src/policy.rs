@@ -1,6 +1,7 @@
 //! The `Policy` interface the evaluator drives, and the behaviour policies
 //! that collect data: oracle, uniform random, noisy scripted reacher, mixed.
 use microvalue_model::dataset::Region;
+use microvalue_model::widths::fixed;
 use microvalue_runtime::task::TaskExpr;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -70,7 +71,7 @@ fn target_for(obs: &Observation, task: &TaskSpec) -> Option<[f32; 3]> {
                 .iter()
                 .enumerate()
                 .filter(|(i, _)| accepted.contains(*i))
-                .map(|(_, r)| r.centre)
+                .map(|(_, r)| fixed(&r.centre))
                 .min_by(|a, b| {
                     scenario::distance(a, &obs.achieved_goal)
                         .total_cmp(&scenario::distance(b, &obs.achieved_goal))
@@ -296,9 +297,9 @@ mod tests {
             (a[0] - 0.2).abs() < 1e-6 && a[1] == -1.0 && a[2] == 0.0,
             "{a:?}"
         );
-        let region = |name, centre| Region {
+        let region = |name, centre: [f32; 3]| Region {
             name,
-            centre,
+            centre: Vec::from(centre),
             radius: 0.05,
         };
         let regions = vec![

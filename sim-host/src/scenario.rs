@@ -68,7 +68,7 @@ impl Scenario {
                     .enumerate()
                     .map(|(i, centre)| Region {
                         name: char::from(b'A' + i as u8),
-                        centre,
+                        centre: centre.to_vec(),
                         radius,
                     })
                     .collect();
@@ -122,9 +122,13 @@ pub fn uniform_in_goal_range(rng: &mut impl Rng) -> [f32; 3] {
     std::array::from_fn(|k| rng.random_range(GOAL_MIN[k]..GOAL_MAX[k]))
 }
 
-/// Euclidean distance.
-pub fn distance(a: &[f32; 3], b: &[f32; 3]) -> f32 {
-    (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f32>().sqrt()
+/// Euclidean distance between two goal-space points.
+pub fn distance(a: &[f32], b: &[f32]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).powi(2))
+        .sum::<f32>()
+        .sqrt()
 }
 
 #[cfg(test)]

@@ -57,7 +57,7 @@ fn numpy_reads_the_npz_export() {
     let heights: f64 = steps().map(|s| f64::from(s.observation[2])).sum();
     let expected = [
         format!("achieved_goals float32 ({n}, 3)"),
-        format!("action_indices uint8 ({n},)"),
+        format!("action_indices uint16 ({n},)"),
         format!("actions float32 ({n}, 3)"),
         format!("desired_goals float32 ({n}, 3)"),
         format!("next_observations float32 ({n}, 6)"),

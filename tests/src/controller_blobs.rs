@@ -14,7 +14,6 @@ use microvalue_export::blob::{
 };
 use microvalue_export::export::blob_prediction;
 use microvalue_export::quantise::{quantise_dense_w8a8, quantise_weights, ActivationQuant};
-use microvalue_model::dataset::{ACTION_DIM, GOAL_DIM, OBS_DIM};
 use microvalue_model::dense::{DenseLayer, DenseNetwork};
 use microvalue_model::dvf::condition::{Normaliser as DvfNormaliser, COND_DIM, CONTEXT_STATES};
 use microvalue_model::dvf::dense::Norm;
@@ -24,6 +23,7 @@ use microvalue_model::dvf::networks::{
 };
 use microvalue_model::dvf::sampler::Prediction;
 use microvalue_model::dvf::schedule::CosineSchedule;
+use microvalue_model::widths::{ACTION_DIM, GOAL_DIM, OBS_DIM};
 use microvalue_model::wvf::inputs::Normaliser as WvfNormaliser;
 use microvalue_runtime::control::NoiseRng;
 use microvalue_runtime::format::{Activation, Head, Op, Region, SchedulePair};

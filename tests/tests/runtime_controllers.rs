@@ -23,13 +23,14 @@ use std::path::PathBuf;
 
 use microvalue_export::blob::default_action_table;
 use microvalue_model::checkpoint::{Checkpoint, DatasetInfo, Manifest, Weights as Tensors};
-use microvalue_model::dataset::{Region as TrainerRegion, OBS_DIM};
+use microvalue_model::dataset::Region as TrainerRegion;
 use microvalue_model::dvf::condition::CONTEXT_STATES;
 use microvalue_model::dvf::model::DvfModel;
 use microvalue_model::dvf::networks::{timestep_embedding, DenoiserShape};
 use microvalue_model::dvf::reward::{behaviour_goals as nearest_behaviour_goals, Reward};
 use microvalue_model::dvf::sampler::{ddim_step, Prediction, Sampler};
 use microvalue_model::dvf::schedule::DdimSchedule;
+use microvalue_model::widths::OBS_DIM;
 use microvalue_model::wvf::compose::HeadValues;
 use microvalue_model::wvf::inputs::Head as TrainerHead;
 use microvalue_model::wvf::{Algo, ModelInfo, Rewards, WvfPolicy};
@@ -126,7 +127,7 @@ fn trainer_regions() -> Vec<TrainerRegion> {
         .iter()
         .map(|r| TrainerRegion {
             name: char::from(r.name),
-            centre: r.centre,
+            centre: r.centre.to_vec(),
             radius: r.radius,
         })
         .collect()

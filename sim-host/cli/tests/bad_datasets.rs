@@ -51,7 +51,7 @@ fn bit_flips_behind_a_valid_checksum_decode_or_fail_but_never_yield_a_non_finite
             let mut damaged = bytes.clone();
             damaged[at] ^= bit;
             match Dataset::from_bytes(&with_crc(damaged)) {
-                Ok(data) => data.check_finite().expect("an accepted dataset is finite"),
+                Ok(data) => data.check().expect("an accepted dataset passes its checks"),
                 Err(_) => refused += 1,
             }
         }

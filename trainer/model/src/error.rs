@@ -58,7 +58,7 @@ pub enum ModelError {
         found: Vec<u8>,
     },
     /// Written by another format version; re-collect or convert it.
-    #[error("dataset format version {found} is not supported (this build reads version {FORMAT_VERSION})")]
+    #[error("dataset format version {found} is not supported (this build reads versions 1 and {FORMAT_VERSION})")]
     UnsupportedVersion {
         /// Version in the header.
         found: u32,
@@ -97,6 +97,26 @@ pub enum ModelError {
         field: String,
         /// The value found.
         value: f32,
+    },
+    /// A vector of the dataset has another width than its dimensions declare.
+    #[error("{place}: {field} has {found} numbers where the dataset's dimensions say {expected}")]
+    WrongWidth {
+        /// Where: `metadata`, `episode E` or `episode E, step S`.
+        place: String,
+        /// The field.
+        field: String,
+        /// The declared width.
+        expected: usize,
+        /// The width found.
+        found: usize,
+    },
+    /// A field of the dataset contradicts its metadata or another field.
+    #[error("{place}: {problem}")]
+    Inconsistent {
+        /// Where: `metadata`, `episode E` or `episode E, step S`.
+        place: String,
+        /// What is wrong.
+        problem: String,
     },
     /// The dataset is too large for one `.npz` member (4 GiB, no zip64).
     #[error("array {name} is {bytes} bytes, more than an .npz member without zip64 can hold")]

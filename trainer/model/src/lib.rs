@@ -7,6 +7,7 @@
 //!   specified in `checkpoint/FORMAT.md`;
 //! * [`dense`]: dense layers and ReLU networks in f32;
 //! * [`int8_grid`]: the per-channel int8 weight grid the exporter stores;
+//! * [`widths`]: the observation, goal and action widths the learners are built for;
 //! * [`dvf`]: a trained Diffusion Value Function in f32: condition, networks, samplers,
 //!   rewards, Q and the action choice;
 //! * [`wvf`]: a trained World Value Function: heads, inputs, composition, acting.
@@ -21,6 +22,7 @@ pub mod dense;
 pub mod dvf;
 pub mod error;
 pub mod int8_grid;
+pub mod widths;
 pub mod wvf;
 
 pub use error::{ModelError, Result};

@@ -16,8 +16,9 @@
 use rand::Rng;
 
 use crate::TrainerError;
-use microvalue_model::dataset::{Dataset, GOAL_DIM, OBS_DIM};
+use microvalue_model::dataset::Dataset;
 use microvalue_model::dvf::condition::{Normaliser, COND_DIM, CONTEXT_STATES};
+use microvalue_model::widths::{fixed, GOAL_DIM, OBS_DIM};
 
 /// Where a transition's futures are in [`OccupancyData::positions`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -68,17 +69,21 @@ impl OccupancyData {
         for episode in &dataset.episodes {
             let n = episode.steps.len();
             let first = positions.len();
-            let history: Vec<[f32; OBS_DIM]> =
-                episode.steps.iter().map(|s| s.observation).collect();
-            let goal = normaliser.position_to_unit(episode.desired_goal);
+            let history: Vec<[f32; OBS_DIM]> = episode
+                .steps
+                .iter()
+                .map(|s| fixed(&s.observation))
+                .collect();
+            let desired = fixed(&episode.desired_goal);
+            let goal = normaliser.position_to_unit(desired);
             for (t, step) in episode.steps.iter().enumerate() {
                 let start = t.saturating_sub(CONTEXT_STATES);
                 conditions.extend(normaliser.condition(
                     &history[start..=t],
-                    &step.action,
-                    Some(episode.desired_goal),
+                    &fixed(&step.action),
+                    Some(desired),
                 ));
-                let x = normaliser.position_to_unit(step.achieved_goal);
+                let x = normaliser.position_to_unit(fixed(&step.achieved_goal));
                 positions.push(x);
                 futures.push(TransitionFuture {
                     first: first + t,
@@ -154,8 +159,8 @@ pub fn geometric_offset(u: f64, gamma: f64, limit: Option<usize>) -> usize {
 mod tests {
     use super::*;
     use crate::dvf::testdata::line_dataset;
-    use microvalue_model::dataset::ACTION_DIM;
     use microvalue_model::dvf::condition::{hide_goal, GOAL_AT, GOAL_FLAG_AT};
+    use microvalue_model::widths::ACTION_DIM;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
@@ -213,7 +218,7 @@ mod tests {
         let data = OccupancyData::new(&dataset).unwrap();
         let terminal = data
             .normaliser
-            .position_to_unit(dataset.episodes[0].steps[2].achieved_goal);
+            .position_to_unit(fixed(&dataset.episodes[0].steps[2].achieved_goal));
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let (mut at_end, mut draws) = (0, 20_000);
         for _ in 0..draws {
@@ -229,7 +234,7 @@ mod tests {
         // Last transition of the truncated episode: only phi(s_n) is known.
         let last = data
             .normaliser
-            .position_to_unit(dataset.episodes[1].steps[2].achieved_goal);
+            .position_to_unit(fixed(&dataset.episodes[1].steps[2].achieved_goal));
         draws = 100;
         for _ in 0..draws {
             assert_eq!(data.sample_future(5, 0.95, &mut rng), last);
@@ -241,7 +246,7 @@ mod tests {
         let dataset = line_dataset(&[(6, true)]);
         let data = OccupancyData::new(&dataset).unwrap();
         let norm = &data.normaliser;
-        let obs = |t: usize| norm.observation(&dataset.episodes[0].steps[t].observation);
+        let obs = |t: usize| norm.observation(&fixed(&dataset.episodes[0].steps[t].observation));
         let ctx = |c: &[f32], back: usize| {
             let at = OBS_DIM + ACTION_DIM + (back - 1) * OBS_DIM;
             c[at..at + OBS_DIM].to_vec()
@@ -264,16 +269,16 @@ mod tests {
         let dataset = line_dataset(&[(4, true)]);
         let data = OccupancyData::new(&dataset).unwrap();
         let norm = &data.normaliser;
-        let goal = dataset.episodes[0].desired_goal;
+        let goal = fixed(&dataset.episodes[0].desired_goal);
         let c = data.condition(2);
         assert_eq!(&c[GOAL_AT..GOAL_FLAG_AT], &norm.position_to_unit(goal));
         assert_eq!(c[GOAL_FLAG_AT], 1.0);
         let step = &dataset.episodes[0].steps[2];
         let history: Vec<_> = dataset.episodes[0].steps[..=2]
             .iter()
-            .map(|s| s.observation)
+            .map(|s| fixed(&s.observation))
             .collect();
-        let hidden = norm.condition(&history, &step.action, None);
+        let hidden = norm.condition(&history, &fixed(&step.action), None);
         let mut masked = c.to_vec();
         hide_goal(&mut masked);
         assert_eq!(masked, hidden);
@@ -291,8 +296,11 @@ mod tests {
             assert!((back[i] - p[i]).abs() < 1e-6);
         }
         // The goal range lies strictly inside the unit box.
-        for corner in [dataset.meta.goal_range.0, dataset.meta.goal_range.1] {
-            assert!(norm.position_to_unit(corner).iter().all(|v| v.abs() < 1.0));
+        for corner in [&dataset.meta.goal_range.0, &dataset.meta.goal_range.1] {
+            assert!(norm
+                .position_to_unit(fixed(corner))
+                .iter()
+                .all(|v| v.abs() < 1.0));
         }
     }
 }

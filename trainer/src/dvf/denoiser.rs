@@ -19,13 +19,13 @@ use burn::tensor::activation::mish;
 use burn::tensor::{Device, Tensor};
 
 use crate::weight_grid::WeightGrid;
-use microvalue_model::dataset::GOAL_DIM;
 use microvalue_model::dense::DenseLayer;
 use microvalue_model::dvf::condition::COND_DIM;
 use microvalue_model::dvf::dense::Norm;
 use microvalue_model::dvf::networks::{
     DenoiserShape, DenseBlock, DenseDenoiser, DenseRewardModel, NORM_EPSILON, REWARD_INPUT,
 };
+use microvalue_model::widths::GOAL_DIM;
 
 /// One pre-norm residual block.
 #[derive(Module, Debug)]

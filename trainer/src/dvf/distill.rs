@@ -19,11 +19,11 @@
 //! sampler's blur comes from its last step jumping from `t = 24` straight to clean data, where
 //! the posterior mean collapses structure finer than that step's noise; the distilled last step
 //! lands where the fine ODE does instead.
-use microvalue_model::dataset::GOAL_DIM;
 use microvalue_model::dvf::condition::COND_DIM;
 use microvalue_model::dvf::networks::DenseDenoiser;
 use microvalue_model::dvf::sampler::{ddim_step, Prediction};
 use microvalue_model::dvf::schedule::{CosineSchedule, DdimStep};
+use microvalue_model::widths::GOAL_DIM;
 
 /// A frozen teacher and the student's K-step timetable.
 #[derive(Clone, Debug)]

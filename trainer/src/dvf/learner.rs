@@ -15,7 +15,6 @@ use crate::training::{decayed_learning_rate, step_rng, Learner};
 use crate::weight_grid::WeightGrid;
 use crate::{Result, TrainerError};
 use microvalue_model::checkpoint::{TrainState, Weights};
-use microvalue_model::dataset::GOAL_DIM;
 use microvalue_model::dvf::condition::{hide_goal, COND_DIM};
 use microvalue_model::dvf::model::DvfModel;
 use microvalue_model::dvf::networks::{
@@ -23,6 +22,7 @@ use microvalue_model::dvf::networks::{
 };
 use microvalue_model::dvf::sampler::Prediction;
 use microvalue_model::dvf::schedule::CosineSchedule;
+use microvalue_model::widths::GOAL_DIM;
 
 /// Everything that defines a DVF training run (a resumed run must have the same).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

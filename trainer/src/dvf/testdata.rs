@@ -2,31 +2,35 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use microvalue_model::dataset::{Dataset, DatasetMeta, Episode, Step, JOINTS};
+use microvalue_model::dataset::{Dataset, DatasetMeta, Dimensions, Episode, Step};
 
 fn meta(scenario: &str) -> DatasetMeta {
     DatasetMeta {
         scenario: scenario.into(),
         behaviour: "test".into(),
         seed: 0,
+        dimensions: Dimensions {
+            state: Vec::new(),
+            ..Dimensions::panda()
+        },
+        goal_in_observation: Some(vec![0, 1, 2]),
+        action_table: vec![vec![0.0; 3]],
         regions: vec![],
-        goal_range: ([-0.15, -0.15, 0.0], [0.15, 0.15, 0.3]),
+        goal_range: (vec![-0.15, -0.15, 0.0], vec![0.15, 0.15, 0.3]),
         success_distance: 0.05,
         max_episode_steps: 50,
-        action_scale: 0.05,
-        action_table: vec![[0.0; 3]],
+        goal_step: 0.05,
     }
 }
 
 fn step(position: [f32; 3], action: [f32; 3], next: [f32; 3]) -> Step {
     Step {
-        observation: [position[0], position[1], position[2], 0.0, 0.0, 0.0],
-        joint_positions: [0.0; JOINTS],
-        joint_velocities: [0.0; JOINTS],
-        action,
+        observation: vec![position[0], position[1], position[2], 0.0, 0.0, 0.0],
+        state: Vec::new(),
+        action: action.to_vec(),
         action_index: 0,
         reward: -1.0,
-        achieved_goal: next,
+        achieved_goal: next.to_vec(),
     }
 }
 
@@ -38,12 +42,12 @@ pub fn line_dataset(episodes: &[(usize, bool)]) -> Dataset {
         .map(|(e, &(n, terminated))| {
             let at = |t: usize| [-0.1 + 0.01 * t as f32, 0.02 * e as f32, 0.1];
             Episode {
-                desired_goal: at(n),
+                desired_goal: at(n).to_vec(),
                 steps: (0..n)
                     .map(|t| step(at(t), [0.2, 0.0, 0.0], at(t + 1)))
                     .collect(),
-                final_observation: [at(n)[0], at(n)[1], at(n)[2], 0.0, 0.0, 0.0],
-                final_joint_positions: [0.0; JOINTS],
+                final_observation: vec![at(n)[0], at(n)[1], at(n)[2], 0.0, 0.0, 0.0],
+                final_state: Vec::new(),
                 terminated,
                 truncated: !terminated,
                 region_entered: None,
@@ -95,10 +99,10 @@ pub fn point_reach_dataset(episodes: usize, noise: f32, seed: u64) -> Dataset {
                 }
             }
             Episode {
-                desired_goal: goal,
+                desired_goal: goal.to_vec(),
                 steps,
-                final_observation: [p[0], p[1], p[2], 0.0, 0.0, 0.0],
-                final_joint_positions: [0.0; JOINTS],
+                final_observation: vec![p[0], p[1], p[2], 0.0, 0.0, 0.0],
+                final_state: Vec::new(),
                 terminated,
                 truncated: !terminated,
                 region_entered: None,

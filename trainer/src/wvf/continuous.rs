@@ -23,7 +23,7 @@ use crate::nets::{
 use crate::training::{step_rng, Learner};
 use crate::Result;
 use microvalue_model::checkpoint::{TrainState, Weights};
-use microvalue_model::dataset::{ACTION_DIM, OBS_DIM};
+use microvalue_model::widths::{ACTION_DIM, OBS_DIM};
 use microvalue_model::wvf::inputs::STATE_GOAL_DIM;
 use microvalue_model::wvf::ModelInfo;
 

@@ -4,7 +4,8 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::{Result, TrainerError};
-use microvalue_model::dataset::{Dataset, Region, ACTION_DIM, GOAL_DIM, OBS_DIM};
+use microvalue_model::dataset::{Dataset, Region};
+use microvalue_model::widths::{fixed, ACTION_DIM, GOAL_DIM, OBS_DIM, WIDTHS};
 use microvalue_model::wvf::inputs::{distance, farthest_points, Head, Normaliser, Rewards};
 
 /// The dataset flattened into transitions, with the goal buffer.
@@ -17,7 +18,7 @@ pub struct WvfData {
     /// Continuous action a_t.
     pub action: Vec<[f32; ACTION_DIM]>,
     /// Index of a_t in the action table.
-    pub action_index: Vec<u8>,
+    pub action_index: Vec<u16>,
     /// phi(s_{t+1}).
     pub achieved: Vec<[f32; GOAL_DIM]>,
     /// The goal the behaviour was heading for (its episode's desired goal).
@@ -83,6 +84,7 @@ impl WvfData {
     /// Flattens `dataset` for discount `gamma`; fails if it has no transitions or no terminal
     /// states.
     pub fn new(dataset: &Dataset, gamma: f32) -> Result<Self> {
+        dataset.meta.require_widths("the WVF learners", WIDTHS)?;
         let regions = &dataset.meta.regions;
         let heads: Vec<Head> = if regions.is_empty() {
             vec![Head::Reach]
@@ -136,7 +138,7 @@ impl WvfData {
             };
             let final_goal = episode
                 .terminated
-                .then(|| episode.steps[n - 1].achieved_goal);
+                .then(|| fixed(&episode.steps[n - 1].achieved_goal));
             for (t, step) in episode.steps.iter().enumerate() {
                 if step.action_index as usize >= actions {
                     return Err(TrainerError::BadDataset(format!(
@@ -145,16 +147,16 @@ impl WvfData {
                     )));
                 }
                 let last = t + 1 == n;
-                data.obs.push(step.observation);
-                data.next_obs.push(if last {
-                    episode.final_observation
+                data.obs.push(fixed(&step.observation));
+                data.next_obs.push(fixed(if last {
+                    &episode.final_observation
                 } else {
-                    episode.steps[t + 1].observation
-                });
-                data.action.push(step.action);
+                    &episode.steps[t + 1].observation
+                }));
+                data.action.push(fixed(&step.action));
                 data.action_index.push(step.action_index);
-                data.achieved.push(step.achieved_goal);
-                data.desired.push(episode.desired_goal);
+                data.achieved.push(fixed(&step.achieved_goal));
+                data.desired.push(fixed(&episode.desired_goal));
                 let terminal = last && episode.terminated;
                 data.terminal.push(terminal);
                 data.region.push(if terminal { region_name } else { None });

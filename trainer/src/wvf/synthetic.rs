@@ -5,9 +5,8 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use microvalue_model::dataset::{
-    Dataset, DatasetMeta, Episode, Region, Step, GOAL_DIM, JOINTS, OBS_DIM,
-};
+use microvalue_model::dataset::{Dataset, DatasetMeta, Dimensions, Episode, Region, Step};
+use microvalue_model::widths::{fixed, GOAL_DIM, OBS_DIM};
 use microvalue_model::wvf::inputs::distance;
 
 const RANGE: ([f32; 3], [f32; 3]) = ([-0.15, -0.15, 0.0], [0.15, 0.15, 0.3]);
@@ -31,7 +30,7 @@ pub(crate) fn regions() -> Vec<Region> {
         .zip(['A', 'B', 'C', 'D'])
         .map(|(c, name)| Region {
             name,
-            centre: *c,
+            centre: c.to_vec(),
             radius: 0.05,
         })
         .collect()
@@ -53,11 +52,11 @@ pub(crate) fn step(pos: [f32; 3], action: [f32; 3]) -> ([f32; 3], [f32; 3]) {
     (next, std::array::from_fn(|d| (next[d] - pos[d]) / DT))
 }
 
-fn nearest_index(table: &[[f32; 3]], a: [f32; 3]) -> u8 {
+fn nearest_index(table: &[[f32; 3]], a: [f32; 3]) -> u16 {
     let d = |t: &[f32; 3]| (0..3).map(|i| (t[i] - a[i]).powi(2)).sum::<f32>();
     (0..table.len())
         .min_by(|&i, &j| d(&table[i]).total_cmp(&d(&table[j])))
-        .unwrap_or(0) as u8
+        .unwrap_or(0) as u16
 }
 
 /// The noisy behaviour: towards `target` with probability 0.6, a uniformly random action
@@ -90,7 +89,10 @@ pub(crate) fn dataset(episodes: usize, with_regions: bool, seed: u64) -> Dataset
                     break p;
                 }
             };
-            (start, regions[rng.random_range(0..regions.len())].centre)
+            (
+                start,
+                fixed(&regions[rng.random_range(0..regions.len())].centre),
+            )
         } else {
             ([0.0, 0.0, 0.15], random_point(&mut rng))
         };
@@ -102,13 +104,12 @@ pub(crate) fn dataset(episodes: usize, with_regions: bool, seed: u64) -> Dataset
             let (next, next_vel) = step(pos, action);
             let success = distance(&next, &goal) < 0.05;
             steps.push(Step {
-                observation: observation(pos, vel),
-                joint_positions: [0.0; JOINTS],
-                joint_velocities: [0.0; JOINTS],
-                action,
+                observation: observation(pos, vel).to_vec(),
+                state: Vec::new(),
+                action: action.to_vec(),
                 action_index: nearest_index(&table, action),
                 reward: if success { 0.0 } else { -1.0 },
-                achieved_goal: next,
+                achieved_goal: next.to_vec(),
             });
             pos = next;
             vel = next_vel;
@@ -123,10 +124,10 @@ pub(crate) fn dataset(episodes: usize, with_regions: bool, seed: u64) -> Dataset
             }
         }
         out.push(Episode {
-            desired_goal: goal,
+            desired_goal: goal.to_vec(),
             truncated: !terminated,
-            final_observation: observation(pos, vel),
-            final_joint_positions: [0.0; JOINTS],
+            final_observation: observation(pos, vel).to_vec(),
+            final_state: Vec::new(),
             steps,
             terminated,
             region_entered: entered.map(|i| i as u8),
@@ -137,12 +138,17 @@ pub(crate) fn dataset(episodes: usize, with_regions: bool, seed: u64) -> Dataset
             scenario: if with_regions { "regions4" } else { "reach" }.into(),
             behaviour: "noisy".into(),
             seed,
+            dimensions: Dimensions {
+                state: Vec::new(),
+                ..Dimensions::panda()
+            },
+            goal_in_observation: Some(vec![0, 1, 2]),
+            action_table: table.iter().map(|row| row.to_vec()).collect(),
             regions,
-            goal_range: RANGE,
+            goal_range: (RANGE.0.to_vec(), RANGE.1.to_vec()),
             success_distance: 0.05,
             max_episode_steps: STEPS as u32,
-            action_scale: SCALE,
-            action_table: table,
+            goal_step: SCALE,
         },
         episodes: out,
     }

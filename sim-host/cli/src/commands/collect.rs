@@ -46,7 +46,7 @@ pub struct CollectArgs {
     /// Seed of the collection (episode i depends on (seed, i) only).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Dataset file to write (format v1, see trainer/model/src/FORMAT.md).
+    /// Dataset file to write (format v2, see trainer/model/src/dataset/FORMAT.md).
     #[arg(long)]
     out: PathBuf,
     /// Also write the transitions as a NumPy .npz with D4RL keys.

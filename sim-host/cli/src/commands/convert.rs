@@ -13,7 +13,7 @@ pub struct ConvertArgs {
     pub data: PathBuf,
     /// Write its transitions to this `.npz` (keys `observations`, `actions`, `rewards`,
     /// `next_observations`, `terminals`, `timeouts`, `achieved_goals`, `desired_goals`,
-    /// `action_indices`; trainer/model/src/FORMAT.md).
+    /// `action_indices`; trainer/model/src/dataset/FORMAT.md).
     #[arg(long)]
     pub npz: PathBuf,
 }

@@ -6,6 +6,7 @@ use clap::Args;
 use microvalue_model::dataset::Dataset;
 use microvalue_model::dvf::model::ActingConfig;
 use microvalue_model::dvf::model::DvfModel;
+use microvalue_model::widths::WIDTHS;
 use microvalue_runtime::task::TaskExpr;
 use microvalue_trainer::dvf::device::DEVICE;
 
@@ -63,6 +64,9 @@ pub struct EvalArgs {
 /// Runs the evaluation and prints one line per task.
 pub fn run(args: &EvalArgs) -> anyhow::Result<Vec<EvalReport>> {
     let dataset = Dataset::read(&args.data)?;
+    dataset
+        .meta
+        .require_widths("the Panda simulation", WIDTHS)?;
     let model = DvfModel::load(&args.checkpoint)?;
     let (samples, k, behaviour_goals) = if args.device {
         (

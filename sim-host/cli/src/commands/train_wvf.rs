@@ -26,7 +26,7 @@ pub struct TrainWvfArgs {
     /// Learner: offline DQN, discrete BCQ, or continuous BCQ.
     #[arg(long, value_parser = parse_algo)]
     pub algo: Algo,
-    /// Dataset file (format v1) written by `microvalue collect`.
+    /// Dataset file (format v2, trainer/model/src/dataset/FORMAT.md).
     #[arg(long)]
     pub data: PathBuf,
     /// Checkpoint directory.

@@ -9,10 +9,10 @@
 //! default 1) and keeps the best (generalised policy improvement over those behaviours):
 //! `Q(s, a) = max_g Q(s, a; g)`. A goal-free model (trained with `--goal-dropout 1`) is asked
 //! once, with the goal hidden.
-use microvalue_model::dataset::{ACTION_DIM, OBS_DIM};
 use microvalue_model::dvf::condition::CONTEXT_STATES;
 use microvalue_model::dvf::model::{choose_action, ActingConfig, DvfModel};
 use microvalue_model::dvf::reward::{behaviour_goals, Reward};
+use microvalue_model::widths::{ACTION_DIM, OBS_DIM};
 
 use microvalue_runtime::control::DvfReward;
 use microvalue_sim::env::{Action, Observation};

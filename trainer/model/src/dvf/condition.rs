@@ -2,7 +2,8 @@
 //! normaliser that maps states and positions to network units.
 use serde::{Deserialize, Serialize};
 
-use crate::dataset::{Dataset, ACTION_DIM, GOAL_DIM, OBS_DIM};
+use crate::dataset::Dataset;
+use crate::widths::{fixed, ACTION_DIM, GOAL_DIM, OBS_DIM, WIDTHS};
 use crate::ModelError;
 
 /// Number of past states in the condition's context (the method's L = 4).
@@ -36,7 +37,9 @@ pub struct Normaliser {
 impl Normaliser {
     /// The normaliser of `dataset`.
     pub fn fit(dataset: &Dataset) -> crate::Result<Self> {
-        let (mut low, mut high) = dataset.meta.goal_range;
+        dataset.meta.require_widths("the DVF", WIDTHS)?;
+        let (low, high) = &dataset.meta.goal_range;
+        let (mut low, mut high): ([f32; GOAL_DIM], [f32; GOAL_DIM]) = (fixed(low), fixed(high));
         let mut sum = [0f64; OBS_DIM];
         let mut sum_sq = [0f64; OBS_DIM];
         let mut count = 0usize;

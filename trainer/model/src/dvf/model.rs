@@ -5,7 +5,6 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{Checkpoint, Weights};
-use crate::dataset::{ACTION_DIM, GOAL_DIM, OBS_DIM};
 use crate::dvf::condition::Normaliser;
 use crate::dvf::dense::Norm;
 use crate::dvf::networks::{
@@ -14,6 +13,7 @@ use crate::dvf::networks::{
 use crate::dvf::reward::Reward;
 use crate::dvf::sampler::{Prediction, Sampler};
 use crate::dvf::schedule::CosineSchedule;
+use crate::widths::{ACTION_DIM, GOAL_DIM, OBS_DIM};
 use crate::ModelError;
 
 /// The trained occupancy model and reward model, with what is needed to use them.

@@ -2,10 +2,10 @@
 //! and the reward model; with their shape and what a pass costs.
 use serde::{Deserialize, Serialize};
 
-use crate::dataset::GOAL_DIM;
 use crate::dense::DenseLayer;
 use crate::dvf::condition::COND_DIM;
 use crate::dvf::dense::{self, Norm};
+use crate::widths::GOAL_DIM;
 
 /// Input width of the reward model: a position and a goal.
 pub const REWARD_INPUT: usize = 2 * GOAL_DIM;

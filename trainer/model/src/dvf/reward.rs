@@ -2,7 +2,8 @@
 //! indicator of a task) and the learned reward model `r_psi(x, g)`.
 use microvalue_runtime::task::TaskExpr;
 
-use crate::dataset::{Region, GOAL_DIM};
+use crate::dataset::Region;
+use crate::widths::{fixed, GOAL_DIM};
 
 /// A reward on a reached position in the world frame.
 #[derive(Clone, Debug, PartialEq)]
@@ -67,21 +68,21 @@ pub fn behaviour_goals(
     position: [f32; GOAL_DIM],
     count: usize,
 ) -> Vec<[f32; GOAL_DIM]> {
-    let squared = |c: [f32; GOAL_DIM]| {
+    let squared = |c: &[f32]| {
         let [d0, d1, d2] = [0, 1, 2].map(|k| c[k] - position[k]);
         d0 * d0 + d1 * d1 + d2 * d2
     };
     let mut members: Vec<(f32, [f32; GOAL_DIM])> = task_regions(task, regions)
         .iter()
-        .map(|r| (squared(r.centre), r.centre))
+        .map(|r| (squared(&r.centre), fixed(&r.centre)))
         .collect();
     members.sort_by(|a, b| a.0.total_cmp(&b.0));
     members.into_iter().take(count).map(|(_, c)| c).collect()
 }
 
-fn distance(a: [f32; GOAL_DIM], b: [f32; GOAL_DIM]) -> f32 {
+fn distance(a: &[f32], b: &[f32]) -> f32 {
     a.iter()
-        .zip(&b)
+        .zip(b)
         .map(|(x, y)| (x - y) * (x - y))
         .sum::<f32>()
         .sqrt()
@@ -111,16 +112,16 @@ impl Reward {
         learned: &dyn Fn([f32; GOAL_DIM], [f32; GOAL_DIM]) -> f32,
     ) -> f32 {
         match self {
-            Reward::GoalDistance { goal } => -distance(x, *goal),
+            Reward::GoalDistance { goal } => -distance(&x, goal),
             Reward::GoalReached { goal, radius } => {
-                if distance(x, *goal) < *radius {
+                if distance(&x, goal) < *radius {
                     0.0
                 } else {
                     -1.0
                 }
             }
             Reward::InRegions { regions } => {
-                if regions.iter().any(|r| distance(x, r.centre) < r.radius) {
+                if regions.iter().any(|r| distance(&x, &r.centre) < r.radius) {
                     1.0
                 } else {
                     0.0
@@ -128,7 +129,7 @@ impl Reward {
             }
             Reward::NearestRegion { regions } => -regions
                 .iter()
-                .map(|r| distance(x, r.centre))
+                .map(|r| distance(&x, &r.centre))
                 .fold(f32::INFINITY, f32::min),
             Reward::Learned { goal } => learned(x, *goal),
         }
@@ -145,7 +146,7 @@ mod tests {
             .enumerate()
             .map(|(i, &name)| Region {
                 name,
-                centre: [0.2 * i as f32, 0.0, 0.1],
+                centre: vec![0.2 * i as f32, 0.0, 0.1],
                 radius: 0.05,
             })
             .collect()
@@ -154,7 +155,7 @@ mod tests {
     fn indicator(task: &str, x: [f32; 3]) -> bool {
         match Reward::for_task(&task.parse().unwrap(), &regions()) {
             Reward::InRegions { regions } => {
-                regions.iter().any(|r| distance(x, r.centre) < r.radius)
+                regions.iter().any(|r| distance(&x, &r.centre) < r.radius)
             }
             _ => unreachable!("for_task gives a region indicator"),
         }

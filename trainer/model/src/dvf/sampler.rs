@@ -9,10 +9,10 @@ use serde::{Deserialize, Serialize};
 
 use microvalue_runtime::control::NoiseRng;
 
-use crate::dataset::GOAL_DIM;
 use crate::dvf::condition::COND_DIM;
 use crate::dvf::networks::DenseDenoiser;
 use crate::dvf::schedule::{CosineSchedule, DdimSchedule};
+use crate::widths::GOAL_DIM;
 
 /// What the denoiser's output `o` is trained to predict, at noise level `abar` of
 /// `x_t = sqrt(abar) x_0 + sqrt(1 - abar) eps`.

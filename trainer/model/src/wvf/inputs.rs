@@ -2,7 +2,8 @@
 //! observation normaliser, and the goal set a controller asks about.
 use serde::{Deserialize, Serialize};
 
-use crate::dataset::{Dataset, GOAL_DIM, OBS_DIM};
+use crate::dataset::Dataset;
+use crate::widths::{GOAL_DIM, OBS_DIM};
 
 /// Width of a WVF state-goal input: normalised observation, normalised goal, and their
 /// difference in position (which lets one network generalise across goals).
@@ -60,12 +61,12 @@ pub struct Rewards {
 impl Rewards {
     /// The constants for `dataset` at discount `gamma`.
     pub fn for_dataset(dataset: &Dataset, gamma: f32) -> Self {
-        let (lo, hi) = dataset.meta.goal_range;
+        let (lo, hi) = &dataset.meta.goal_range;
         let diagonal = (0..GOAL_DIM)
             .map(|i| (hi[i] - lo[i]).powi(2))
             .sum::<f32>()
             .sqrt();
-        let diameter = (diagonal / dataset.meta.action_scale.max(1e-6))
+        let diameter = (diagonal / dataset.meta.goal_step.max(1e-6))
             .ceil()
             .max(1.0);
         let step = -1.0;
@@ -152,8 +153,8 @@ impl Normaliser {
     }
 }
 
-/// Euclidean distance between two positions.
-pub fn distance(a: &[f32; GOAL_DIM], b: &[f32; GOAL_DIM]) -> f32 {
+/// Euclidean distance between two goal-space points.
+pub fn distance(a: &[f32], b: &[f32]) -> f32 {
     a.iter()
         .zip(b)
         .map(|(x, y)| (x - y) * (x - y))

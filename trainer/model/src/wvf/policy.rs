@@ -13,8 +13,9 @@ use super::compose::{ComposeError, HeadValues};
 use super::inputs::{Head, Normaliser, Rewards};
 use super::{Algo, CbcqConfig};
 use crate::checkpoint::Checkpoint;
-use crate::dataset::{Region, ACTION_DIM, GOAL_DIM, OBS_DIM};
+use crate::dataset::Region;
 use crate::dense::DenseNetwork;
+use crate::widths::{ACTION_DIM, GOAL_DIM, OBS_DIM};
 use crate::{ModelError, Result};
 
 /// What acting needs beside the weights; stored in the checkpoint manifest's `model` field.

@@ -18,10 +18,10 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use anyhow::ensure;
-use microvalue_model::dataset::{ACTION_DIM, GOAL_DIM, OBS_DIM};
 use microvalue_model::dvf::model::DvfModel;
 use microvalue_model::dvf::reward::Reward;
 use microvalue_model::dvf::sampler::Sampler;
+use microvalue_model::widths::{ACTION_DIM, GOAL_DIM, OBS_DIM};
 use microvalue_trainer::dvf::data::geometric_offset;
 
 use super::metrics::{energy_distance, relative_rmse, spearman};

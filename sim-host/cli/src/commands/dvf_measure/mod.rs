@@ -16,11 +16,12 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::Args;
-use microvalue_model::dataset::{Dataset, GOAL_DIM, OBS_DIM};
+use microvalue_model::dataset::Dataset;
 use microvalue_model::dvf::condition::CONTEXT_STATES;
 use microvalue_model::dvf::model::DvfModel;
 use microvalue_model::dvf::reward::Reward;
 use microvalue_model::dvf::sampler::Sampler;
+use microvalue_model::widths::{GOAL_DIM, OBS_DIM, WIDTHS};
 use plotters::prelude::*;
 use plotters::style::text_anchor::HPos;
 use rand::{Rng, SeedableRng};
@@ -227,6 +228,9 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<()> {
     );
     anyhow::ensure!(args.repeats > 0, "--repeats must be at least 1");
     let dataset = Dataset::read(&args.data)?;
+    dataset
+        .meta
+        .require_widths("the Panda simulation", WIDTHS)?;
     let model = DvfModel::load(&args.checkpoint)?;
     let probes = probes(&dataset, args)?;
     let mut samplers: Vec<Sampler> = SAMPLING_STEPS
