@@ -54,6 +54,12 @@ python3 -m venv "$npz_venv"
 "$npz_venv/bin/pip" install -q numpy==2.3.5
 export MICROVALUE_PYTHON="$npz_venv/bin/python"
 
+echo "== Python with Minari for the Minari import check (sim-host/cli/tests/import_minari.rs)"
+minari_venv="$target_dir/minari-venv"
+python3 -m venv "$minari_venv"
+"$minari_venv/bin/pip" install -q -r sim-host/tests/data/minari-requirements.txt
+export MICROVALUE_MINARI_PYTHON="$minari_venv/bin/python"
+
 echo "== clippy, every crate and target of the workspace"
 cargo clippy --workspace --all-targets -- -D warnings
 

@@ -2,9 +2,9 @@
 //! as simulation policies, processor in the loop, and plots.
 //!
 //! * [`child`]: child processes that die with their parent;
-//! * [`commands`]: one module per subcommand (`collect`, `convert`, `train wvf`, `train dvf`,
-//!   `export`, `inspect`, `act`, `eval`, `dvf eval`, `dvf measure`, `sweep`, `demo`) and the
-//!   options they share;
+//! * [`commands`]: one module per subcommand (`collect`, `import`, `convert`, `train wvf`,
+//!   `train dvf`, `export`, `inspect`, `act`, `eval`, `dvf eval`, `dvf measure`, `sweep`,
+//!   `demo`) and the options they share;
 //! * [`policies`]: checkpoints and model blobs as
 //!   [`Policy`](microvalue_sim::policy::Policy)s of the simulation;
 //! * [`pil`]: processor in the loop, a controller as Cortex-M4 firmware in qemu;

@@ -15,6 +15,8 @@ struct Cli {
 enum Command {
     /// Collect a dataset by running a behaviour policy in the Panda simulation.
     Collect(commands::collect::CollectArgs),
+    /// Import logged data of any goal-reaching robot (.npz with D4RL-style keys, Minari) as a dataset.
+    Import(commands::import::ImportArgs),
     /// Convert an existing dataset: its transitions as a NumPy .npz with D4RL-style keys.
     Convert(commands::convert::ConvertArgs),
     /// Evaluate a controller in the Panda simulation: success rate, return, length.
@@ -96,6 +98,7 @@ fn main() -> std::process::ExitCode {
 fn run(command: Command) -> anyhow::Result<()> {
     match command {
         Command::Collect(args) => commands::collect::run(&args),
+        Command::Import(args) => commands::import::run(&args),
         Command::Convert(args) => commands::convert::run(&args),
         Command::Eval(args) => commands::eval::run(&args),
         Command::Demo(args) => commands::demo::run(&args),

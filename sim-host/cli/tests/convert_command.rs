@@ -1,26 +1,16 @@
 //! `microvalue convert DATA --npz OUT` writes the archive `collect --npz` writes for the same
 //! dataset, and refuses a damaged dataset without writing anything.
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn temp(name: &str) -> PathBuf {
-    std::env::temp_dir().join(format!("microvalue-convert-{}-{name}", std::process::id()))
-}
-
-fn microvalue(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_microvalue"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn path(p: &Path) -> &str {
-    p.to_str().expect("temporary paths are UTF-8")
-}
+use common::{microvalue, path, temp};
 
 #[test]
 fn convert_writes_what_collect_writes_and_refuses_a_damaged_dataset() {
-    let (data, collected, converted) = (temp("d.mvd"), temp("c.npz"), temp("v.npz"));
+    let (data, collected, converted) = (
+        temp("convert", "d.mvd"),
+        temp("convert", "c.npz"),
+        temp("convert", "v.npz"),
+    );
     let collect = microvalue(&[
         "collect",
         "--scenario",

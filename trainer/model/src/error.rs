@@ -118,6 +118,15 @@ pub enum ModelError {
         /// What is wrong.
         problem: String,
     },
+    /// A file being imported, or an import option, is malformed: `key` names the array or
+    /// option, `problem` says what is wrong and where (episode, step).
+    #[error("{key}: {problem}")]
+    Import {
+        /// The array (`observations`, ...) or option (`--success-distance`, ...).
+        key: String,
+        /// What is wrong.
+        problem: String,
+    },
     /// The dataset is too large for one `.npz` member (4 GiB, no zip64).
     #[error("array {name} is {bytes} bytes, more than an .npz member without zip64 can hold")]
     TooLargeForNpz {

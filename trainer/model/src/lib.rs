@@ -2,6 +2,7 @@
 //! command line and the learners all read and write:
 //!
 //! * [`dataset`]: the dataset file format (`FORMAT.md` beside it);
+//! * [`import`]: logged data (`.npz` with D4RL-style keys, Minari) into a dataset;
 //! * [`atomic_file`]: every file written atomically (temporary, sync, rename);
 //! * [`checkpoint`]: a checkpoint directory (manifest, safetensors weights, training state),
 //!   specified in `checkpoint/FORMAT.md`;
@@ -21,6 +22,7 @@ pub mod dataset;
 pub mod dense;
 pub mod dvf;
 pub mod error;
+pub mod import;
 pub mod int8_grid;
 pub mod widths;
 pub mod wvf;

@@ -11,6 +11,7 @@ pub mod dvf_eval;
 pub mod dvf_measure;
 pub mod eval;
 pub mod export;
+pub mod import;
 pub mod inspect;
 pub mod sweep;
 pub mod train_dvf;
