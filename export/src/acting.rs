@@ -60,7 +60,18 @@ pub fn with_controller<R>(
 ) -> Result<R> {
     // A blob without a controller section fails here, with the runtime's ControllerMismatch.
     let mut scratch = vec![0u8; required_scratch(model)?];
-    body(&mut BlobController::new(model, &mut scratch, reward)?)
+    let mut controller =
+        BlobController::new(model, &mut scratch, reward).map_err(|e| match (e, reward) {
+            (microvalue_runtime::Error::UnsupportedObjective, DvfReward::Learned) => {
+                crate::ExportError::BadOption(
+                    "the blob holds no learned reward network: export the DVF with \
+                     --learned-reward"
+                        .into(),
+                )
+            }
+            (e, _) => e.into(),
+        })?;
+    body(&mut controller)
 }
 
 /// The tasks agreement is measured on for a blob with `regions` regions: every

@@ -47,6 +47,10 @@ pub struct ExportOptions {
     pub sampler_steps: usize,
     /// DVF: weight of the exploration bonus.
     pub explore: f32,
+    /// DVF: also write the learned reward network, for `DvfReward::Learned`. Off by default:
+    /// the analytic rewards need no network, and an f32 reward network of two 64-wide layers
+    /// adds about 18 KB of flash.
+    pub learned_reward: bool,
     /// Most probes of each kind (calibration, held out).
     pub probes: usize,
     /// Cases per network in the golden-vector file.
@@ -77,6 +81,7 @@ impl Default for ExportOptions {
             behaviour_goals: 1,
             sampler_steps: 4,
             explore: 0.0,
+            learned_reward: false,
             probes: 2000,
             golden_cases: 3,
             agreement_states: 200,
@@ -180,9 +185,10 @@ fn wvf_plan(source: &WvfSource, probes: &Probes, options: &ExportOptions) -> Pla
     }
 }
 
-/// Inputs of the three DVF networks along f32 sampler trajectories: for each
-/// probe's condition, one seeded sample through every step of `schedule`.
-/// The behaviour goal is the probe's goal (hidden for a model without `uses_goal`).
+/// Inputs of the DVF networks along f32 sampler trajectories: for each probe's condition,
+/// one seeded sample through every step of `schedule`. The behaviour goal is the probe's goal
+/// (hidden for a model without `uses_goal`); a reward network sees the sampled future (world
+/// frame) with that goal.
 fn dvf_cases(
     model: &DvfModel,
     graphs: &[Graph],
@@ -190,7 +196,7 @@ fn dvf_cases(
     probes: &[Probe],
     seed: u64,
 ) -> Vec<Cases> {
-    let [condition, timestep, denoiser] = graphs else {
+    let [condition, timestep, denoiser, ..] = graphs else {
         return vec![Vec::new(); graphs.len()];
     };
     let timesteps: Cases = schedule
@@ -202,7 +208,7 @@ fn dvf_cases(
         .map(|t| timestep.forward(&[&t[0]], |_| ()).remove(0))
         .collect();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let (mut conditions, mut passes) = (Vec::new(), Vec::new());
+    let (mut conditions, mut passes, mut rewards) = (Vec::new(), Vec::new(), Vec::new());
     for probe in probes {
         let goal = Some(probe.goal).filter(|_| model.uses_goal);
         let c = networks::raw_condition(&model.normaliser, &probe.history, &probe.action, goal);
@@ -218,8 +224,14 @@ fn dvf_cases(
             let (x0, e) = model.prediction.split(x, [e[0], e[1], e[2]], step.abar);
             x = ddim_step(x0, e, step.abar_prev);
         }
+        let future = model.normaliser.position_from_unit(x);
+        rewards.push(vec![[future, probe.goal].concat()]);
     }
-    vec![conditions, timesteps, passes]
+    let mut cases = vec![conditions, timesteps, passes];
+    if graphs.len() > cases.len() {
+        cases.push(rewards);
+    }
+    cases
 }
 
 fn dvf_plan(
@@ -235,11 +247,16 @@ fn dvf_plan(
         .map_err(|e| ExportError::BadOption(e.to_string()))?
         .steps()
         .to_vec();
-    let graphs = vec![
+    let mut graphs = vec![
         networks::condition_graph(model),
         networks::timestep_graph(model),
         networks::denoiser_graph(model),
     ];
+    if options.learned_reward {
+        graphs.push(networks::reward_graph(model).ok_or_else(|| {
+            ExportError::BadOption("--learned-reward: the checkpoint has no reward model".into())
+        })?);
+    }
     if options.samples == 0 {
         return Err(ExportError::BadOption(
             "--samples must be at least 1".into(),
@@ -267,6 +284,7 @@ fn dvf_plan(
             position_low: model.normaliser.low,
             position_high: model.normaliser.high,
             explore: options.explore,
+            learned_reward: options.learned_reward,
         },
     })
 }
@@ -339,13 +357,14 @@ impl Plan {
                 position_low,
                 position_high,
                 explore,
+                learned_reward,
             } => ControllerSpec::Dvf(DvfSpec {
                 condition: networks::CONDITION.into(),
                 timestep: networks::TIMESTEP.into(),
                 denoiser: networks::DENOISER.into(),
                 prediction: blob_prediction(*prediction),
                 uses_goal: *uses_goal,
-                reward: None,
+                reward: learned_reward.then(|| networks::REWARD.to_string()),
                 samples: *samples,
                 behaviour_goals: *behaviour_goals,
                 context: CONTEXT_STATES as u8,

@@ -12,6 +12,8 @@
 //! * DVF `timestep`: input 0 = `[t]`; output 0 = `W_t temb(t)`.
 //! * DVF `denoiser`: inputs `x_t` (3), `hc`, `ht`; output 0 = the predicted noise or
 //!   velocity (the model's `prediction`).
+//! * DVF `reward` (optional): input 0 = `[x (3), g (3)]`, a world-frame future and goal,
+//!   which the blob's input normalisation maps to network units; output 0 = `r_psi(x, g)`.
 
 use microvalue_model::dense::{DenseLayer, DenseNetwork};
 use microvalue_model::dvf::condition::{Normaliser as DvfNormaliser, COND_DIM, CONTEXT_STATES};
@@ -31,6 +33,8 @@ pub const CONDITION: &str = "condition";
 pub const TIMESTEP: &str = "timestep";
 /// Name of the DVF denoiser.
 pub const DENOISER: &str = "denoiser";
+/// Name of the DVF's learned reward network.
+pub const REWARD: &str = "reward";
 /// Longest period of the timestep embedding (the trainer's).
 pub const MAX_PERIOD: f32 = 10_000.0;
 
@@ -205,4 +209,31 @@ pub fn denoiser_graph(model: &DvfModel) -> Graph {
     let eps = graph.dense(h, &denoiser.out, false);
     graph.outputs.push(eps);
     graph
+}
+
+/// The DVF's learned reward model `r_psi(x, g)` (Mish between layers), reading world-frame
+/// positions; `None` for a model that has none.
+pub fn reward_graph(model: &DvfModel) -> Option<Graph> {
+    let layers = &model.reward.layers;
+    let last = layers.len().checked_sub(1)?;
+    let (low, high) = (model.normaliser.low, model.normaliser.high);
+    // 2 (p - low) / (high - low) - 1, the trainer's unit cube, as (p - offset) * scale.
+    let offset: Vec<f32> = (0..GOAL_DIM).map(|i| 0.5 * (low[i] + high[i])).collect();
+    let scale: Vec<f32> = (0..GOAL_DIM).map(|i| 2.0 / (high[i] - low[i])).collect();
+    let mut graph = Graph::new(REWARD);
+    let mut h = graph.input(
+        2 * GOAL_DIM,
+        Some((
+            [&offset[..], &offset].concat(),
+            [&scale[..], &scale].concat(),
+        )),
+    );
+    for (i, layer) in layers.iter().enumerate() {
+        h = graph.dense(h, layer, false);
+        if i < last {
+            graph.layers.push(Layer::Mish(h));
+        }
+    }
+    graph.outputs.push(h);
+    Some(graph)
 }

@@ -51,5 +51,7 @@ pub enum ControllerPlan {
         position_high: [f32; GOAL_DIM],
         /// Weight of the exploration bonus.
         explore: f32,
+        /// Whether the blob holds the learned reward network.
+        learned_reward: bool,
     },
 }

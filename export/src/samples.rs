@@ -205,7 +205,9 @@ pub fn dvf_source() -> DvfSource {
             uses_goal: true,
             prediction: Prediction::Velocity,
             denoiser,
-            reward: DenseRewardModel { layers: vec![] },
+            reward: DenseRewardModel {
+                layers: vec![affine(&mut rng, 6, 8), affine(&mut rng, 8, 1)],
+            },
         },
         dataset_digest: "12345678".into(),
     }

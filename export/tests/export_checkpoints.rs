@@ -9,8 +9,9 @@ use microvalue_export::report::ExportReport;
 use microvalue_export::samples::{dataset, dvf_source, wvf_source};
 use microvalue_export::source::Source;
 use microvalue_export::{export, ExportError, ExportOptions, Mode};
+use microvalue_runtime::control::{DvfController, DvfReward};
 use microvalue_runtime::format::{ControllerDesc, Prediction};
-use microvalue_runtime::Model;
+use microvalue_runtime::{Error, Model};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -301,6 +302,62 @@ fn an_f32_dvf_blob_predicts_the_trainers_noise() {
             }
         }
     }
+}
+
+#[test]
+fn a_dvf_blob_exported_with_its_learned_reward_computes_the_trainers_reward() {
+    let source = dvf_source();
+    let data = dataset(10);
+    let with = |mode| ExportOptions {
+        learned_reward: true,
+        ..options(mode)
+    };
+    let blob = export(&Source::Dvf(source.clone()), Some(&data), &with(Mode::F32))
+        .unwrap()
+        .blob;
+    let model = Model::from_bytes(&blob).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    for _ in 0..50 {
+        let [x, goal]: [[f32; 3]; 2] =
+            std::array::from_fn(|_| std::array::from_fn(|_| rng.random_range(-0.3..0.3)));
+        let want = source.model.learned_reward(x, goal);
+        let got = run_network(&model, "reward", &[[x, goal].concat()]).unwrap()[0][0];
+        // The blob maps positions to network units as (p - centre) * (2 / extent), the trainer
+        // as 2 (p - low) / extent - 1: the inputs differ by an ulp or two.
+        assert!(relative_close(got, want, 1e-5), "reward {got} vs {want}");
+    }
+    let mut scratch = vec![0u8; DvfController::required_scratch(&model).unwrap()];
+    assert!(DvfController::new(&model, &mut scratch, DvfReward::Learned).is_ok());
+
+    let without = export(
+        &Source::Dvf(source.clone()),
+        Some(&data),
+        &options(Mode::F32),
+    )
+    .unwrap();
+    let model = Model::from_bytes(&without.blob).unwrap();
+    assert!(matches!(
+        DvfController::new(&model, &mut scratch, DvfReward::Learned),
+        Err(Error::UnsupportedObjective)
+    ));
+
+    // Quantised, the reward network is calibrated on sampled futures like the others.
+    let report = export(&Source::Dvf(source.clone()), Some(&data), &with(Mode::W8A8))
+        .unwrap()
+        .report;
+    let reward = report.networks.iter().find(|n| n.name == "reward").unwrap();
+    assert!(reward.cases > 0, "{reward:?}");
+    assert!(reward.max_abs_diff < 0.15, "{reward:?}");
+
+    let mut bare = source;
+    bare.model.reward.layers.clear();
+    let refused = export(&Source::Dvf(bare), Some(&data), &with(Mode::F32)).unwrap_err();
+    assert!(
+        refused
+            .to_string()
+            .contains("the checkpoint has no reward model"),
+        "{refused}"
+    );
 }
 
 #[test]

@@ -11,7 +11,13 @@ use microvalue_runtime::control::{DvfReward, Objective};
 use microvalue_runtime::Model;
 
 fn blob(source: Source) -> Vec<u8> {
+    blob_with(source, false)
+}
+
+/// A small w8 blob of `source`, with the DVF's learned reward network when `learned_reward`.
+fn blob_with(source: Source, learned_reward: bool) -> Vec<u8> {
     let options = ExportOptions {
+        learned_reward,
         mode: Mode::W8,
         goals: 4,
         probes: 100,
@@ -29,17 +35,19 @@ fn act(blob: &[u8], name: &str, lines: &[&str]) -> Vec<serde_json::Value> {
     for line in lines {
         writeln!(input, "{line}").unwrap();
     }
-    act_bytes(blob, name, &input)
+    act_bytes(blob, name, &[], &input)
 }
 
-/// The answers of `microvalue act --model` to the raw bytes `input` on its stdin.
-fn act_bytes(blob: &[u8], name: &str, input: &[u8]) -> Vec<serde_json::Value> {
+/// The answers of `microvalue act --model` (with `options` after it) to the raw bytes
+/// `input` on its stdin.
+fn act_bytes(blob: &[u8], name: &str, options: &[&str], input: &[u8]) -> Vec<serde_json::Value> {
     let path =
         std::env::temp_dir().join(format!("microvalue-act-{}-{name}.mvb", std::process::id()));
     std::fs::write(&path, blob).unwrap();
     let mut child = Command::new(env!("CARGO_BIN_EXE_microvalue"))
         .args(["act", "--model"])
         .arg(&path)
+        .args(options)
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .spawn()
@@ -115,6 +123,49 @@ fn a_dvf_blob_is_seeded_and_remembers_its_history_until_reset() {
 }
 
 #[test]
+fn a_dvf_blob_with_its_learned_reward_acts_on_goals_with_it() {
+    let blob = blob_with(Source::Dvf(dvf_source()), true);
+    let goal = format!(r#"{{"observation": {OBS}, "goal": [0.1, 0.0, 0.1], "seed": 5}}"#);
+    let task = format!(r#"{{"observation": {OBS}, "task": "A"}}"#);
+    let answers = act_bytes(
+        &blob,
+        "learned",
+        &["--reward", "learned"],
+        format!("{goal}\n{task}\n").as_bytes(),
+    );
+    let model = Model::from_bytes(&blob).unwrap();
+    let obs = [0.02, -0.03, 0.12, 0.1, 0.0, -0.2];
+    let want = with_controller(&model, DvfReward::Learned, |c| {
+        Ok(c.act(&obs, Objective::Goal([0.1, 0.0, 0.1]), 5)?)
+    })
+    .unwrap();
+    assert_eq!(answers[0]["index"], want.index, "{}", answers[0]);
+    assert_eq!(answers[0]["value"].as_f64().unwrap() as f32, want.value);
+    // The reward is learned for goals; a task is valued by regions, which it does not know.
+    assert!(answers[1]["error"].is_string(), "{}", answers[1]);
+
+    // Without the network the controller does not start, and says how to get one.
+    let path = std::env::temp_dir().join(format!(
+        "microvalue-act-{}-no-reward.mvb",
+        std::process::id()
+    ));
+    std::fs::write(&path, blob_with(Source::Dvf(dvf_source()), false)).unwrap();
+    let refused = Command::new(env!("CARGO_BIN_EXE_microvalue"))
+        .args(["act", "--reward", "learned", "--model"])
+        .arg(&path)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    std::fs::remove_file(&path).unwrap();
+    assert!(!refused.status.success());
+    let said = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        said.contains("export the DVF with --learned-reward"),
+        "{said}"
+    );
+}
+
+#[test]
 fn protocol_abuse_gets_one_error_line_each_and_a_valid_request_is_still_answered() {
     let blob = blob(Source::Wvf(wvf_source(true)));
     let valid = format!(r#"{{"observation": {OBS}, "task": "A|B"}}"#);
@@ -130,7 +181,7 @@ fn protocol_abuse_gets_one_error_line_each_and_a_valid_request_is_still_answered
     input.extend_from_slice(b"{\"observation\": [1e39, 0, 0, 0, 0, 0], \"task\": \"A\"}\n");
     input.extend_from_slice(valid.as_bytes());
     input.push(b'\n');
-    let answers = act_bytes(&blob, "abuse", &input);
+    let answers = act_bytes(&blob, "abuse", &[], &input);
     assert_eq!(answers.len(), 8, "one answer per line: {answers:?}");
     let error = |i: usize| answers[i]["error"].as_str().unwrap_or_default().to_string();
     assert!(error(0).contains("not UTF-8"), "{}", error(0));

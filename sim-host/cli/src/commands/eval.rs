@@ -30,7 +30,8 @@ pub struct EvalArgs {
     /// Evaluate a model blob (`microvalue export --out BLOB`) with the runtime's controller.
     #[arg(long, conflicts_with_all = ["controller", "checkpoint"])]
     model: Option<PathBuf>,
-    /// DVF blobs: the reward futures are valued with.
+    /// DVF blobs: the reward futures are valued with (in process; the serial firmware of
+    /// --pil values with the dense reward).
     #[arg(long, value_enum, default_value_t = super::RewardArg::Dense)]
     reward: super::RewardArg,
     /// Processor in the loop: run the --model blob as Cortex-M4 firmware in qemu over
@@ -97,6 +98,10 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     let mut pil_summary = None;
     let (name, outcomes) = match (&args.model, &args.checkpoint) {
         (Some(blob), _) if args.pil => {
+            // The serial firmware's controller is built with the runtime's SERIAL_REWARD.
+            if args.reward != super::RewardArg::Dense {
+                bail!("--pil values futures with the dense reward, as the serial firmware does; --reward applies in process");
+            }
             let mut pil = pil_controller(blob)?;
             let outcomes = evaluate_in_turn(
                 &mut pil,

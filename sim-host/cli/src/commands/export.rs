@@ -53,6 +53,11 @@ pub struct ExportArgs {
     /// DVF: weight of the exploration bonus (0: off).
     #[arg(long, default_value_t = 0.0)]
     explore: f32,
+    /// DVF: also write the checkpoint's learned reward network, so that `act`, `eval` and the
+    /// firmware can value futures with `--reward learned` (reach goals). Off by default: the
+    /// dense and sparse rewards need no network, and it costs flash (about 18 KB in f32).
+    #[arg(long)]
+    learned_reward: bool,
     /// Most states for calibration, and most for the report.
     #[arg(long, default_value_t = 2000)]
     probes: usize,
@@ -81,6 +86,7 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
         behaviour_goals: args.behaviour_goals,
         sampler_steps: args.sampler_steps,
         explore: args.explore,
+        learned_reward: args.learned_reward,
         probes: args.probes,
         rounding: args.weight_rounding,
         precision_bits: if args.precision_sweep {

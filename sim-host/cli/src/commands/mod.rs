@@ -85,7 +85,8 @@ pub enum RewardArg {
     Dense,
     /// Reach: 0 within 5 cm of the goal, else -1; regions: the task's region indicator.
     Sparse,
-    /// The blob's learned reward network (reach).
+    /// The learned reward network (reach): a checkpoint's, or a blob's exported with
+    /// `export --learned-reward`.
     Learned,
 }
 
