@@ -114,9 +114,14 @@ fn a_dvf_blob_is_seeded_and_remembers_its_history_until_reset() {
     let blob = blob(Source::Dvf(dvf_source()));
     let first =
         format!(r#"{{"observation": {OBS}, "goal": [0.1, 0.0, 0.1], "seed": 5, "reset": true}}"#);
-    let answers = act(&blob, "dvf", &[&first, "{", &first, &first]);
-    assert_eq!(answers.len(), 4);
+    let flat = format!(r#"{{"observation": {OBS}, "goal": [0.1, 0.0]}}"#);
+    let answers = act(&blob, "dvf", &[&first, "{", &first, &first, &flat]);
+    assert_eq!(answers.len(), 5);
     assert!(answers[1]["error"].is_string());
+    assert_eq!(
+        answers[4]["error"], "the goal has 2 numbers, the model needs 3",
+        "the short goal's answer says what is wrong with it"
+    );
     // A reset and the same seed give the same answer.
     assert_eq!(answers[0], answers[2]);
     assert!(answers[3]["index"].is_u64());

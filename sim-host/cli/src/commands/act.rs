@@ -21,6 +21,7 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use microvalue_export::acting::with_controller;
 use microvalue_export::ExportError;
+use microvalue_model::widths::GOAL_DIM;
 use microvalue_runtime::control::{Controller, DvfReward, Objective};
 use microvalue_runtime::task::TaskExpr;
 use microvalue_runtime::{Error, Model};
@@ -118,7 +119,7 @@ fn read_line(
 #[serde(deny_unknown_fields)]
 struct Request {
     observation: Vec<f32>,
-    goal: Option<[f32; 3]>,
+    goal: Option<Vec<f32>>,
     task: Option<String>,
     seed: Option<u64>,
     #[serde(default)]
@@ -139,9 +140,17 @@ fn answer(controller: &mut dyn Controller, line: &str, step: &mut u64) -> serde_
         },
         _ => return serde_json::json!({ "error": "give exactly one of `goal` and `task`" }),
     };
-    let objective = match (&task, request.goal) {
+    let objective = match (&task, request.goal.as_deref()) {
         (Some(task), _) => Objective::Task(task),
-        (None, Some(goal)) => Objective::Goal(goal),
+        (None, Some(goal)) => match <[f32; GOAL_DIM]>::try_from(goal) {
+            Ok(goal) => Objective::Goal(goal),
+            Err(_) => {
+                let found = goal.len();
+                return serde_json::json!({
+                    "error": format!("the goal has {found} numbers, the model needs {GOAL_DIM}")
+                });
+            }
+        },
         (None, None) => return serde_json::json!({ "error": "no objective" }),
     };
     if request.reset {
