@@ -1,4 +1,4 @@
-//! Writing model blobs of format version 4 (`runtime/src/FORMAT.md`).
+//! Writing model blobs of format version 5 (`runtime/src/FORMAT.md`).
 //!
 //! [`NetworkBuilder`] collects a network's buffers, ports and ops;
 //! [`BlobBuilder`] adds the model-level tables and writes the blob: a
@@ -45,6 +45,32 @@ pub fn i32_bytes(values: &[i32]) -> Vec<u8> {
 /// int8 values as bytes.
 pub fn i8_bytes(values: &[i8]) -> Vec<u8> {
     values.iter().map(|&v| v as u8).collect()
+}
+
+/// Row-major `out x in` weights in the block order of `FORMAT.md`: rows in
+/// blocks of four, each block as groups of four columns (four bytes of each
+/// row in turn), then each row's tail columns; the rows after the last whole
+/// block row-major. The integer kernel reads a block front to back.
+pub fn block_order(weights: &[i8], outputs: usize) -> Vec<i8> {
+    let Some(n_in) = weights.len().checked_div(outputs).filter(|&n| n > 0) else {
+        return weights.to_vec();
+    };
+    let groups = n_in / 4;
+    let mut ordered = Vec::with_capacity(weights.len());
+    let mut blocks = weights.chunks_exact(4 * n_in);
+    for block in blocks.by_ref() {
+        let rows: Vec<&[i8]> = block.chunks_exact(n_in).collect();
+        for group in 0..groups {
+            for row in &rows {
+                ordered.extend_from_slice(&row[4 * group..4 * group + 4]);
+            }
+        }
+        for row in &rows {
+            ordered.extend_from_slice(&row[4 * groups..]);
+        }
+    }
+    ordered.extend_from_slice(blocks.remainder());
+    ordered
 }
 
 /// The default discrete action table: the 27 points of {-1, 0, 1}^3, x
@@ -192,7 +218,7 @@ impl NetworkBuilder {
         output: u8,
         layer: &W8A8Layer,
     ) -> Result<usize, BlobError> {
-        let weights = i8_bytes(&layer.weights);
+        let weights = i8_bytes(&block_order(&layer.weights, layer.bias.len()));
         let bias = i32_bytes(&layer.bias);
         let multipliers = i32_bytes(&layer.multipliers);
         let shifts = i8_bytes(&layer.shifts);
@@ -494,4 +520,22 @@ pub fn frame_payload(payload: &[u8]) -> Result<Vec<u8>, BlobError> {
     blob.extend_from_slice(&microvalue_runtime::crc32(payload).to_le_bytes());
     blob.extend_from_slice(payload);
     Ok(blob)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::block_order;
+
+    #[test]
+    fn block_order_is_the_format_example() {
+        // FORMAT.md: in = 5, out = 4 stores w00..w03, w10..w13, w20..w23, w30..w33, w04, w14, w24, w34.
+        let row_major: Vec<i8> = (0..20).collect();
+        let expected = [
+            0, 1, 2, 3, 5, 6, 7, 8, 10, 11, 12, 13, 15, 16, 17, 18, 4, 9, 14, 19,
+        ];
+        assert_eq!(block_order(&row_major, 4), expected);
+        // A fifth row stays row-major behind the block.
+        let five_rows: Vec<i8> = (0..25).collect();
+        assert_eq!(block_order(&five_rows, 5)[20..], [20, 21, 22, 23, 24]);
+    }
 }

@@ -1,7 +1,7 @@
 //! Golden models and inputs: small deterministic blobs that use every op in
 //! every dense mode, which the firmware runs on qemu and the host runtime
-//! must reproduce bit for bit, and the 128 x 128 dense layers the firmware
-//! counts instructions on. Weights come from a fixed-seed generator; the
+//! must reproduce bit for bit, and the dense layers of [`BENCH_SHAPES`] the
+//! firmware counts instructions on. Weights come from a fixed-seed generator; the
 //! files in `runtime/firmware/golden/` are these bytes.
 
 use microvalue_runtime::format::{Activation, Op, Region, SchedulePair};
@@ -21,8 +21,9 @@ pub struct GoldenModel {
     pub cases: usize,
 }
 
-/// Width of the benchmark dense layers.
-pub const BENCH_WIDTH: usize = 128;
+/// The benchmark dense layers' shapes, (inputs, outputs): a wide layer, a
+/// controller's hidden layer and a controller's first layer.
+pub const BENCH_SHAPES: [(u16, u16); 3] = [(128, 128), (48, 48), (12, 64)];
 
 /// Deterministic uniform numbers (SplitMix64), exact in f32.
 struct Numbers(u64);
@@ -320,12 +321,12 @@ pub fn mixed_model() -> Result<GoldenModel, BlobError> {
     })
 }
 
-/// One 128 x 128 dense layer per mode (`bench-f32`, `bench-w8`,
+/// One `n_in x n_out` dense layer per mode (`bench-f32`, `bench-w8`,
 /// `bench-w8a8`): the layer is the network's last op.
-pub fn bench_model() -> Result<GoldenModel, BlobError> {
+pub fn bench_model(n_in: u16, n_out: u16) -> Result<GoldenModel, BlobError> {
     let mut numbers = Numbers(3);
-    let layer = DenseWeights::random(&mut numbers, BENCH_WIDTH, BENCH_WIDTH);
-    let width = BENCH_WIDTH as u16;
+    let (in_len, out_len) = (usize::from(n_in), usize::from(n_out));
+    let layer = DenseWeights::random(&mut numbers, in_len, out_len);
     let mut networks = Vec::new();
     for mode in [FloatMode::F32, FloatMode::W8] {
         let name = if mode == FloatMode::F32 {
@@ -334,16 +335,16 @@ pub fn bench_model() -> Result<GoldenModel, BlobError> {
             "bench-w8"
         };
         let mut net = NetworkBuilder::new(name);
-        let (x, y) = (net.f32_buffer(width)?, net.f32_buffer(width)?);
+        let (x, y) = (net.f32_buffer(n_in)?, net.f32_buffer(n_out)?);
         net.input(x, None).output(y);
-        dense_float(&mut net, mode, x, y, &layer, BENCH_WIDTH)?;
+        dense_float(&mut net, mode, x, y, &layer, in_len)?;
         networks.push(net);
     }
     let quant = ActivationQuant::from_range(-1.0, 1.0);
     let mut net = NetworkBuilder::new("bench-w8a8");
-    let x = net.f32_buffer(width)?;
-    let q0 = net.i8_buffer(width, quant.scale, quant.zero_point)?;
-    let q1 = net.i8_buffer(width, quant.scale, quant.zero_point)?;
+    let x = net.f32_buffer(n_in)?;
+    let q0 = net.i8_buffer(n_in, quant.scale, quant.zero_point)?;
+    let q1 = net.i8_buffer(n_out, quant.scale, quant.zero_point)?;
     net.input(x, None).output(q1);
     net.op(&Op::Quantize {
         input: x,
@@ -357,7 +358,7 @@ pub fn bench_model() -> Result<GoldenModel, BlobError> {
         .into_iter()
         .fold(BlobBuilder::new(metadata()), BlobBuilder::network)
         .build()?;
-    let input = numbers.vec(BENCH_WIDTH, 1.0);
+    let input = numbers.vec(in_len, 1.0);
     Ok(GoldenModel {
         blob,
         inputs: [input.clone(), input.clone(), input].concat(),

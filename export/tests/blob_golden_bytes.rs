@@ -1,4 +1,4 @@
-//! Pins model-blob format version 4 byte for byte (runtime/src/FORMAT.md).
+//! Pins model-blob format version 5 byte for byte (runtime/src/FORMAT.md).
 
 use microvalue_export::blob::{
     BlobBuilder, BlobMetadata, ControllerSpec, DvfSpec, NetworkBuilder, WvfSpec,
@@ -48,9 +48,9 @@ fn hex(bytes: &[u8]) -> String {
 
 /// The bytes, annotated field by field as FORMAT.md describes them.
 const TINY_BLOB: &[&str] = &[
-    // header: magic, version 4, flags 0, payload length 134, CRC-32
+    // header: magic, version 5, flags 0, payload length 134, CRC-32
     "4d56424c",
-    "0400",
+    "0500",
     "0000",
     "86000000",
     "5b02531c",

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Measures the runtime on the emulated Cortex-M4 (qemu mps2-an386):
 # flash and RAM of the firmware (llvm-size), the runtime's stack (painting),
-# and instructions per multiply-accumulate of a 128 x 128 dense layer in each
-# mode (SysTick under `-icount shift=0`: 1 tick = 40 instructions).
+# and instructions per multiply-accumulate of the bench dense layers in each
+# mode (SysTick under `-icount shift=0`: 1 tick = 40 instructions), and their
+# dynamic instruction mix (instruction-mix.py: qemu's execution log).
 # Prints the result and writes it to docs/measurements/firmware.md (atomically).
 # Usage: bash runtime/firmware/measure.sh
 set -euo pipefail
@@ -30,6 +31,7 @@ runtime_symbols=$("$llvm_bin/llvm-nm" --print-size --size-sort --radix=d -C "$el
 output=$(qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -display none -monitor none \
   -serial null -semihosting-config enable=on,target=native -icount shift=0 -kernel "$elf")
 grep -qx done <<<"$output" || { echo "firmware failed:"; echo "$output"; exit 1; }
+mix=$(python3 instruction-mix.py "$elf" "$llvm_bin/llvm-nm")
 
 mixed_blob=$(wc -c < golden/mixed.mvb)
 report() {
@@ -41,13 +43,16 @@ report() {
   echo "  RAM:   .data $data B, .bss $bss B (scratch arena included)"
   awk '/^memory/ { printf "  Model struct %d B, scratch arena %d B\n", $3, $5 }' <<<"$output"
   awk '/^stack/ { printf "  stack (painting, 32 B resolution), %s blob: Model::from_bytes %d B, deepest Executor::run %d B\n", $2, $4, $6 }' <<<"$output"
-  echo "128 x 128 dense layer, instructions (SysTick ticks x 40, less the empty measurement):"
+  echo "dense layers (inputs x outputs), instructions (SysTick ticks x 40, less the empty measurement):"
   awk '/^ticks .* last-op/ {
     instructions = ($4 - $6) * 40
-    printf "  %-11s %7d instructions, %.2f per multiply-accumulate\n", $2, instructions, instructions / $8
+    printf "  %-8s %-11s %7d instructions, %.2f per multiply-accumulate\n", $10, $2, instructions, instructions / $8
   }' <<<"$output"
   echo "whole golden networks (case 0), instructions:"
   awk '/^ticks mix-.* run/ { printf "  %-11s %7d\n", $2, $4 * 40 }' <<<"$output"
+  echo "dense layers' instruction mix (instruction-mix.py: qemu -d in_asm,exec between the mix_start/mix_end"
+  echo "markers), SysTick's count and the difference (about +16 for the markers' bracket, +-40 for the ticks):"
+  sed 's/^/  /' <<<"$mix"
 }
 
 result=$(report)

@@ -17,11 +17,12 @@ pub fn saturating_rounding_doubling_high_mul(a: i32, b: i32) -> i32 {
     if a == i32::MIN && b == i32::MIN {
         return i32::MAX;
     }
-    let product = i64::from(a) * i64::from(b);
-    let nudge: i64 = if product >= 0 { 1 << 30 } else { 1 - (1 << 30) };
-    // Division truncates toward zero, as in the C reference; the quotient fits
-    // in i32 because |product| <= 2^62 without the excluded case.
-    ((product + nudge) / (1i64 << 31)) as i32
+    // The C reference adds 2^30 or 1 - 2^30 by the product's sign and divides
+    // truncating toward zero. Both round to nearest with ties toward +infinity,
+    // which is one addition and a floor shift: for a negative product with
+    // |p| = q 2^31 + r, truncation gives -(q + [r > 2^30]), and so does the floor.
+    // The result fits in i32 because |product| <= 2^62 without the excluded case.
+    ((i64::from(a) * i64::from(b) + (1 << 30)) >> 31) as i32
 }
 
 /// `x / 2^exponent`, ties away from zero (gemmlowp `RoundingDivideByPOT`).
@@ -35,10 +36,13 @@ pub fn saturating_rounding_doubling_high_mul(a: i32, b: i32) -> i32 {
 /// ```
 pub fn rounding_divide_by_pot(x: i32, exponent: u32) -> i32 {
     let exponent = exponent.min(31);
-    let mask = (1u32 << exponent).wrapping_sub(1) as i32;
-    let remainder = x & mask;
-    let threshold = (mask >> 1) + i32::from(x < 0);
-    (x >> exponent).wrapping_add(i32::from(remainder > threshold))
+    let mask = (1u32 << exponent).wrapping_sub(1);
+    // x = (x >> e) 2^e + low with 0 <= low < 2^e. Adding half of 2^e (less one
+    // for a negative x, so ties go away from zero) carries into the quotient
+    // exactly when the remainder rounds up; in u32 the sum cannot overflow.
+    let half = (mask + u32::from(x >= 0)) >> 1;
+    let carry = (((x as u32) & mask) + half) >> exponent;
+    (x >> exponent).wrapping_add(carry as i32)
 }
 
 /// TFLite's `MultiplyByQuantizedMultiplier`: `x * multiplier * 2^shift / 2^31`
@@ -54,7 +58,7 @@ pub fn rounding_divide_by_pot(x: i32, exponent: u32) -> i32 {
 /// ```
 pub fn multiply_by_quantized_multiplier(x: i32, multiplier: i32, shift: i32) -> i32 {
     let left = shift.clamp(0, 31) as u32;
-    let right = (-shift.max(-31)).max(0) as u32;
+    let right = shift.wrapping_neg().clamp(0, 31) as u32;
     rounding_divide_by_pot(
         saturating_rounding_doubling_high_mul(x.wrapping_shl(left), multiplier),
         right,

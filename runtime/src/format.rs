@@ -1,4 +1,4 @@
-//! Model-blob format, version 4: the wire types, shared by the reader (this crate) and
+//! Model-blob format, version 5: the wire types, shared by the reader (this crate) and
 //! the writer (`microvalue-export`). The byte layout is specified in
 //! `FORMAT.md` beside this file; a change of these types is a version bump.
 //!
@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 /// The first four bytes of every model blob.
 pub const MAGIC: [u8; 4] = *b"MVBL";
 /// The format version this runtime reads and `microvalue-export` writes.
-pub const FORMAT_VERSION: u16 = 4;
+pub const FORMAT_VERSION: u16 = 5;
 /// Bytes before the payload: magic, version, flags, payload length, CRC-32.
 pub const HEADER_LEN: usize = 16;
 

@@ -313,6 +313,34 @@ fn requantisation_known_values() {
     assert_eq!(rounding_divide_by_pot(i32::MAX, 31), 1);
 }
 
+/// For each position of FORMAT.md's block order, the row-major index of the
+/// weight stored there, written from the specification's wording.
+fn block_order_sources(n_in: usize, n_out: usize) -> impl Iterator<Item = usize> {
+    let groups = n_in / 4;
+    let whole_blocks = n_out / 4;
+    let block = move |b: usize| {
+        let rows = move || 4 * b..4 * b + 4;
+        let body = (0..groups).flat_map(move |g| {
+            rows().flat_map(move |r| (4 * g..4 * g + 4).map(move |c| r * n_in + c))
+        });
+        let tail = rows().flat_map(move |r| (4 * groups..n_in).map(move |c| r * n_in + c));
+        body.chain(tail)
+    };
+    (0..whole_blocks)
+        .flat_map(block)
+        .chain(4 * whole_blocks * n_in..n_out * n_in)
+}
+
+#[test]
+fn block_order_follows_format_example() {
+    // FORMAT.md: in = 5, out = 4 is w00..w03, w10..w13, w20..w23, w30..w33, w04, w14, w24, w34.
+    let order: Vec<usize> = block_order_sources(5, 4).collect();
+    let expected = [
+        0, 1, 2, 3, 5, 6, 7, 8, 10, 11, 12, 13, 15, 16, 17, 18, 4, 9, 14, 19,
+    ];
+    assert_eq!(order, expected);
+}
+
 proptest! {
     #[test]
     fn high_mul_matches_spec(a in any::<i32>(), b in any::<i32>()) {
@@ -357,7 +385,8 @@ proptest! {
             bias.iter().flat_map(|b| b.to_le_bytes()).collect(),
             multipliers.iter().flat_map(|m| m.to_le_bytes()).collect(),
         );
-        let (weight_bytes, shift_bytes) = (as_bytes(&weights), as_bytes(&shifts));
+        let blocked: Vec<i8> = block_order_sources(n_in, n_out).map(|i| weights[i]).collect();
+        let (weight_bytes, shift_bytes) = (as_bytes(&blocked), as_bytes(&shifts));
         let layer = W8A8Weights {
             weights: &weight_bytes,
             bias: &bias_bytes,

@@ -6,6 +6,9 @@
 use crate::fixed_point::multiply_by_quantized_multiplier;
 use crate::format::Activation;
 
+#[cfg(microvalue_arm_dsp)]
+mod arm_dsp;
+
 /// The 4-byte words of a byte slice (a short tail is ignored). A mapped
 /// `chunks_exact` keeps random access, so zipped loops compile tight.
 fn words(bytes: &[u8]) -> impl Iterator<Item = [u8; 4]> + '_ {
@@ -177,24 +180,6 @@ impl Dot for W8Dot {
     }
 }
 
-/// int8 weights, int8 inputs less their zero point (formed once per `x_i`).
-struct W8A8Dot {
-    zero: i32,
-}
-
-impl Dot for W8A8Dot {
-    const X_BYTES: usize = 1;
-    const W_BYTES: usize = 1;
-    type Acc = i32;
-    type X = i32;
-    fn x(&self, bytes: &[u8]) -> i32 {
-        i32::from(bytes.first().copied().unwrap_or(0) as i8) - self.zero
-    }
-    fn mac(acc: i32, w: &[u8], x: i32) -> i32 {
-        acc.wrapping_add(i32::from(w.first().copied().unwrap_or(0) as i8) * x)
-    }
-}
-
 /// The four f32 values of a 16-byte block.
 fn four_f32s(block: &[u8]) -> [f32; 4] {
     let mut values = [0.0f32; 4];
@@ -311,7 +296,57 @@ impl W8A8Params {
     }
 }
 
-/// Integer-only dense layer, TFLite-Micro's per-channel fully connected kernel.
+/// One block of four rows of an integer-only layer in block order (see
+/// `FORMAT.md`): the whole groups of four columns of `x_body` from the front
+/// of `block`, then the tail columns of `x_tail` from behind them.
+#[inline(always)]
+fn block_w8a8(
+    start: [i32; 4],
+    block: &[u8],
+    (x_body, x_tail): (&[u8], &[u8]),
+    zero: i32,
+) -> [i32; 4] {
+    let acc = groups_w8a8(start, block, x_body, zero);
+    if x_tail.is_empty() {
+        return acc;
+    }
+    let tail = block.get(4 * x_body.len()..).unwrap_or_default();
+    tail_w8a8(acc, tail, x_tail, zero)
+}
+
+/// The whole column groups of a block: 16 weight bytes (four from each row)
+/// per four inputs, as many groups as `x` has.
+#[cfg(not(microvalue_arm_dsp))]
+fn groups_w8a8(start: [i32; 4], w: &[u8], x: &[u8], zero: i32) -> [i32; 4] {
+    let mut acc = start;
+    for (w, x) in w.chunks_exact(16).zip(x.chunks_exact(4)) {
+        let mut inputs = [0i32; 4];
+        for (input, &x) in inputs.iter_mut().zip(x) {
+            *input = i32::from(x as i8) - zero;
+        }
+        for (acc, row) in acc.iter_mut().zip(w.chunks_exact(4)) {
+            let term = |acc: i32, (&w, x): (&u8, i32)| acc.wrapping_add(i32::from(w as i8) * x);
+            *acc = row.iter().zip(inputs).fold(*acc, term);
+        }
+    }
+    acc
+}
+
+#[cfg(microvalue_arm_dsp)]
+use arm_dsp::groups_w8a8;
+
+/// The tail columns of a block: each row's last `x.len()` weights, row after
+/// row (`x` is not empty).
+fn tail_w8a8(start: [i32; 4], w: &[u8], x: &[u8], zero: i32) -> [i32; 4] {
+    let mut acc = start;
+    for (acc, row) in acc.iter_mut().zip(w.chunks_exact(x.len().max(1))) {
+        *acc = dot_i8(*acc, row, x, zero);
+    }
+    acc
+}
+
+/// Integer-only dense layer, TFLite-Micro's per-channel fully connected
+/// kernel, over weights in block order.
 pub(crate) fn dense_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params: W8A8Params) {
     let row_len = x.len();
     if row_len == 0 {
@@ -332,14 +367,15 @@ pub(crate) fn dense_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params:
             .chunks_exact(16)
             .zip(layer.shifts.chunks_exact(4)),
     );
+    let x_split = x
+        .split_at_checked(row_len - row_len % 4)
+        .unwrap_or_default();
     let blocks = layer.weights.chunks_exact(4 * row_len).zip(channels);
     for (out, (block, (bias, (multipliers, shifts)))) in y_blocks.chunks_exact_mut(4).zip(blocks) {
-        if let Some(rows) = four_rows(block, row_len) {
-            let sums = dot4(&W8A8Dot { zero: zero_in }, four_i32s(bias), rows, x);
-            let channels = i32s(multipliers).zip(shifts);
-            for ((out, acc), (multiplier, &shift)) in out.iter_mut().zip(sums).zip(channels) {
-                *out = params.requantize(acc, multiplier, shift);
-            }
+        let sums = block_w8a8(four_i32s(bias), block, x_split, zero_in);
+        let channels = i32s(multipliers).zip(shifts);
+        for ((out, acc), (multiplier, &shift)) in out.iter_mut().zip(sums).zip(channels) {
+            *out = params.requantize(acc, multiplier, shift);
         }
     }
     let channels = i32s(from_output(layer.bias, blocked, 4)).zip(

@@ -2,7 +2,7 @@
 //!
 //! `#![no_std]`, no `alloc`: every capacity is a constant (see [`format`]).
 //!
-//! * [`format`]: the model-blob format, version 4 (`FORMAT.md` beside it specifies the
+//! * [`format`]: the model-blob format, version 5 (`FORMAT.md` beside it specifies the
 //!   bytes).
 //! * [`Model::from_bytes`] validates a blob once; after that no call panics,
 //!   and inference fails only on bad inputs (wrong length, NaN, infinity).

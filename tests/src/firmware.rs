@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use microvalue_export::golden::{bench_model, mixed_model, GoldenModel};
+use microvalue_export::golden::{bench_model, mixed_model, GoldenModel, BENCH_SHAPES};
 use microvalue_runtime::Model;
 
 /// The repository root.
@@ -24,8 +24,8 @@ pub fn firmware_dir() -> PathBuf {
 
 /// A golden model with the names of its files in `runtime/firmware/golden/`.
 pub struct GoldenSet {
-    /// The tag the firmware prints (`mixed`, `bench`).
-    pub tag: &'static str,
+    /// The tag the firmware prints (`mixed`, `bench128x128`, ...).
+    pub tag: String,
     /// The blob and its inputs.
     pub model: GoldenModel,
 }
@@ -51,18 +51,18 @@ impl GoldenSet {
     }
 }
 
-/// The golden sets the firmware embeds, in its order.
+/// The golden sets the firmware embeds, in its order: the mixed blob, then
+/// one bench blob per shape (`bench<in>x<out>`).
 pub fn golden_sets() -> Vec<GoldenSet> {
-    vec![
-        GoldenSet {
-            tag: "mixed",
-            model: mixed_model().expect("the mixed golden model builds"),
-        },
-        GoldenSet {
-            tag: "bench",
-            model: bench_model().expect("the bench golden model builds"),
-        },
-    ]
+    let mixed = GoldenSet {
+        tag: "mixed".to_owned(),
+        model: mixed_model().expect("the mixed golden model builds"),
+    };
+    let benches = BENCH_SHAPES.iter().map(|&(n_in, n_out)| GoldenSet {
+        tag: format!("bench{n_in}x{n_out}"),
+        model: bench_model(n_in, n_out).expect("the bench golden models build"),
+    });
+    std::iter::once(mixed).chain(benches).collect()
 }
 
 /// The `output` lines the firmware must print for `set`, computed by the

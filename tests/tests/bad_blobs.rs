@@ -70,7 +70,7 @@ fn header_errors_are_reported() {
         Model::from_bytes(&bad_magic),
         Err(Error::BadMagic { found }) if &found == b"XVBL"
     ));
-    for old_or_new in [3, 5] {
+    for old_or_new in [4, 6] {
         let mut version = blob.clone();
         version[4] = old_or_new;
         assert_eq!(

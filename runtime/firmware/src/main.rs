@@ -3,16 +3,20 @@
 //! Loads the golden blobs embedded below, runs every network on its golden
 //! inputs and prints each output's raw bytes in hex over semihosting (no
 //! float formatting, so the host compares bits). Then it counts the
-//! instructions of each benchmark network's 128 x 128 dense layer with
+//! instructions of each benchmark network's dense layer with
 //! SysTick (under `qemu -icount shift=0`, one tick is 40 instructions) and
 //! reports the peak stack. Exits with status 0, or 1 on any error or panic.
 //!
 //! Output lines (the host test in `tests/tests/firmware_qemu.rs` parses them):
 //! * `output <blob> <network> <case> <port> <hex>`
 //! * `ticks <network> run <n>`: SysTick ticks of one whole run (case 0)
-//! * `ticks <network> last-op <n> overhead <m> macs <k>`: the last op alone
+//! * `ticks <network> last-op <n> overhead <m> macs <k> shape <in>x<out>`:
+//!   the last op alone
 //! * `stack <blob> load <bytes> run <bytes>`: stack of `Model::from_bytes`
 //!   and the deepest `Executor::run` of the blob's networks
+//!
+//! The measured last op is bracketed by calls to `mix_start` and `mix_end`,
+//! markers for `instruction-mix.py` (qemu's execution log); they print nothing.
 //! * `memory model <bytes> scratch <bytes>`
 //! * `done`
 #![no_std]
@@ -60,19 +64,28 @@ struct Golden {
     cases: usize,
 }
 
-const GOLDEN: [Golden; 2] = [
+/// A bench blob of `golden/`: one dense layer per mode, `bench<in>x<out>`.
+macro_rules! bench {
+    ($tag:literal) => {
+        Golden {
+            tag: $tag,
+            blob: include_bytes!(concat!("../golden/", $tag, ".mvb")),
+            inputs: include_bytes!(concat!("../golden/", $tag, "-inputs.f32")),
+            cases: 1,
+        }
+    };
+}
+
+const GOLDEN: [Golden; 4] = [
     Golden {
         tag: "mixed",
         blob: include_bytes!("../golden/mixed.mvb"),
         inputs: include_bytes!("../golden/mixed-inputs.f32"),
         cases: 4,
     },
-    Golden {
-        tag: "bench",
-        blob: include_bytes!("../golden/bench.mvb"),
-        inputs: include_bytes!("../golden/bench-inputs.f32"),
-        cases: 1,
-    },
+    bench!("bench128x128"),
+    bench!("bench48x48"),
+    bench!("bench12x64"),
 ];
 
 /// Scratch arena for every network of the golden blobs.
@@ -180,18 +193,40 @@ fn count_last_op(executor: &mut Executor<'_, '_, '_>, ticks: &Ticks) -> Result<(
         .checked_sub(1)
         .ok_or(Error::NoSuchOps { end: 1, count: 0 })?;
     executor.run_ops(0..last)?;
+    mix_start();
     let (result, op_ticks) = ticks.count(|| executor.run_ops(last..last + 1));
+    mix_end();
     result?;
     let ((), overhead) = ticks.count(|| ());
-    let macs = network.input_len(0)? * network.output_len(0)?;
+    let (n_in, n_out) = (network.input_len(0)?, network.output_len(0)?);
     hprintln!(
-        "ticks {} last-op {} overhead {} macs {}",
+        "ticks {} last-op {} overhead {} macs {} shape {}x{}",
         network.name(),
         op_ticks,
         overhead,
-        macs
+        n_in * n_out,
+        n_in,
+        n_out
     );
     Ok(())
+}
+
+/// Marks the start of the measured op for `instruction-mix.py`, which finds
+/// this function's address in the symbol table and counts the instructions
+/// qemu executes from its return to the call of [`mix_end`]. Outside
+/// `ticks.count`, so SysTick does not see it. Distinct bodies keep the two
+/// from being merged into one address.
+#[inline(never)]
+#[no_mangle]
+extern "C" fn mix_start() {
+    core::hint::black_box(0x4d49_5853_u32); // "MIXS"
+}
+
+/// Marks the end of the measured op (see [`mix_start`]).
+#[inline(never)]
+#[no_mangle]
+extern "C" fn mix_end() {
+    core::hint::black_box(0x4d49_5845_u32); // "MIXE"
 }
 
 #[panic_handler]
