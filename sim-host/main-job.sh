@@ -9,7 +9,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-out}
 shift || true
-# The job runs every blob as Cortex-M4 firmware in qemu: the thumb target and qemu first.
+# The job runs every blob as Cortex-M4 firmware in qemu: the thumb target and qemu first. The
+# demo builds the serial firmware once and loads each blob into its flash region at qemu's start.
 bash runtime/firmware/install-toolchain.sh
 cargo build --release -p microvalue-cli --bin microvalue
 "${CARGO_TARGET_DIR:-target}/release/microvalue" demo --out "$out" "$@"

@@ -14,11 +14,17 @@ out=target/costs
 mkdir -p "$out"
 (cd ../.. && cargo run -q -p microvalue-tests --example cost_blobs -- "runtime/firmware/$out")
 
+# One build of `ops` for every blob: qemu's generic loader puts each blob in the firmware's
+# blob region, whose start the linker script exports as `__blob_start`.
+cargo build --release --bin ops --target-dir target/costs-build --quiet
+ops=target/costs-build/thumbv7em-none-eabihf/release/ops
+llvm_bin="$(rustc --print sysroot)/lib/rustlib/$(rustc -vV | sed -n 's/^host: //p')/bin"
+blob_region=0x$("$llvm_bin/llvm-nm" "$ops" | awk '$3 == "__blob_start" { print $1 }')
+
 run_ops() { # blob name -> ops output
-  MICROVALUE_BLOB="$out/$1.mvb" cargo build --release --bin ops --target-dir target/costs-build --quiet
   timeout 300 qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -display none -monitor none \
     -serial null -semihosting-config enable=on,target=native -icount shift=0 \
-    -kernel target/costs-build/thumbv7em-none-eabihf/release/ops > "$out/$1.ops"
+    -kernel "$ops" -device "loader,file=$out/$1.mvb,addr=$blob_region,force-raw=on" > "$out/$1.ops"
   grep -qx done "$out/$1.ops" || { echo "ops failed on $1:"; cat "$out/$1.ops"; exit 1; }
 }
 

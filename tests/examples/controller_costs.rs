@@ -12,9 +12,9 @@
 //!   around it (three behaviour goals; N, K in {1, 2, 4}; widths 16 and
 //!   32), with the tasks to measure;
 //! * `steps ELF BLOB TASK EPISODES`: plays regions4 episodes (layout seed
-//!   0) on the firmware in qemu and prints `steps mean max` of the
-//!   instructions each step took.
-use microvalue_cli::pil::firmware::start_qemu;
+//!   0) on the serial firmware `ELF` serving `BLOB` in qemu and prints
+//!   `steps mean max` of the instructions each step took.
+use microvalue_cli::pil::firmware::start_serial;
 use microvalue_cli::pil::link::{Link, LinkSettings};
 use microvalue_cli::pil::policy::{evaluate_in_turn, PilPolicy};
 use microvalue_model::dvf::networks::DenoiserShape;
@@ -107,8 +107,7 @@ fn steps(elf: &str, blob: &str, task: &str, episodes: u64) -> Result<()> {
         regions: scenario.region_list().to_vec(),
         task: Box::new(task.parse()?),
     };
-    Model::from_bytes(&std::fs::read(blob)?)?;
-    let transport = start_qemu(elf.as_ref())?;
+    let transport = start_serial(elf.as_ref(), blob.as_ref())?;
     let mut pil = PilPolicy::new(Link::new(Box::new(transport), LinkSettings::default()));
     let config = EnvConfig::default();
     evaluate_in_turn(&mut pil, &config, &scenario, &spec, episodes, 1);

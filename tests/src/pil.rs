@@ -1,11 +1,12 @@
 //! Processor-in-the-loop fixtures: a hand-built reacher WVF blob, the
-//! serial firmware built around it (once per test binary) and links to it.
-use std::path::PathBuf;
+//! serial firmware (built once per test binary; every blob runs on it), qemu
+//! running it with a blob in its flash region, and links to it.
+use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use std::time::Duration;
 
 use microvalue_cli::pil::faults::FaultyTransport;
-use microvalue_cli::pil::firmware::{build_serial_firmware, firmware_dir, start_qemu};
+use microvalue_cli::pil::firmware::{build_serial_firmware, firmware_dir, start_serial};
 use microvalue_cli::pil::link::{Link, LinkSettings, QemuTransport};
 use microvalue_export::blob::{
     default_action_table, BlobBuilder, BlobMetadata, ControllerSpec, NetworkBuilder, WvfSpec,
@@ -59,18 +60,31 @@ pub fn reacher_blob() -> Vec<u8> {
     .unwrap()
 }
 
-/// The serial firmware embedding [`reacher_blob`], built once.
-pub fn reacher_firmware() -> &'static PathBuf {
+/// The serial firmware, built once.
+pub fn serial_firmware() -> &'static PathBuf {
     static ELF: OnceLock<PathBuf> = OnceLock::new();
-    ELF.get_or_init(|| firmware_for("reacher", &reacher_blob()))
+    ELF.get_or_init(|| build_serial_firmware().expect("the serial firmware builds"))
 }
 
-/// The serial firmware embedding `blob` (written as `target/pil-{name}.mvb`).
-pub fn firmware_for(name: &str, blob: &[u8]) -> PathBuf {
+/// `blob` written as `runtime/firmware/target/pil-{name}.mvb`, for qemu's
+/// loader; atomically, since test binaries running at once write the same
+/// names while their qemus read them.
+pub fn blob_file(name: &str, blob: &[u8]) -> PathBuf {
     let path = firmware_dir().join(format!("target/pil-{name}.mvb"));
     std::fs::create_dir_all(path.parent().unwrap()).unwrap();
-    std::fs::write(&path, blob).unwrap();
-    build_serial_firmware(&path).expect("the serial firmware builds")
+    microvalue_model::atomic_file::write(&path, blob).unwrap();
+    path
+}
+
+/// [`reacher_blob`] as a file, written once.
+pub fn reacher_blob_file() -> &'static PathBuf {
+    static FILE: OnceLock<PathBuf> = OnceLock::new();
+    FILE.get_or_init(|| blob_file("reacher", &reacher_blob()))
+}
+
+/// A fresh qemu running the serial firmware with the blob at `path`, ready.
+pub fn serve(path: &Path) -> QemuTransport {
+    start_serial(serial_firmware(), path).expect("the firmware serves the blob")
 }
 
 /// Short timeouts, so that the fault tests stay fast: a stand-in step
@@ -85,6 +99,6 @@ pub fn test_settings() -> LinkSettings {
 /// A link to a fresh qemu running the reacher firmware, through a fault
 /// injector that starts with no faults planned.
 pub fn faulty_reacher_link() -> Link<FaultyTransport<QemuTransport>> {
-    let transport = start_qemu(reacher_firmware()).expect("qemu starts");
+    let transport = serve(reacher_blob_file());
     Link::new(FaultyTransport::new(transport), test_settings())
 }

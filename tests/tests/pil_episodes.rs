@@ -7,7 +7,6 @@
 //! int8 weights) and a random DVF of the device shape (hidden 24, N = K = 2),
 //! whose observation history the device keeps across steps and forgets at
 //! each episode's reset.
-use microvalue_cli::pil::firmware::start_qemu;
 use microvalue_cli::pil::link::Link;
 use microvalue_cli::pil::policy::{InProcessPolicy, PilPolicy};
 use microvalue_cli::policies::blob::{evaluate_blob, BlobPolicy, EvalSeeds};
@@ -19,7 +18,7 @@ use microvalue_sim::env::{EnvConfig, ReachEnv};
 use microvalue_sim::policy::{Policy, TaskSpec};
 use microvalue_sim::scenario::Scenario;
 use microvalue_tests::controller_blobs::{dvf_blob, random_dvf, DvfActing, Mode, WvfTwin};
-use microvalue_tests::pil::{firmware_for, reacher_blob, reacher_firmware, test_settings};
+use microvalue_tests::pil::{blob_file, reacher_blob, reacher_blob_file, serve, test_settings};
 use microvalue_trainer::dvf::device::DEVICE;
 
 const SEED: u64 = 11;
@@ -56,19 +55,20 @@ fn regions_task(scenario: &Scenario, text: &str) -> TaskSpec {
     }
 }
 
-/// Plays `episodes` episodes on the firmware, in process and with the
-/// runtime controller called directly; asserts all three chose the same
-/// actions, that the firmware answered every step, and that
+/// Plays `episodes` episodes on the firmware serving the blob file `file`
+/// (whose bytes are `blob`), in process and with the runtime controller
+/// called directly; asserts all three chose the same actions, that the
+/// firmware answered every step, and that
 /// `evaluate_blob` (`microvalue eval --model`) counts the same successes.
 /// Returns the firmware's episodes and instructions per step.
 fn assert_identical(
-    elf: &std::path::Path,
+    file: &std::path::Path,
     blob: &[u8],
     scenario: &Scenario,
     task: &TaskSpec,
     episodes: u64,
 ) -> (Played, Vec<u32>) {
-    let transport = start_qemu(elf).expect("qemu starts");
+    let transport = serve(file);
     let mut pil = PilPolicy::new(Link::new(Box::new(transport), test_settings()));
     let device = play(&mut pil, scenario, task, episodes);
     let record = pil.record();
@@ -111,7 +111,7 @@ fn assert_identical(
 #[test]
 fn the_reacher_wvf_reaches_goals_with_identical_actions_on_the_firmware() {
     let ((actions, successes), instructions) = assert_identical(
-        reacher_firmware(),
+        reacher_blob_file(),
         &reacher_blob(),
         &Scenario::Reach,
         &TaskSpec::Reach,
@@ -130,10 +130,10 @@ fn the_reacher_wvf_reaches_goals_with_identical_actions_on_the_firmware() {
 #[test]
 fn a_regions_wvf_with_bcq_acts_identically_on_the_firmware() {
     let blob = WvfTwin::regions(5, &[64, 64], Some(0.3)).blob(Mode::W8);
-    let elf = firmware_for("wvf64-w8", &blob);
+    let file = blob_file("wvf64-w8", &blob);
     let scenario = Scenario::regions4(0);
     let task = regions_task(&scenario, "(A|B)&!C");
-    let (_, instructions) = assert_identical(&elf, &blob, &scenario, &task, 4);
+    let (_, instructions) = assert_identical(&file, &blob, &scenario, &task, 4);
     // Eight passes of a 12 -> 64 -> 64 -> 162 network (about 0.1 M
     // instructions each), the behaviour network and the task algebra: about
     // 1 M (measure-controllers.sh has the exact counts).
@@ -150,10 +150,10 @@ fn a_device_shaped_dvf_keeps_and_resets_its_history_on_the_firmware() {
         explore: 0.0,
     };
     let blob = dvf_blob(&random_dvf(3, DEVICE.shape, 16), acting, Mode::F32);
-    let elf = firmware_for("dvf24-f32", &blob);
+    let file = blob_file("dvf24-f32", &blob);
     let scenario = Scenario::regions4(0);
     let task = regions_task(&scenario, "A");
-    let ((actions, _), instructions) = assert_identical(&elf, &blob, &scenario, &task, 3);
+    let ((actions, _), instructions) = assert_identical(&file, &blob, &scenario, &task, 3);
     assert!(actions.iter().all(|e| !e.is_empty()));
     // One goal, 27 actions x N x K = 108 denoiser passes: millions.
     assert!(

@@ -1,9 +1,11 @@
-//! What the firmware binaries share: the instruction counter, the UART and
-//! stack painting. Hardware access (`unsafe`) is confined to `uart` and
-//! `stack`.
+//! What the firmware binaries share: the instruction counter, the UART,
+//! stack painting and the blob region. Hardware and raw memory access
+//! (`unsafe`) is confined to `uart`, `stack` and `blob`.
 #![no_std]
 #![deny(missing_docs)]
+#![deny(unsafe_code)]
 
+pub mod blob;
 pub mod stack;
 pub mod uart;
 
@@ -13,10 +15,6 @@ use cortex_m::peripheral::SYST;
 /// Instructions per SysTick tick under `qemu -icount shift=0` on mps2-an386
 /// (`docs/firmware.md`).
 pub const INSTRUCTIONS_PER_TICK: u32 = 40;
-
-/// The blob chosen at build time (`MICROVALUE_BLOB`, default the mixed
-/// golden blob; see `build.rs`).
-pub const CONTROLLER_BLOB: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/controller.mvb"));
 
 /// SysTick as an instruction counter: a 24-bit down-counter on the core clock.
 pub struct Ticks(SYST);

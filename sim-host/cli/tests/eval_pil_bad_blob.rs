@@ -1,6 +1,6 @@
 //! `microvalue eval --pil` checks a blob on the host, with the runtime's error, before it
-//! builds firmware around it: a damaged blob fails at once, not after a firmware build and a
-//! boot that ends in a closed serial link; so is a --reward the firmware does not value with.
+//! builds the firmware: a damaged blob fails at once, not after a firmware build and a boot in
+//! which the firmware refuses it; so is a --reward the firmware does not value with.
 use std::process::Command;
 
 use microvalue_export::samples::{dataset, wvf_source};

@@ -1,18 +1,20 @@
-//! Counts instructions op by op: for every network of the embedded blob
-//! (`MICROVALUE_BLOB`, see `build.rs`), its inputs set to a fixed ramp, the
-//! SysTick ticks (40 instructions each under `qemu -icount shift=0`) of
-//! each op alone and of the whole run. `measure.sh` turns the lines into
-//! instructions per multiply-accumulate.
+//! Counts instructions op by op: for every network of the blob in the
+//! firmware's blob region (`memory.x`; `measure-costs.sh` loads each blob
+//! there with qemu's generic loader, so one build serves them all), its
+//! inputs set to a fixed ramp, the SysTick ticks (40 instructions each under
+//! `qemu -icount shift=0`) of each op alone and of the whole run.
+//! `measure.sh` turns the lines into instructions per multiply-accumulate.
 //!
 //! Output lines: `blob <bytes> scratch <bytes>`, then per network
 //! `op <network> <index> <ticks>` and `run <network> <ticks>`, then
 //! `overhead <ticks>` (an empty measurement) and `done`.
 #![no_std]
 #![no_main]
+#![deny(unsafe_code)]
 
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
-use microvalue_firmware::{Ticks, CONTROLLER_BLOB};
+use microvalue_firmware::{blob, Ticks};
 use microvalue_runtime::{Error, Model};
 
 const SCRATCH_LEN: usize = 256 * 1024;
@@ -36,12 +38,9 @@ fn run() -> Result<(), Error> {
     let ticks = Ticks::start(peripherals.SYST);
     let scratch =
         cortex_m::singleton!(: [u8; SCRATCH_LEN] = [0; SCRATCH_LEN]).ok_or(Error::NoSuchNetwork)?;
-    let model = Model::from_bytes(CONTROLLER_BLOB)?;
-    hprintln!(
-        "blob {} scratch {}",
-        CONTROLLER_BLOB.len(),
-        model.scratch_len()
-    );
+    let stored = blob::stored();
+    let model = Model::from_bytes(stored)?;
+    hprintln!("blob {} scratch {}", stored.len(), model.scratch_len());
     let ramp: [f32; MAX_INPUT] = core::array::from_fn(|i| ((i % 17) as f32 - 8.0) / 16.0);
     for network in model.networks() {
         let mut executor = network.executor(scratch)?;

@@ -1,24 +1,29 @@
 //! The serial controller (processor in the loop): reads request frames on
-//! UART0, runs one control step of the embedded blob's controller per
-//! request (its WVF or DVF, per the blob's controller section, kept across
-//! the steps of an episode) and answers with the action and the
-//! instructions the step took (SysTick under `qemu -icount shift=0`).
-//! Protocol: `runtime/src/WIRE.md`. The blob is chosen at build time
-//! (`MICROVALUE_BLOB`, see `build.rs`).
+//! UART0, runs one control step of its blob's controller per request (its
+//! WVF or DVF, per the blob's controller section, kept across the steps of
+//! an episode) and answers with the action and the instructions the step
+//! took (SysTick under `qemu -icount shift=0`). Protocol:
+//! `runtime/src/WIRE.md`. The blob is not part of the build: the firmware
+//! reads it from its flash region (`memory.x`, `microvalue_firmware::blob`)
+//! and validates it at boot, so one build serves every blob.
 //!
-//! It never prints over semihosting (that would share qemu's stdout with
-//! UART0); on an unloadable blob or a panic it exits with failure. A blob
-//! whose controller needs more than [`SCRATCH_LEN`] bytes of scratch (or has
-//! no controller) is answered with `Runtime` / `BadRequest` on every request.
+//! Once the blob has loaded the firmware sends a lone delimiter, which a
+//! receiver skips as an empty frame and the host takes as "ready". On a
+//! region that holds no loadable blob it prints why on the host's stderr
+//! (semihosting; its stdout is UART0's) and exits with failure, as on a
+//! panic. A blob whose controller needs more than [`SCRATCH_LEN`] bytes of
+//! scratch (or has no controller) is answered with `Runtime` / `BadRequest`
+//! on every request.
 #![no_std]
 #![no_main]
+#![deny(unsafe_code)]
 
 use cortex_m_rt::entry;
-use cortex_m_semihosting::debug;
+use cortex_m_semihosting::{debug, heprintln};
 use microvalue_firmware::uart::Uart;
-use microvalue_firmware::{Ticks, CONTROLLER_BLOB, INSTRUCTIONS_PER_TICK};
+use microvalue_firmware::{blob, Ticks, INSTRUCTIONS_PER_TICK};
 use microvalue_runtime::wire::{
-    encode_response, FrameReader, Response, Server, Status, MAX_FRAME, SERIAL_REWARD,
+    encode_response, FrameReader, Response, Server, Status, DELIMITER, MAX_FRAME, SERIAL_REWARD,
 };
 use microvalue_runtime::Model;
 
@@ -43,11 +48,16 @@ fn serve() {
     let Some(scratch) = cortex_m::singleton!(: [u8; SCRATCH_LEN] = [0; SCRATCH_LEN]) else {
         return;
     };
-    let Ok(model) = Model::from_bytes(CONTROLLER_BLOB) else {
-        return;
+    let model = match Model::from_bytes(blob::stored()) {
+        Ok(model) => model,
+        Err(error) => {
+            heprintln!("blob region at {:#010x}: {}", blob::address(), error);
+            return;
+        }
     };
     let mut server = Server::new(&model, scratch, SERIAL_REWARD);
     let mut uart = Uart::enable();
+    uart.write_all(&[DELIMITER]);
     let mut reader = FrameReader::new();
     let mut out = [0u8; MAX_FRAME];
     let measure = |step: &mut dyn FnMut() -> Response| {

@@ -1,7 +1,7 @@
 //! `microvalue eval`: success rate, return and length of a controller.
 use std::path::{Path, PathBuf};
 
-use crate::pil::firmware::{build_serial_firmware, start_qemu};
+use crate::pil::firmware::{build_serial_firmware, check_blob, start_serial};
 use crate::pil::link::{Link, LinkSettings, LinkStats};
 use crate::pil::policy::{evaluate_in_turn, PilPolicy};
 use crate::policies::blob::{evaluate_blob, EvalSeeds};
@@ -35,7 +35,8 @@ pub struct EvalArgs {
     #[arg(long, value_enum, default_value_t = super::RewardArg::Dense)]
     reward: super::RewardArg,
     /// Processor in the loop: run the --model blob as Cortex-M4 firmware in qemu over
-    /// the serial link (builds the firmware once per blob; needs qemu-system-arm).
+    /// the serial link (the one serial firmware build, with the blob in its flash region;
+    /// needs qemu-system-arm).
     #[arg(long, requires = "model")]
     pil: bool,
     #[command(flatten)]
@@ -178,10 +179,11 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The serial firmware around `blob`, in qemu, as a controller.
+/// The serial firmware serving `blob`, in qemu, as a controller.
 fn pil_controller(blob: &Path) -> anyhow::Result<PilPolicy> {
-    let elf = build_serial_firmware(blob)?;
-    let transport = start_qemu(&elf)?;
+    check_blob(blob)?;
+    let elf = build_serial_firmware()?;
+    let transport = start_serial(&elf, blob)?;
     Ok(PilPolicy::new(Link::new(
         Box::new(transport),
         LinkSettings::default(),

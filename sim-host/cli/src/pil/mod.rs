@@ -5,7 +5,8 @@
 //!   response exchange with timeouts, retries and resynchronisation;
 //! * [`faults`]: a transport that corrupts, truncates, duplicates or drops
 //!   frames, for the link's tests;
-//! * [`firmware`]: builds the serial firmware around a blob and starts qemu;
+//! * [`firmware`]: builds the serial firmware and starts it in qemu with a
+//!   blob in its flash region;
 //! * [`policy`]: [`policy::PilPolicy`] (the firmware) and
 //!   [`policy::InProcessPolicy`] (the same protocol server on the
 //!   host), both `Policy`s for the evaluator.

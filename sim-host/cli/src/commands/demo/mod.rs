@@ -449,6 +449,10 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     }
     if !plan.pil_modes.is_empty() {
         crate::pil::firmware::check_toolchain()?;
+        // Every `eval --pil` job runs this one build of the serial firmware (each finds it up
+        // to date): built before the first job, so a failing build stops the demo at once and
+        // no job's time includes it.
+        crate::pil::firmware::build_serial_firmware()?;
     }
     let exe = std::env::current_exe().context("locating the microvalue executable")?;
     for dir in ["evaluations", "exports", "blobs"] {
