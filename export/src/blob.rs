@@ -237,6 +237,41 @@ impl NetworkBuilder {
         })
     }
 
+    /// Appends a dense layer from an int8 buffer to an f32 buffer: integer
+    /// accumulation of `weights` (row-major `[out][in]`), then `scales` (the
+    /// input's scale times each channel's weight scale) and `bias` in f32.
+    pub fn dense_w8a8_to_f32(
+        &mut self,
+        input: u8,
+        output: u8,
+        weights: &[i8],
+        scales: &[f32],
+        bias: &[f32],
+    ) -> Result<usize, BlobError> {
+        let weights = i8_bytes(&block_order(weights, bias.len()));
+        let (scales, bias) = (f32_bytes(scales), f32_bytes(bias));
+        let layer = DenseLayer::W8A8ToF32 {
+            weights: &weights,
+            scales: &scales,
+            bias: &bias,
+        };
+        self.op(&Op::Dense {
+            input,
+            output,
+            layer,
+        })
+    }
+
+    /// Appends an int8-to-int8 table lookup (`table[q + 128]` for input `q`).
+    pub fn lookup(&mut self, input: u8, output: u8, table: &[i8]) -> Result<usize, BlobError> {
+        let table = i8_bytes(table);
+        self.op(&Op::Lookup {
+            input,
+            output,
+            table: &table,
+        })
+    }
+
     /// Appends an elementwise function in place.
     pub fn activation(&mut self, buffer: u8, function: Activation) -> Result<usize, BlobError> {
         self.op(&Op::Activation { buffer, function })

@@ -7,7 +7,7 @@
 use microvalue_runtime::format::{Activation, Op, Region, SchedulePair};
 
 use crate::blob::{BlobBuilder, BlobError, BlobMetadata, NetworkBuilder};
-use crate::quantise::{quantise_dense_w8a8, quantise_weights, ActivationQuant};
+use crate::quantise::{activation_table, quantise_dense_w8a8, quantise_weights, ActivationQuant};
 
 /// A blob with the inputs to run it on.
 #[derive(Debug, Clone, PartialEq)]
@@ -185,12 +185,14 @@ fn range(values: impl Iterator<Item = f64>) -> ActivationQuant {
     ActivationQuant::from_range(min as f32, max as f32)
 }
 
-/// Integer-only path: quantise, dense + fused ReLU, dense, dequantise, tanh.
+/// Integer path: quantise, dense + fused ReLU, then dense, dequantise, tanh;
+/// beside it, on the hidden layer, an integer-to-f32 head and tanh by table.
 /// Activation ranges are calibrated in f64 on the moderate cases.
 fn integer_network(name: &str, seed: u64) -> Result<NetworkBuilder, BlobError> {
     let mut numbers = Numbers(seed);
     let first = DenseWeights::random(&mut numbers, OBS, HIDDEN);
     let second = DenseWeights::random(&mut numbers, HIDDEN, NARROW);
+    let head = DenseWeights::random(&mut numbers, HIDDEN, OUT);
     let (offset, scale) = normalisation();
     let calibration: Vec<Vec<f64>> = observation_cases()
         .iter()
@@ -216,8 +218,11 @@ fn integer_network(name: &str, seed: u64) -> Result<NetworkBuilder, BlobError> {
     let q1 = net.i8_buffer(HIDDEN as u16, quant_hidden.scale, quant_hidden.zero_point)?;
     let q2 = net.i8_buffer(NARROW as u16, quant_out.scale, quant_out.zero_point)?;
     let f = net.f32_buffer(NARROW as u16)?;
+    let g = net.f32_buffer(OUT as u16)?;
+    let quant_tanh = ActivationQuant::from_range(-1.0, 1.0);
+    let t = net.i8_buffer(HIDDEN as u16, quant_tanh.scale, quant_tanh.zero_point)?;
     net.input(x, Some((&offset, &scale)));
-    net.output(q2).output(f);
+    net.output(q2).output(f).output(g).output(t);
     net.op(&Op::Quantize {
         input: x,
         output: q0,
@@ -237,6 +242,16 @@ fn integer_network(name: &str, seed: u64) -> Result<NetworkBuilder, BlobError> {
         output: f,
     })?;
     net.activation(f, Activation::Tanh)?;
+    // A head from the int8 hidden layer straight to f32, as a Q head is lowered.
+    let (weights, weight_scales) = quantise_weights(&head.weights, HIDDEN);
+    let scales: Vec<f32> = weight_scales
+        .iter()
+        .map(|s| s * quant_hidden.scale)
+        .collect();
+    net.dense_w8a8_to_f32(q1, g, &weights, &scales, &head.bias)?;
+    // And tanh of the hidden layer by table, int8 to int8.
+    let table = activation_table(Activation::Tanh, quant_hidden, quant_tanh);
+    net.lookup(q1, t, &table)?;
     Ok(net)
 }
 

@@ -212,6 +212,7 @@ fn dense_label(input: usize, output: usize, layer: &DenseLayer<'_>) -> String {
         DenseLayer::F32 { .. } => "f32",
         DenseLayer::W8 { .. } => "w8",
         DenseLayer::W8A8 { .. } => "w8a8",
+        DenseLayer::W8A8ToF32 { .. } => "w8a8->f32",
     };
     format!("{input}x{output} {mode}")
 }

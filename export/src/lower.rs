@@ -11,14 +11,19 @@
 //!   is fused into the output clamp, and consecutive integer layers pass int8
 //!   buffers straight on; weights are rounded as in `w8`. The float ops
 //!   (LayerNorm, Mish, Add, the timestep embedding) read f32, so the lowering
-//!   inserts `Quantize` / `Dequantize` where a tensor changes domain. A
-//!   network's input and output layers keep int8 weights on f32 activations
-//!   (`W8`). At the output, one int8 scale over all Q heads (or noise
-//!   components) would leave about 255 levels for values whose action-to-action
-//!   differences are a small fraction of their range. At the input, one int8
-//!   scale over the raw features (a noisy 3-D position, a state and a goal)
-//!   is the largest single error, and keeping it in f32 costs only a layer with
-//!   few inputs. A Dense whose output is added into a residual stream (the second
+//!   inserts `Quantize` / `Dequantize` where a tensor changes domain; Mish on a
+//!   tensor an integer layer wrote, which a Dense reads next, is a table
+//!   (`Lookup`) into the quantisation calibrated for that Dense's input. A
+//!   network's input and output layers keep f32 outputs: at the output, one
+//!   int8 scale over all Q heads (or noise components) would leave about 255
+//!   levels for values whose action-to-action differences are a small fraction
+//!   of their range. Such a layer whose input is int8 already (the Q head after
+//!   an integer hidden layer) accumulates in integers and scales to f32
+//!   (`W8A8ToF32`: the same int8 values and weights as dequantising first,
+//!   with an exact sum); one with an f32 input keeps int8 weights on f32
+//!   activations (`W8`). At the input, one int8 scale over the raw features
+//!   (a noisy 3-D position, a state and a goal) is the largest single error,
+//!   and keeping it in f32 costs only a layer with few inputs. A Dense whose output is added into a residual stream (the second
 //!   layer of a DVF denoiser block) keeps them too: its int8 output's rounding
 //!   would go straight into the stream, and it is the larger of the two integer
 //!   layers' errors (`docs/quantisation.md#what-stays-f32-and-why`).
@@ -31,8 +36,8 @@ use microvalue_runtime::format::Activation;
 use crate::blob::NetworkBuilder;
 use crate::graph::{Graph, Layer, TensorId};
 use crate::quantise::{
-    integer_dense_w8a8, quantise_weights, quantise_weights_compensated, ActivationQuant,
-    InputMoments, WeightRounding,
+    activation_table, integer_dense_w8a8, quantise_weights, quantise_weights_compensated,
+    ActivationQuant, InputMoments, WeightRounding,
 };
 use crate::ExportError;
 
@@ -248,16 +253,32 @@ impl Lowering<'_> {
                 affine,
                 relu,
             } => {
-                let x = self.current_f32(*input)?;
-                let y = self.written_f32(*output)?;
-                self.float_dense(mode, index, x, y, affine)?;
+                let y = match (mode, self.places[*input].int8_buffer) {
+                    (Mode::W8A8, Some((x, quant))) => {
+                        let y = self.written_f32(*output)?;
+                        let (weights, weight_scales) = self.int8_weights(index, affine);
+                        let scales: Vec<f32> =
+                            weight_scales.iter().map(|s| s * quant.scale).collect();
+                        self.network
+                            .dense_w8a8_to_f32(x, y, &weights, &scales, &affine.bias)?;
+                        y
+                    }
+                    _ => {
+                        let x = self.current_f32(*input)?;
+                        let y = self.written_f32(*output)?;
+                        self.float_dense(mode, index, x, y, affine)?;
+                        y
+                    }
+                };
                 if *relu {
                     self.network.activation(y, Activation::Relu)?;
                 }
             }
             Layer::Mish(tensor) => {
-                let buffer = self.updated_f32(*tensor)?;
-                self.network.activation(buffer, Activation::Mish)?;
+                if !self.integer_mish(mode, index, *tensor)? {
+                    let buffer = self.updated_f32(*tensor)?;
+                    self.network.activation(buffer, Activation::Mish)?;
+                }
             }
             Layer::LayerNorm {
                 tensor,
@@ -306,15 +327,59 @@ impl Lowering<'_> {
         match mode {
             Mode::F32 => self.network.dense_f32(x, y, &affine.weight, &affine.bias)?,
             Mode::W8 | Mode::W8A8 => {
-                let (weights, scales) = match self.calibration {
-                    Some(calibration) => calibration.weights(index, affine),
-                    None => quantise_weights(&affine.weight, affine.inputs),
-                };
+                let (weights, scales) = self.int8_weights(index, affine);
                 self.network
                     .dense_w8(x, y, &weights, &scales, &affine.bias)?
             }
         };
         Ok(())
+    }
+
+    /// In `w8a8`, Mish on a tensor that lives in int8 as a table lookup into
+    /// the quantisation calibrated for the Dense that reads it next; false
+    /// (nothing emitted) where that does not apply.
+    fn integer_mish(
+        &mut self,
+        mode: Mode,
+        index: usize,
+        tensor: TensorId,
+    ) -> Result<bool, ExportError> {
+        let (Mode::W8A8, Some((x, input_quant)), Some(calibration)) =
+            (mode, self.places[tensor].int8_buffer, self.calibration)
+        else {
+            return Ok(false);
+        };
+        let reader = self
+            .graph
+            .layers
+            .iter()
+            .enumerate()
+            .skip(index + 1)
+            .find(|(_, layer)| matches!(layer, Layer::Dense { input, .. } if *input == tensor));
+        let Some(output_quant) = reader.and_then(|(reader, _)| calibration.quant(reader, 0)) else {
+            return Ok(false);
+        };
+        let len = len16(self.graph.lens[tensor])?;
+        let y = self
+            .network
+            .i8_buffer(len, output_quant.scale, output_quant.zero_point)?;
+        let table = activation_table(Activation::Mish, input_quant, output_quant);
+        self.network.lookup(x, y, &table)?;
+        self.places[tensor] = Place {
+            f32_buffer: self.places[tensor].f32_buffer,
+            f32_current: false,
+            int8_buffer: Some((y, output_quant)),
+        };
+        Ok(true)
+    }
+
+    /// Layer `index`'s int8 weights and per-channel scales: rounded against
+    /// its calibration inputs where there are some, to nearest otherwise.
+    fn int8_weights(&self, index: usize, affine: &DenseLayer) -> (Vec<i8>, Vec<f32>) {
+        match self.calibration {
+            Some(calibration) => calibration.weights(index, affine),
+            None => quantise_weights(&affine.weight, affine.inputs),
+        }
     }
 
     /// `to = from`, in f32.

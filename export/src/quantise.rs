@@ -251,6 +251,31 @@ impl ActivationQuant {
         let zero_point = (-128.0 - min / scale).round().clamp(-128.0, 127.0) as i8;
         ActivationQuant { scale, zero_point }
     }
+
+    /// The real value `q` stands for, as the runtime's `Dequantize` computes it.
+    pub fn dequantize(self, q: i8) -> f32 {
+        self.scale * (i32::from(q) - i32::from(self.zero_point)) as f32
+    }
+
+    /// The int8 value for `x`, as the runtime's `Quantize` computes it:
+    /// round half away from zero, add the zero point, clamp.
+    pub fn quantize(self, x: f32) -> i8 {
+        let q = ((x / self.scale).round() as i32).saturating_add(i32::from(self.zero_point));
+        q.clamp(-128, 127) as i8
+    }
+}
+
+/// The 256-entry table of `function` from `input`'s quantisation to
+/// `output`'s (entry `q + 128` for input `q`): what dequantising, applying
+/// the runtime's f32 function and quantising again gives, for every input.
+pub fn activation_table(
+    function: microvalue_runtime::format::Activation,
+    input: ActivationQuant,
+    output: ActivationQuant,
+) -> Vec<i8> {
+    (-128..=127)
+        .map(|q| output.quantize(function.apply(input.dequantize(q))))
+        .collect()
 }
 
 /// Largest |bias| in accumulator steps (2^24).

@@ -380,9 +380,10 @@ fn quantised_dvf_blobs_stay_close_to_f32() {
 }
 
 /// In w8a8 a denoiser block's first Dense runs integer-only; its second, whose output is added
-/// into the residual stream, keeps f32 activations, as the input and output layers do.
+/// into the residual stream, reads the int8 Mish table's output and writes f32; the input and
+/// output layers, which read f32, keep int8 weights on f32 activations.
 #[test]
-fn w8a8_keeps_residual_branch_outputs_in_f32_activations() {
+fn w8a8_keeps_residual_branch_outputs_in_f32() {
     let exported = export(
         &Source::Dvf(dvf_source()),
         Some(&dataset(20)),
@@ -403,7 +404,7 @@ fn w8a8_keeps_residual_branch_outputs_in_f32_activations() {
     let blocks = dvf_source().model.denoiser.blocks.len();
     assert!(blocks > 0);
     let mut expected = vec!["w8"];
-    (0..blocks).for_each(|_| expected.extend(["w8a8", "w8"]));
+    (0..blocks).for_each(|_| expected.extend(["w8a8", "w8a8->f32"]));
     expected.push("w8");
     assert_eq!(modes, expected, "{:?}", denoiser.dense);
 }

@@ -80,3 +80,72 @@ fn integer_layer_tracks_the_float_layer() {
         }
     }
 }
+
+/// A Mish table run by `Lookup` gives, for every int8 input, exactly what the
+/// runtime's own ops give: dequantise, Mish in f32, quantise.
+#[test]
+fn mish_table_equals_the_float_ops_for_every_input() {
+    use microvalue_export::quantise::activation_table;
+    use microvalue_runtime::format::Activation;
+
+    let input = ActivationQuant::from_range(-3.0, 5.0);
+    let output = ActivationQuant::from_range(-0.31, 5.0);
+    let table = activation_table(Activation::Mish, input, output);
+    let build = |name: &str, by_table: bool| {
+        let mut net = NetworkBuilder::new(name);
+        let x = net.f32_buffer(256).unwrap();
+        let qx = net.i8_buffer(256, input.scale, input.zero_point).unwrap();
+        let qy = net.i8_buffer(256, output.scale, output.zero_point).unwrap();
+        net.input(x, None).output(qy);
+        net.op(&Op::Quantize {
+            input: x,
+            output: qx,
+        })
+        .unwrap();
+        if by_table {
+            net.lookup(qx, qy, &table).unwrap();
+        } else {
+            let f = net.f32_buffer(256).unwrap();
+            net.op(&Op::Dequantize {
+                input: qx,
+                output: f,
+            })
+            .unwrap();
+            net.activation(f, Activation::Mish).unwrap();
+            net.op(&Op::Quantize {
+                input: f,
+                output: qy,
+            })
+            .unwrap();
+        }
+        net
+    };
+    let metadata = BlobMetadata {
+        gamma: 0.9,
+        observation_dim: 3,
+        action_dim: 3,
+        goal_dim: 3,
+        producer: "table test".to_owned(),
+        dataset_digest: [0; 32],
+    };
+    let blob = BlobBuilder::new(metadata)
+        .network(build("table", true))
+        .network(build("float", false))
+        .build()
+        .unwrap();
+    let model = Model::from_bytes(&blob).unwrap();
+    // Every int8 input once: the values the input quantisation stands for.
+    let xs: Vec<f32> = (-128..=127).map(|q| input.dequantize(q)).collect();
+    let outputs: Vec<Vec<u8>> = ["table", "float"]
+        .iter()
+        .map(|name| {
+            let network = model.network(name).unwrap();
+            let mut scratch = vec![0u8; network.scratch_len()];
+            let mut executor = network.executor(&mut scratch).unwrap();
+            executor.set_input(0, &xs).unwrap();
+            executor.run().unwrap();
+            executor.output_bytes(0).unwrap().to_vec()
+        })
+        .collect();
+    assert_eq!(outputs[0], outputs[1]);
+}

@@ -265,6 +265,17 @@ pub enum Op<'a> {
         /// Buffer written, distinct, of the same length and element type.
         output: u8,
     },
+    /// int8 to int8 through a 256-entry table, `output_i = table[input_i + 128]`:
+    /// an elementwise function between two quantisations (the exporter fills
+    /// it with `quantize(f(dequantize(q)))`), so an int8 network needs no `exp`.
+    Lookup {
+        /// int8 buffer read.
+        input: u8,
+        /// int8 buffer written, distinct, of the same length.
+        output: u8,
+        /// 256 int8 outputs, for inputs -128 to 127 in order.
+        table: &'a [u8],
+    },
 }
 
 /// An elementwise function.
@@ -280,7 +291,8 @@ pub enum Activation {
     Tanh,
 }
 
-/// Weights of a dense layer, row-major `[out][in]`, in one of three modes.
+/// Weights of a dense layer, row-major `[out][in]` (the integer modes in
+/// block order, `FORMAT.md`), in one of four modes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum DenseLayer<'a> {
     /// f32 weights and bias, f32 buffers.
@@ -317,6 +329,19 @@ pub enum DenseLayer<'a> {
         activation_min: i8,
         /// Upper clamp.
         activation_max: i8,
+    },
+    /// Integer multiply-accumulate, f32 output: int8 input buffer, f32 output
+    /// buffer, `y_j = scale_j * (sum_i q_ji (x_i - zp_in)) + b_j` with the sum
+    /// in int32 (exact) and `scale_j = s_in * s_w_j`. For a layer whose input
+    /// is int8 already and whose output must not be rounded to int8 (Q values,
+    /// a residual stream).
+    W8A8ToF32 {
+        /// int8, `out * in`, in [-127, 127], in block order as `W8A8`'s.
+        weights: &'a [u8],
+        /// f32, `out`, finite.
+        scales: &'a [u8],
+        /// f32, `out`.
+        bias: &'a [u8],
     },
 }
 

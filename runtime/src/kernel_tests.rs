@@ -403,4 +403,47 @@ proptest! {
         kernels::dense_w8a8(&as_bytes(&x), &mut y, layer, params);
         prop_assert_eq!(as_bytes(&expected), y);
     }
+
+    #[test]
+    fn dense_w8a8_to_f32_is_the_exact_sum_scaled(
+        (n_in, n_out) in (1usize..40, 1usize..24),
+        seed in proptest::collection::vec(any::<i8>(), 40 * 24 + 40),
+        zero_point in any::<i8>(),
+        scale in 1e-4f32..1.0,
+    ) {
+        let weights: Vec<i8> = seed.iter().take(n_in * n_out).map(|&w| w.max(-127)).collect();
+        let x: Vec<i8> = seed.iter().rev().take(n_in).copied().collect();
+        let scales: Vec<f32> = (0..n_out).map(|j| scale * (1.0 + j as f32 / 8.0)).collect();
+        let bias: Vec<f32> = (0..n_out).map(|j| j as f32 * 0.25 - 1.0).collect();
+        // The sum is exact in i64 and fits in i32, so the kernel's f32 epilogue
+        // (one conversion, one multiply, one add) is reproduced bit for bit.
+        let expected: Vec<f32> = weights
+            .chunks(n_in)
+            .zip(scales.iter().zip(&bias))
+            .map(|(row, (&s, &b))| {
+                let acc: i64 = row
+                    .iter()
+                    .zip(&x)
+                    .map(|(&w, &q)| i64::from(w) * (i64::from(q) - i64::from(zero_point)))
+                    .sum();
+                s * acc as i32 as f32 + b
+            })
+            .collect();
+        let as_bytes = |v: &[i8]| v.iter().map(|&q| q as u8).collect::<Vec<u8>>();
+        let f32_bytes = |v: &[f32]| v.iter().flat_map(|f| f.to_le_bytes()).collect::<Vec<u8>>();
+        let blocked: Vec<i8> = block_order_sources(n_in, n_out).map(|i| weights[i]).collect();
+        let mut y = vec![0u8; 4 * n_out];
+        kernels::dense_w8a8_to_f32(
+            &as_bytes(&x),
+            &mut y,
+            &as_bytes(&blocked),
+            (&f32_bytes(&scales), &f32_bytes(&bias)),
+            zero_point,
+        );
+        let got: Vec<f32> = f32s(&y).collect();
+        prop_assert_eq!(
+            got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            expected.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        );
+    }
 }

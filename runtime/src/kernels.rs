@@ -389,6 +389,45 @@ pub(crate) fn dense_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params:
     }
 }
 
+/// Integer multiply-accumulate with an f32 output: `y_j = scale_j * acc_j + b_j`,
+/// `acc_j = sum_i q_ji (x_i - zero)` over int8 input bytes and weights in
+/// block order, as [`dense_w8a8`] accumulates.
+pub(crate) fn dense_w8a8_to_f32(
+    x: &[u8],
+    y: &mut [u8],
+    weights: &[u8],
+    (scales, bias): (&[u8], &[u8]),
+    zero_point: i8,
+) {
+    let row_len = x.len();
+    if row_len == 0 {
+        return;
+    }
+    let zero = i32::from(zero_point);
+    let per_output = [(y.len(), 4), (scales.len(), 4), (bias.len(), 4)];
+    let blocked = outputs_in_blocks(weights.len() / row_len, &per_output);
+    let (y_blocks, y_rest) = y.split_at_mut_checked(blocked * 4).unwrap_or_default();
+    let x_split = x
+        .split_at_checked(row_len - row_len % 4)
+        .unwrap_or_default();
+    let parameters = scales.chunks_exact(16).zip(bias.chunks_exact(16));
+    let blocks = weights.chunks_exact(4 * row_len).zip(parameters);
+    for (out, (block, (s, b))) in y_blocks.chunks_exact_mut(16).zip(blocks) {
+        let sums = block_w8a8([0; 4], block, x_split, zero);
+        let outputs = sums
+            .into_iter()
+            .zip(f32s(s).zip(f32s(b)))
+            .map(|(acc, (scale, b))| scale * acc as f32 + b);
+        write_f32s(out, outputs);
+    }
+    let rows = from_output(weights, blocked, row_len).chunks_exact(row_len);
+    let parameters = f32s(from_output(scales, blocked, 4)).zip(f32s(from_output(bias, blocked, 4)));
+    let outputs = rows
+        .zip(parameters)
+        .map(|(row, (scale, b))| scale * dot_i8(0, row, x, zero) as f32 + b);
+    write_f32s(y_rest, outputs);
+}
+
 /// `x tanh(softplus(x))` with one exponential: with `n = e^x (e^x + 2)`,
 /// `tanh(ln(1 + e^x)) = n / (n + 2)` exactly; taken as `x` above 20, where
 /// `tanh(softplus(x))` is 1 in f32 (and `n` would overflow above 44).
@@ -402,25 +441,36 @@ fn mish(x: f32) -> f32 {
     }
 }
 
-/// The elementwise function itself.
-pub(crate) fn activation(function: Activation, x: f32) -> f32 {
-    match function {
-        Activation::Relu => {
-            if x > 0.0 {
-                x
-            } else {
-                0.0
+impl Activation {
+    /// The function at `x`, in the runtime's f32 arithmetic (the exporter
+    /// builds int8 tables with it, so a table holds what the f32 op computes).
+    pub fn apply(self, x: f32) -> f32 {
+        match self {
+            Activation::Relu => {
+                if x > 0.0 {
+                    x
+                } else {
+                    0.0
+                }
             }
+            Activation::Silu => x / (1.0 + libm::expf(-x)),
+            Activation::Mish => mish(x),
+            Activation::Tanh => libm::tanhf(x),
         }
-        Activation::Silu => x / (1.0 + libm::expf(-x)),
-        Activation::Mish => mish(x),
-        Activation::Tanh => libm::tanhf(x),
     }
 }
 
 /// An elementwise function in place.
 pub(crate) fn activation_in_place(function: Activation, bytes: &mut [u8]) {
-    map_f32s_in_place(bytes, |x| activation(function, x));
+    map_f32s_in_place(bytes, |x| function.apply(x));
+}
+
+/// int8 to int8 through a table: entry `q + 128` is the output for input `q`.
+pub(crate) fn lookup(x: &[u8], y: &mut [u8], table: &[u8]) {
+    for (out, &q) in y.iter_mut().zip(x) {
+        // `q as i8 + 128` is the byte with its top bit flipped.
+        *out = table.get(usize::from(q ^ 0x80)).copied().unwrap_or(0);
+    }
 }
 
 /// Layer normalisation in place, biased variance, two passes.

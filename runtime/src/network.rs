@@ -445,6 +445,15 @@ impl<'m, 'a, 's> Executor<'m, 'a, 's> {
                 kernels::quantize(x, y, scale, zero_point);
                 Ok(())
             }
+            Op::Lookup {
+                input,
+                output,
+                table,
+            } => {
+                let (x, y) = self.read_write(input, output)?;
+                kernels::lookup(x, y, table);
+                Ok(())
+            }
             Op::Dequantize { input, output } => {
                 let Element::I8 { scale, zero_point } = self.network.element(input)? else {
                     return Err(corrupt);
@@ -509,6 +518,16 @@ impl<'m, 'a, 's> Executor<'m, 'a, 's> {
                     activation_max,
                 };
                 kernels::dense_w8a8(x, y, layer, params);
+            }
+            DenseLayer::W8A8ToF32 {
+                weights,
+                scales,
+                bias,
+            } => {
+                let (Element::I8 { zero_point, .. }, Element::F32) = zero_points else {
+                    return Err(corrupt);
+                };
+                kernels::dense_w8a8_to_f32(x, y, weights, (scales, bias), zero_point);
             }
         }
         Ok(())

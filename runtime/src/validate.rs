@@ -306,6 +306,15 @@ fn op_desc(buffers: &[BufferDesc], op: &Op<'_>) -> Check {
         Op::Dequantize { input, output } => {
             same_len(f32_buffer(buffers, *output)?, i8_buffer(buffers, *input)?)
         }
+        Op::Lookup {
+            input,
+            output,
+            table,
+        } => {
+            distinct(*input, *output)?;
+            same_len(i8_buffer(buffers, *output)?, i8_buffer(buffers, *input)?)?;
+            expect_len(table, 256)
+        }
         Op::Copy { input, output } => {
             distinct(*input, *output)?;
             let (from, to) = (buffer(buffers, *input)?, buffer(buffers, *output)?);
@@ -368,6 +377,22 @@ fn dense(buffers: &[BufferDesc], input: u8, output: u8, layer: &DenseLayer<'_>) 
             let largest_sum = MAX_W8A8_PRODUCT * n_in as i64;
             let fits = |b: i32| i64::from(b).abs() + largest_sum <= i64::from(i32::MAX);
             ensure(i32s(bias).all(fits), Invalid::AccumulatorOverflow)
+        }
+        DenseLayer::W8A8ToF32 {
+            weights,
+            scales,
+            bias,
+        } => {
+            let (n_in, n_out) = (i8_buffer(buffers, input)?, f32_buffer(buffers, output)?);
+            expect_len(weights, matrix_len(n_in, n_out)?)?;
+            ensure(weights.iter().all(weight_in_range), Invalid::OutOfRange)?;
+            finite_f32s(scales, n_out)?;
+            finite_f32s(bias, n_out)?;
+            let largest_sum = MAX_W8A8_PRODUCT * n_in as i64;
+            ensure(
+                largest_sum <= i64::from(i32::MAX),
+                Invalid::AccumulatorOverflow,
+            )
         }
     }
 }

@@ -4,8 +4,10 @@
 //! control-step benchmark times them.
 //!
 //! The `w8a8` variants are for timing, laid out as the exporter lowers a
-//! network (integer hidden layers; `w8` input and output layers and those
-//! whose output is added into a residual stream); their
+//! network (integer hidden layers; an output layer after an integer layer from
+//! int8 to f32; in a denoiser block Mish by table between the integer first
+//! layer and the second, which goes from int8 to the f32 residual branch;
+//! `w8` input layers and other output layers); their
 //! activation ranges are bounds propagated through each layer from the inputs'
 //! box (wide, so they never saturate, and coarse), not a calibration on data.
 
@@ -13,7 +15,9 @@ use microvalue_export::blob::{
     BlobBuilder, BlobMetadata, ControllerSpec, DvfSpec, NetworkBuilder, WvfSpec,
 };
 use microvalue_export::export::blob_prediction;
-use microvalue_export::quantise::{quantise_dense_w8a8, quantise_weights, ActivationQuant};
+use microvalue_export::quantise::{
+    activation_table, quantise_dense_w8a8, quantise_weights, ActivationQuant,
+};
 use microvalue_model::dense::{DenseLayer, DenseNetwork};
 use microvalue_model::dvf::condition::{Normaliser as DvfNormaliser, COND_DIM, CONTEXT_STATES};
 use microvalue_model::dvf::dense::Norm;
@@ -343,9 +347,9 @@ fn dense(
 }
 
 /// An MLP with ReLU, laid out as the exporter lowers it: f32 and w8 on f32
-/// buffers; in w8a8 the first and last layers w8 on f32 buffers and the hidden
-/// ones integer between int8 buffers (fused ReLU, one quantise in, one
-/// dequantise out).
+/// buffers; in w8a8 the first layer w8 on f32 buffers, the hidden ones integer
+/// between int8 buffers (fused ReLU, one quantise in) and the last integer
+/// from int8 to f32.
 fn mlp_network(
     name: &str,
     mlp: &DenseNetwork,
@@ -386,6 +390,17 @@ fn mlp_network(
             integer = Some((next, out_quant));
             (lo, hi) = (l, h);
             continue;
+        }
+        if let (Mode::W8A8, Some((int8, quant))) = (mode, integer) {
+            if i == last {
+                let next = net.f32_buffer(layer.outputs as u16).unwrap();
+                let (weights, weight_scales) = quantise_weights(&layer.weight, layer.inputs);
+                let scales: Vec<f32> = weight_scales.iter().map(|s| s * quant.scale).collect();
+                net.dense_w8a8_to_f32(int8, next, &weights, &scales, &layer.bias)
+                    .unwrap();
+                current = next;
+                break;
+            }
         }
         if let Some((int8, _)) = integer.take() {
             let f32_input = net.f32_buffer(layer.inputs as u16).unwrap();
@@ -598,23 +613,56 @@ pub fn dvf_blob(model: &DvfModel, acting: DvfActing, mode: Mode) -> Vec<u8> {
             .unwrap();
         denoiser.activation(normed, Activation::Mish).unwrap();
         let (a_lo, a_hi) = norm_bounds(&block.norm);
-        let first = dense(
-            &mut denoiser,
-            mode,
-            (normed, inner),
-            &block.first,
-            (&a_lo, &a_hi),
-        );
-        denoiser.activation(inner, Activation::Mish).unwrap();
-        let (m_lo, m_hi) = mish_floor(first);
-        // Added into the residual stream: f32 activations in w8a8 too, as the exporter does.
-        dense(
-            &mut denoiser,
-            mode.with_f32_activations(),
-            (inner, normed),
-            &block.second,
-            (&m_lo, &m_hi),
-        );
+        if mode == Mode::W8A8 {
+            // As the exporter lowers it: integer first layer, Mish by table, and the
+            // second layer from int8 straight to the f32 residual branch.
+            let quant_in = total_range(&a_lo, &a_hi);
+            let first_bounds = affine_bounds(&block.first, &a_lo, &a_hi);
+            let quant_first = total_range(&first_bounds.0, &first_bounds.1);
+            let (m_lo, m_hi) = mish_floor(first_bounds);
+            let quant_mish = total_range(&m_lo, &m_hi);
+            let qx = quantised(&mut denoiser, normed, block.first.inputs, quant_in);
+            let len = block.first.outputs as u16;
+            let qf = denoiser
+                .i8_buffer(len, quant_first.scale, quant_first.zero_point)
+                .unwrap();
+            let first = quantise_dense_w8a8(
+                &block.first.weight,
+                &block.first.bias,
+                quant_in,
+                quant_first,
+                false,
+            );
+            denoiser.dense_w8a8(qx, qf, &first).unwrap();
+            let qm = denoiser
+                .i8_buffer(len, quant_mish.scale, quant_mish.zero_point)
+                .unwrap();
+            let table = activation_table(Activation::Mish, quant_first, quant_mish);
+            denoiser.lookup(qf, qm, &table).unwrap();
+            let (weights, weight_scales) =
+                quantise_weights(&block.second.weight, block.second.inputs);
+            let scales: Vec<f32> = weight_scales.iter().map(|s| s * quant_mish.scale).collect();
+            denoiser
+                .dense_w8a8_to_f32(qm, normed, &weights, &scales, &block.second.bias)
+                .unwrap();
+        } else {
+            let first = dense(
+                &mut denoiser,
+                mode,
+                (normed, inner),
+                &block.first,
+                (&a_lo, &a_hi),
+            );
+            denoiser.activation(inner, Activation::Mish).unwrap();
+            let (m_lo, m_hi) = mish_floor(first);
+            dense(
+                &mut denoiser,
+                mode,
+                (inner, normed),
+                &block.second,
+                (&m_lo, &m_hi),
+            );
+        }
         denoiser
             .op(&Op::Add {
                 input: normed,
