@@ -199,15 +199,28 @@ impl NetworkBuilder {
         bias: &[f32],
     ) -> Result<usize, BlobError> {
         let (weights, scales, bias) = (i8_bytes(weights), f32_bytes(scales), f32_bytes(bias));
-        let layer = DenseLayer::W8 {
-            weights: &weights,
-            scales: &scales,
-            bias: &bias,
-        };
+        self.scaled_int8_dense(input, output, (&weights, &scales, &bias), |w, s, b| {
+            DenseLayer::W8 {
+                weights: w,
+                scales: s,
+                bias: b,
+            }
+        })
+    }
+
+    /// Appends a dense layer of int8 weights with an f32 scale and bias per
+    /// output channel, in the mode `layer` makes of the three byte fields.
+    fn scaled_int8_dense(
+        &mut self,
+        input: u8,
+        output: u8,
+        (weights, scales, bias): (&[u8], &[u8], &[u8]),
+        layer: for<'b> fn(&'b [u8], &'b [u8], &'b [u8]) -> DenseLayer<'b>,
+    ) -> Result<usize, BlobError> {
         self.op(&Op::Dense {
             input,
             output,
-            layer,
+            layer: layer(weights, scales, bias),
         })
     }
 
@@ -250,15 +263,12 @@ impl NetworkBuilder {
     ) -> Result<usize, BlobError> {
         let weights = i8_bytes(&block_order(weights, bias.len()));
         let (scales, bias) = (f32_bytes(scales), f32_bytes(bias));
-        let layer = DenseLayer::W8A8ToF32 {
-            weights: &weights,
-            scales: &scales,
-            bias: &bias,
-        };
-        self.op(&Op::Dense {
-            input,
-            output,
-            layer,
+        self.scaled_int8_dense(input, output, (&weights, &scales, &bias), |w, s, b| {
+            DenseLayer::W8A8ToF32 {
+                weights: w,
+                scales: s,
+                bias: b,
+            }
         })
     }
 

@@ -337,8 +337,20 @@ fn matrix_len(n_in: usize, n_out: usize) -> core::result::Result<usize, Invalid>
     n_in.checked_mul(n_out).ok_or(Invalid::OutOfRange)
 }
 
+/// A weight is in [-127, 127].
+fn weight_in_range(w: &u8) -> bool {
+    *w as i8 != i8::MIN
+}
+
+/// int8 weights with an f32 scale and bias per output channel.
+fn scaled_int8(n_in: usize, n_out: usize, (weights, scales, bias): (&[u8], &[u8], &[u8])) -> Check {
+    expect_len(weights, matrix_len(n_in, n_out)?)?;
+    ensure(weights.iter().all(weight_in_range), Invalid::OutOfRange)?;
+    finite_f32s(scales, n_out)?;
+    finite_f32s(bias, n_out)
+}
+
 fn dense(buffers: &[BufferDesc], input: u8, output: u8, layer: &DenseLayer<'_>) -> Check {
-    let weight_in_range = |&w: &u8| w as i8 != i8::MIN;
     match layer {
         DenseLayer::F32 { weights, bias } => {
             let (n_in, n_out) = (f32_buffer(buffers, input)?, f32_buffer(buffers, output)?);
@@ -351,10 +363,7 @@ fn dense(buffers: &[BufferDesc], input: u8, output: u8, layer: &DenseLayer<'_>) 
             bias,
         } => {
             let (n_in, n_out) = (f32_buffer(buffers, input)?, f32_buffer(buffers, output)?);
-            expect_len(weights, matrix_len(n_in, n_out)?)?;
-            ensure(weights.iter().all(weight_in_range), Invalid::OutOfRange)?;
-            finite_f32s(scales, n_out)?;
-            finite_f32s(bias, n_out)
+            scaled_int8(n_in, n_out, (weights, scales, bias))
         }
         DenseLayer::W8A8 {
             weights,
@@ -384,10 +393,7 @@ fn dense(buffers: &[BufferDesc], input: u8, output: u8, layer: &DenseLayer<'_>) 
             bias,
         } => {
             let (n_in, n_out) = (i8_buffer(buffers, input)?, f32_buffer(buffers, output)?);
-            expect_len(weights, matrix_len(n_in, n_out)?)?;
-            ensure(weights.iter().all(weight_in_range), Invalid::OutOfRange)?;
-            finite_f32s(scales, n_out)?;
-            finite_f32s(bias, n_out)?;
+            scaled_int8(n_in, n_out, (weights, scales, bias))?;
             let largest_sum = MAX_W8A8_PRODUCT * n_in as i64;
             ensure(
                 largest_sum <= i64::from(i32::MAX),
