@@ -336,7 +336,8 @@ impl Lowering<'_> {
     }
 
     /// In `w8a8`, Mish on a tensor that lives in int8 as a table lookup into
-    /// the quantisation calibrated for the Dense that reads it next; false
+    /// the quantisation calibrated for the Dense that is the very next layer
+    /// and reads it (its calibrated input is exactly the Mish output); false
     /// (nothing emitted) where that does not apply.
     fn integer_mish(
         &mut self,
@@ -349,14 +350,12 @@ impl Lowering<'_> {
         else {
             return Ok(false);
         };
-        let reader = self
-            .graph
-            .layers
-            .iter()
-            .enumerate()
-            .skip(index + 1)
-            .find(|(_, layer)| matches!(layer, Layer::Dense { input, .. } if *input == tensor));
-        let Some(output_quant) = reader.and_then(|(reader, _)| calibration.quant(reader, 0)) else {
+        let reader = index + 1;
+        let read_next = matches!(
+            self.graph.layers.get(reader),
+            Some(Layer::Dense { input, .. }) if *input == tensor
+        );
+        let Some(output_quant) = read_next.then(|| calibration.quant(reader, 0)).flatten() else {
             return Ok(false);
         };
         let len = len16(self.graph.lens[tensor])?;
