@@ -186,7 +186,7 @@ pub fn agreements(
     for probe in probes {
         let history: Vec<f32> = probe.history.iter().flatten().copied().collect();
         let at = (probe, history.as_slice());
-        let goal = [Objective::Goal(probe.goal)];
+        let goal = [Objective::Goal(&probe.goal)];
         let task_objectives: Vec<Objective<'_>> = tasks.iter().map(Objective::Task).collect();
         let objectives = if tasks.is_empty() {
             &goal[..]

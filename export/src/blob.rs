@@ -1,4 +1,4 @@
-//! Writing model blobs of format version 5 (`runtime/src/FORMAT.md`).
+//! Writing model blobs of format version 6 (`runtime/src/FORMAT.md`).
 //!
 //! [`NetworkBuilder`] collects a network's buffers, ports and ops;
 //! [`BlobBuilder`] adds the model-level tables and writes the blob: a
@@ -9,7 +9,7 @@
 use microvalue_runtime::format::{
     Activation, BufferDesc, ControllerDesc, DenseLayer, DvfDesc, Element, Head, InputDesc,
     Metadata, NetworkDesc, Op, Payload, Prediction, Region, SchedulePair, WvfDesc, FORMAT_VERSION,
-    HEADER_LEN, MAGIC,
+    HEADER_LEN, MAGIC, MAX_GOAL_DIM,
 };
 use microvalue_runtime::Model;
 
@@ -343,6 +343,11 @@ pub struct BlobMetadata {
     pub action_dim: u16,
     /// Length of a goal.
     pub goal_dim: u16,
+    /// Where the achieved goal lies in an observation (`goal_dim` indices; empty for a
+    /// blob without a controller).
+    pub goal_in_observation: Vec<u8>,
+    /// Distance within which a goal counts as reached (goal-space units).
+    pub success_distance: f32,
     /// The writing program and version.
     pub producer: String,
     /// Digest of the training data set.
@@ -381,10 +386,10 @@ pub struct DvfSpec {
     pub behaviour_goals: u8,
     /// Past states in the condition (L).
     pub context: u8,
-    /// World position of the unit cube's corner (-1, -1, -1).
-    pub position_low: [f32; 3],
-    /// World position of the corner (1, 1, 1).
-    pub position_high: [f32; 3],
+    /// The goal-space point of the unit cube's corner (-1, .., -1).
+    pub position_low: Vec<f32>,
+    /// The point of the corner (1, .., 1).
+    pub position_high: Vec<f32>,
     /// Weight of the exploration bonus (0: off).
     pub explore: f32,
 }
@@ -433,12 +438,20 @@ impl ControllerSpec {
                 samples: dvf.samples,
                 behaviour_goals: dvf.behaviour_goals,
                 context: dvf.context,
-                position_low: dvf.position_low,
-                position_high: dvf.position_high,
+                position_low: bounds(&dvf.position_low)?,
+                position_high: bounds(&dvf.position_high)?,
                 explore: dvf.explore,
             }),
         })
     }
+}
+
+/// A goal-space point as the format holds it.
+fn bounds(point: &[f32]) -> Result<heapless::Vec<f32, MAX_GOAL_DIM>, BlobError> {
+    heapless::Vec::from_slice(point).map_err(|_| BlobError::Capacity {
+        what: "goal components",
+        capacity: MAX_GOAL_DIM,
+    })
 }
 
 /// Builds a whole blob.
@@ -519,6 +532,9 @@ impl BlobBuilder {
                 observation_dim: meta.observation_dim,
                 action_dim: meta.action_dim,
                 goal_dim: meta.goal_dim,
+                goal_in_observation: heapless::Vec::from_slice(&meta.goal_in_observation)
+                    .map_err(|_| capacity("goal components", MAX_GOAL_DIM))?,
+                success_distance: meta.success_distance,
                 producer: &meta.producer,
                 dataset_digest: meta.dataset_digest,
             },

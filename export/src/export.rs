@@ -6,7 +6,7 @@ use microvalue_model::dvf::condition::CONTEXT_STATES;
 use microvalue_model::dvf::model::DvfModel;
 use microvalue_model::dvf::sampler::{ddim_step, Prediction};
 use microvalue_model::dvf::schedule::DdimStep;
-use microvalue_model::widths::{fixed, ACTION_DIM, GOAL_DIM, OBS_DIM, WIDTHS};
+use microvalue_model::widths::{ACTION_DIM, GOAL_DIM, OBS_DIM, WIDTHS};
 use microvalue_model::wvf::Head;
 use microvalue_runtime::control::{required_scratch, DvfReward};
 use microvalue_runtime::format::{
@@ -124,12 +124,16 @@ fn digest_bytes(hex: &str) -> [u8; 32] {
     bytes
 }
 
-fn metadata(gamma: f32, digest: &str, what: String) -> BlobMetadata {
+/// The blob's metadata for a model of the learners' widths, whose achieved goal is the
+/// observation's first `GOAL_DIM` values (as the learners read it).
+fn metadata(gamma: f32, success_distance: f32, digest: &str, what: String) -> BlobMetadata {
     BlobMetadata {
         gamma,
         observation_dim: OBS_DIM as u16,
         action_dim: ACTION_DIM as u16,
         goal_dim: GOAL_DIM as u16,
+        goal_in_observation: (0..GOAL_DIM as u8).collect(),
+        success_distance,
         producer: format!("microvalue-export {} ({what})", env!("CARGO_PKG_VERSION")),
         dataset_digest: digest_bytes(digest),
     }
@@ -173,7 +177,12 @@ fn wvf_plan(source: &WvfSource, probes: &Probes, options: &ExportOptions) -> Pla
         calibration: cases(&probes.calibration),
         held_out: cases(&probes.held_out),
         graphs,
-        metadata: metadata(source.gamma, &source.dataset_digest, what),
+        metadata: metadata(
+            source.gamma,
+            info.rewards.goal_tolerance,
+            &source.dataset_digest,
+            what,
+        ),
         schedule: Vec::new(),
         actions: info.action_table.clone(),
         goals,
@@ -271,7 +280,12 @@ fn dvf_plan(
         calibration: dvf_cases(model, &graphs, &schedule, &probes.calibration, 1),
         held_out: dvf_cases(model, &graphs, &schedule, &probes.held_out, 2),
         graphs,
-        metadata: metadata(model.gamma, &source.dataset_digest, "dvf".into()),
+        metadata: metadata(
+            model.gamma,
+            model.normaliser.success_distance,
+            &source.dataset_digest,
+            "dvf".into(),
+        ),
         schedule,
         actions: table_actions(),
         goals: Vec::new(),
@@ -281,8 +295,8 @@ fn dvf_plan(
             uses_goal: model.uses_goal,
             samples: options.samples,
             behaviour_goals: options.behaviour_goals,
-            position_low: model.normaliser.low,
-            position_high: model.normaliser.high,
+            position_low: model.normaliser.low.to_vec(),
+            position_high: model.normaliser.high.to_vec(),
             explore: options.explore,
             learned_reward: options.learned_reward,
         },
@@ -319,7 +333,13 @@ fn blob_region(region: &Region) -> Result<BlobRegion> {
         })?;
     Ok(BlobRegion {
         name,
-        centre: fixed(&region.centre),
+        centre: heapless::Vec::from_slice(&region.centre).map_err(|_| {
+            ExportError::BadOption(format!(
+                "region {} has {} components, more than a blob holds",
+                region.name,
+                region.centre.len()
+            ))
+        })?,
         radius: region.radius,
     })
 }
@@ -368,8 +388,8 @@ impl Plan {
                 samples: *samples,
                 behaviour_goals: *behaviour_goals,
                 context: CONTEXT_STATES as u8,
-                position_low: *position_low,
-                position_high: *position_high,
+                position_low: position_low.clone(),
+                position_high: position_high.clone(),
                 explore: *explore,
             }),
         })

@@ -292,6 +292,8 @@ fn metadata() -> BlobMetadata {
         observation_dim: 6,
         action_dim: 3,
         goal_dim: 3,
+        goal_in_observation: Vec::new(),
+        success_distance: 0.05,
         producer: "microvalue-export golden".to_owned(),
         dataset_digest: [0x5a; 32],
     }
@@ -303,12 +305,12 @@ pub fn mixed_model() -> Result<GoldenModel, BlobError> {
     let regions = [
         Region {
             name: b'A',
-            centre: [0.1, 0.1, 0.05],
+            centre: heapless::Vec::from_slice(&[0.1, 0.1, 0.05]).unwrap(),
             radius: 0.05,
         },
         Region {
             name: b'B',
-            centre: [-0.1, 0.05, 0.2],
+            centre: heapless::Vec::from_slice(&[-0.1, 0.05, 0.2]).unwrap(),
             radius: 0.05,
         },
     ];

@@ -64,10 +64,10 @@ pub enum ControllerSummary {
         behaviour_goals: u8,
         /// Past states in the condition L.
         context: u8,
-        /// World corner of the unit cube's (-1, -1, -1).
-        position_low: [f32; 3],
-        /// World corner of the unit cube's (1, 1, 1).
-        position_high: [f32; 3],
+        /// Goal-space corner of the unit cube's (-1, .., -1).
+        position_low: Vec<f32>,
+        /// Goal-space corner of the unit cube's (1, .., 1).
+        position_high: Vec<f32>,
         /// Weight of the exploration bonus.
         explore: f32,
     },
@@ -107,8 +107,8 @@ impl ControllerSummary {
                 samples: dvf.samples,
                 behaviour_goals: dvf.behaviour_goals,
                 context: dvf.context,
-                position_low: dvf.position_low,
-                position_high: dvf.position_high,
+                position_low: dvf.position_low.to_vec(),
+                position_high: dvf.position_high.to_vec(),
                 explore: dvf.explore,
             },
         }
@@ -168,9 +168,9 @@ pub struct StepSummary {
 pub struct RegionSummary {
     /// Its letter.
     pub name: char,
-    /// Centre, metres.
-    pub centre: [f32; 3],
-    /// Radius, metres.
+    /// Centre in goal space.
+    pub centre: Vec<f32>,
+    /// Radius, goal-space units.
     pub radius: f32,
 }
 
@@ -191,6 +191,12 @@ pub struct BlobSummary {
     pub gamma: f32,
     /// Observation, action and goal lengths.
     pub dims: [u16; 3],
+    /// Where the achieved goal lies in an observation.
+    pub goal_in_observation: Vec<u8>,
+    /// Distance within which a goal counts as reached.
+    pub success_distance: f32,
+    /// The action table, `action_dim` values per entry.
+    pub action_table: Vec<Vec<f32>>,
     /// Scratch bytes every network fits in.
     pub scratch_bytes: usize,
     /// The networks.
@@ -282,6 +288,11 @@ impl BlobSummary {
             producer: meta.producer.to_owned(),
             gamma: meta.gamma,
             dims: [meta.observation_dim, meta.action_dim, meta.goal_dim],
+            goal_in_observation: meta.goal_in_observation.to_vec(),
+            success_distance: meta.success_distance,
+            action_table: (0..model.actions().len())
+                .filter_map(|i| model.actions().point(i).map(|p| p.to_vec()))
+                .collect(),
             scratch_bytes: model.scratch_len(),
             networks: payload
                 .networks
@@ -304,7 +315,7 @@ impl BlobSummary {
                 .iter()
                 .map(|r| RegionSummary {
                     name: char::from(r.name),
-                    centre: r.centre,
+                    centre: r.centre.to_vec(),
                     radius: r.radius,
                 })
                 .collect(),
@@ -326,6 +337,13 @@ impl fmt::Display for BlobSummary {
             "gamma {}, observation {}, action {}, goal {}; scratch {} bytes",
             self.gamma, self.dims[0], self.dims[1], self.dims[2], self.scratch_bytes
         )?;
+        if !self.goal_in_observation.is_empty() {
+            writeln!(
+                f,
+                "achieved goal: observation values {:?}; success within {}",
+                self.goal_in_observation, self.success_distance
+            )?;
+        }
         for n in &self.networks {
             writeln!(
                 f,
@@ -348,11 +366,8 @@ impl fmt::Display for BlobSummary {
             write!(f, " none")?;
         }
         for r in &self.regions {
-            write!(
-                f,
-                " {} ({:.3}, {:.3}, {:.3}) r {:.3}",
-                r.name, r.centre[0], r.centre[1], r.centre[2], r.radius
-            )?;
+            let centre: Vec<String> = r.centre.iter().map(|c| format!("{c:.3}")).collect();
+            write!(f, " {} ({}) r {:.3}", r.name, centre.join(", "), r.radius)?;
         }
         writeln!(f)?;
         write!(f, "{}", self.controller)

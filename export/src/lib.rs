@@ -6,7 +6,7 @@
 //! * [`probes`] and [`goals`]: calibration and held-out states, the goal set.
 //! * [`export()`]: the blob, its f32 twin and the [`report`]; [`vectors`]: golden
 //!   input/output vectors written beside the blob; [`inspect`]: what a blob holds.
-//! * [`blob`]: the writer of model-blob format version 5 (the runtime reads it).
+//! * [`blob`]: the writer of model-blob format version 6 (the runtime reads it).
 //! * [`quantise`]: TFLite-compatible int8 quantisation of dense layers.
 //! * [`golden`]: deterministic golden kernel models for the firmware check.
 #![deny(missing_docs)]

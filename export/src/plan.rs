@@ -45,10 +45,10 @@ pub enum ControllerPlan {
         samples: u8,
         /// Behaviour goals per task.
         behaviour_goals: u8,
-        /// World position of the unit cube's corner (-1, -1, -1).
-        position_low: [f32; GOAL_DIM],
-        /// World position of the corner (1, 1, 1).
-        position_high: [f32; GOAL_DIM],
+        /// The goal-space point of the unit cube's corner (-1, .., -1).
+        position_low: Vec<f32>,
+        /// The point of the corner (1, .., 1).
+        position_high: Vec<f32>,
         /// Weight of the exploration bonus.
         explore: f32,
         /// Whether the blob holds the learned reward network.

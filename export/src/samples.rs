@@ -199,6 +199,7 @@ pub fn dvf_source() -> DvfSource {
                 high: [0.25, 0.25, 0.35],
                 obs_mean: [0.0, 0.0, 0.1, 0.0, 0.0, 0.0],
                 obs_std: [0.1, 0.1, 0.1, 0.7, 0.7, 0.7],
+                success_distance: 0.05,
             },
             gamma: 0.95,
             diffusion_steps: 100,

@@ -1,4 +1,4 @@
-//! Pins model-blob format version 5 byte for byte (runtime/src/FORMAT.md).
+//! Pins model-blob format version 6 byte for byte (runtime/src/FORMAT.md).
 
 use microvalue_export::blob::{
     BlobBuilder, BlobMetadata, ControllerSpec, DvfSpec, NetworkBuilder, WvfSpec,
@@ -21,6 +21,8 @@ fn tiny_blob() -> Vec<u8> {
         observation_dim: 2,
         action_dim: 1,
         goal_dim: 1,
+        goal_in_observation: vec![1],
+        success_distance: 0.25,
         producer: "t".to_owned(),
         dataset_digest: [7; 32],
     };
@@ -35,7 +37,7 @@ fn tiny_blob() -> Vec<u8> {
         .goals(&[2.0])
         .regions(&[Region {
             name: b'A',
-            centre: [0.0, 0.0, 0.0],
+            centre: [0.0].into(),
             radius: 0.5,
         }])
         .build()
@@ -48,17 +50,20 @@ fn hex(bytes: &[u8]) -> String {
 
 /// The bytes, annotated field by field as FORMAT.md describes them.
 const TINY_BLOB: &[&str] = &[
-    // header: magic, version 5, flags 0, payload length 134, CRC-32
+    // header: magic, version 6, flags 0, payload length 133, CRC-32
     "4d56424c",
-    "0500",
+    "0600",
     "0000",
-    "86000000",
-    "5b02531c",
-    // metadata: gamma 0.5, dims 2 1 1 (varints), producer "t", digest 32 x 07
+    "85000000",
+    "01b3ab2e",
+    // metadata: gamma 0.5, dims 2 1 1 (varints), goal_in_observation [1],
+    // success_distance 0.25, producer "t", digest 32 x 07
     "0000003f",
     "02",
     "01",
     "01",
+    "0101",
+    "0000803e",
     "0174",
     "0707070707070707070707070707070707070707070707070707070707070707",
     // networks: 1; name "q"; buffers: 2 x (len varint, element 0 = F32)
@@ -90,10 +95,10 @@ const TINY_BLOB: &[&str] = &[
     // actions [-1, 1], goals [2]
     "08000080bf0000803f",
     "0400000040",
-    // regions: 1; 'A', centre (0, 0, 0), radius 0.5
+    // regions: 1; 'A', centre [0] (length 1, then the f32), radius 0.5
     "01",
     "41",
-    "000000000000000000000000",
+    "0100000000",
     "0000003f",
     // controller: 0 = None
     "00",
@@ -158,24 +163,24 @@ fn controller_bytes_are_pinned() {
         samples: 8,
         behaviour_goals: 2,
         context: 4,
-        position_low: [-1.0, 0.0, 0.5],
-        position_high: [1.0, 2.0, 0.5],
+        position_low: vec![-1.0, 0.0, 0.5],
+        position_high: vec![1.0, 2.0, 0.5],
         explore: 0.0,
     });
     let dvf_bytes = [
         "02", // variant 2 = Dvf
         "0163",
         "0174",
-        "0164",                     // names "c", "t", "d"
-        "01",                       // prediction Velocity
-        "01",                       // uses_goal
-        "00",                       // reward ""
-        "08",                       // samples 8
-        "02",                       // behaviour_goals 2
-        "04",                       // context 4
-        "000080bf000000000000003f", // position_low (-1, 0, 0.5)
-        "0000803f000000400000003f", // position_high (1, 2, 0.5)
-        "00000000",                 // explore 0
+        "0164",                       // names "c", "t", "d"
+        "01",                         // prediction Velocity
+        "01",                         // uses_goal
+        "00",                         // reward ""
+        "08",                         // samples 8
+        "02",                         // behaviour_goals 2
+        "04",                         // context 4
+        "03000080bf000000000000003f", // position_low: 3 values (-1, 0, 0.5)
+        "030000803f000000400000003f", // position_high: 3 values (1, 2, 0.5)
+        "00000000",                   // explore 0
     ];
     for (spec, want) in [(wvf, &wvf_bytes[..]), (dvf, &dvf_bytes[..])] {
         let desc: ControllerDesc<'_> = spec.desc().unwrap();

@@ -38,6 +38,8 @@ fn integer_layer_tracks_the_float_layer() {
         observation_dim: N_IN as u16,
         action_dim: 3,
         goal_dim: 3,
+        goal_in_observation: Vec::new(),
+        success_distance: 0.05,
         producer: "accuracy test".to_owned(),
         dataset_digest: [0; 32],
     };
@@ -125,6 +127,8 @@ fn mish_table_equals_the_float_ops_for_every_input() {
         observation_dim: 3,
         action_dim: 3,
         goal_dim: 3,
+        goal_in_observation: Vec::new(),
+        success_distance: 0.05,
         producer: "table test".to_owned(),
         dataset_digest: [0; 32],
     };

@@ -97,6 +97,10 @@ pub enum Invalid {
 pub enum Capacity {
     /// `observation_dim` of a controller blob.
     ObservationDim,
+    /// `goal_dim` of a controller blob.
+    GoalDim,
+    /// `action_dim` of a controller blob.
+    ActionDim,
     /// The action table's length.
     Actions,
     /// The WVF goal set's length.
@@ -116,6 +120,8 @@ impl Capacity {
     pub fn name(self) -> &'static str {
         match self {
             Capacity::ObservationDim => "observation_dim",
+            Capacity::GoalDim => "goal_dim",
+            Capacity::ActionDim => "action_dim",
             Capacity::Actions => "the action table's length",
             Capacity::Goals => "the goal set's length",
             Capacity::Timestep => "a schedule timestep",
@@ -128,12 +134,13 @@ impl Capacity {
     /// The smallest and the largest value the format allows.
     pub fn range(self) -> (usize, usize) {
         use crate::format::{
-            MAX_ACTIONS, MAX_BEHAVIOUR_GOALS, MAX_CONTEXT, MAX_GOALS, MAX_OBSERVATION_DIM,
-            MAX_SAMPLES, MAX_TIMESTEPS,
+            MAX_ACTIONS, MAX_ACTION_DIM, MAX_BEHAVIOUR_GOALS, MAX_CONTEXT, MAX_GOALS, MAX_GOAL_DIM,
+            MAX_OBSERVATION_DIM, MAX_SAMPLES, MAX_TIMESTEPS,
         };
         match self {
-            // Controllers take 3-D goals that are the observation's first components.
-            Capacity::ObservationDim => (3, MAX_OBSERVATION_DIM),
+            Capacity::ObservationDim => (1, MAX_OBSERVATION_DIM),
+            Capacity::GoalDim => (1, MAX_GOAL_DIM),
+            Capacity::ActionDim => (1, MAX_ACTION_DIM),
             Capacity::Actions => (1, MAX_ACTIONS),
             Capacity::Goals => (0, MAX_GOALS),
             Capacity::Timestep => (0, MAX_TIMESTEPS - 1),

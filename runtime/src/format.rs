@@ -1,4 +1,4 @@
-//! Model-blob format, version 5: the wire types, shared by the reader (this crate) and
+//! Model-blob format, version 6: the wire types, shared by the reader (this crate) and
 //! the writer (`microvalue-export`). The byte layout is specified in
 //! `FORMAT.md` beside this file; a change of these types is a version bump.
 //!
@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 /// The first four bytes of every model blob.
 pub const MAGIC: [u8; 4] = *b"MVBL";
 /// The format version this runtime reads and `microvalue-export` writes.
-pub const FORMAT_VERSION: u16 = 5;
+pub const FORMAT_VERSION: u16 = 6;
 /// Bytes before the payload: magic, version, flags, payload length, CRC-32.
 pub const HEADER_LEN: usize = 16;
 
@@ -34,11 +34,15 @@ pub const MAX_SAMPLES: usize = 32;
 pub const MAX_CONTEXT: usize = 8;
 /// Longest observation a controller takes.
 pub const MAX_OBSERVATION_DIM: usize = 16;
+/// Longest goal a controller takes (a point of goal space: a region centre, a DVF future).
+pub const MAX_GOAL_DIM: usize = 8;
+/// Longest entry of a controller's action table.
+pub const MAX_ACTION_DIM: usize = 8;
 /// Most entries of the action table a controller chooses from.
 pub const MAX_ACTIONS: usize = 64;
-/// The default action table: the 27 points of {-1, 0, 1}^3, x slowest, z fastest (entry
+/// The Panda's action table: the 27 points of {-1, 0, 1}^3, x slowest, z fastest (entry
 /// `9 (x + 1) + 3 (y + 1) + (z + 1)`), each a tool displacement in units of the action scale.
-/// The exporter writes it, and the simulation's behaviours and datasets index it.
+/// The simulation's behaviours and datasets index it.
 pub const GRID_ACTIONS: [[f32; 3]; 27] = grid_actions();
 
 // Only evaluated at compile time (for the constant): an index out of bounds would fail the
@@ -98,8 +102,15 @@ pub struct Metadata<'a> {
     pub observation_dim: u16,
     /// Length of an action.
     pub action_dim: u16,
-    /// Length of a goal (an achieved-goal point, 3 for the TCP position).
+    /// Length of a goal (a point of goal space: 3 for the Panda's TCP position).
     pub goal_dim: u16,
+    /// Where the achieved goal lies in the observation: `goal_dim` indices, component `i`
+    /// of the achieved goal being observation value `goal_in_observation[i]` (empty for
+    /// a blob without a controller).
+    pub goal_in_observation: Vec<u8, MAX_GOAL_DIM>,
+    /// Distance (goal-space units) within which a goal counts as reached: a sparse
+    /// reward's radius.
+    pub success_distance: f32,
     /// The program and version that wrote the blob, free text.
     pub producer: &'a str,
     /// Digest of the data set the model was trained on (the trainer's choice of hash).
@@ -119,14 +130,14 @@ pub struct SchedulePair {
     pub abar_prev: f32,
 }
 
-/// A named target region: a sphere.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// A named target region: a ball in goal space.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Region {
     /// The region's name in task expressions: an ASCII letter.
     pub name: u8,
-    /// Centre, world frame, metres.
-    pub centre: [f32; 3],
-    /// Radius, metres, positive.
+    /// Centre in goal space (`goal_dim` values).
+    pub centre: Vec<f32, MAX_GOAL_DIM>,
+    /// Radius (goal-space units), positive.
     pub radius: f32,
 }
 
@@ -363,13 +374,13 @@ pub enum ControllerDesc<'a> {
 /// behaviour model allows.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WvfDesc<'a> {
-    /// Network with input 0 the raw `[observation, goal, goal - position]`
+    /// Network with input 0 the raw `[observation, goal, goal - achieved goal]`
     /// and output 0 the Q values `heads x actions`, head-major.
     pub q: &'a str,
     /// The heads of `q`'s output, in order.
     pub heads: Vec<Head, MAX_HEADS>,
     /// Discrete BCQ's goal-conditioned behaviour network (input 0 the same raw
-    /// `[observation, goal, goal - position]` as `q`, output 0 one logit per
+    /// `[observation, goal, goal - achieved goal]` as `q`, output 0 one logit per
     /// action), or empty for none.
     pub behaviour: &'a str,
     /// Behaviour threshold in [0, 1]: an action counts at a goal when
@@ -395,14 +406,14 @@ pub enum Head {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DvfDesc<'a> {
     /// Network with input 0 the raw condition `[s, a, s_{t-1}, .., s_{t-L},
-    /// goal (3, network units), goal flag]` and output 0 the condition part of
+    /// goal (goal_dim, network units), goal flag]` and output 0 the condition part of
     /// the first layer (width `h`).
     pub condition: &'a str,
     /// Network with input 0 `[t]` and output 0 the timestep part of the
     /// first layer (width `h`).
     pub timestep: &'a str,
-    /// Network with inputs `x_t` (3), the condition part (`h`) and the
-    /// timestep part (`h`), and output 0 the prediction (3) that
+    /// Network with inputs `x_t` (goal_dim), the condition part (`h`) and the
+    /// timestep part (`h`), and output 0 the prediction (goal_dim) that
     /// `prediction` names.
     pub denoiser: &'a str,
     /// What the denoiser's output predicts.
@@ -410,20 +421,20 @@ pub struct DvfDesc<'a> {
     /// Whether the condition carries the behaviour's goal; without it the goal
     /// slots and the flag are always 0.
     pub uses_goal: bool,
-    /// Learned reward network (input 0 a world position and a world goal,
-    /// output 0 one value), or empty for none.
+    /// Learned reward network (input 0 a goal-space point and a goal,
+    /// `2 goal_dim` values, output 0 one value), or empty for none.
     pub reward: &'a str,
     /// Samples per action, N, in 1..=[`MAX_SAMPLES`].
     pub samples: u8,
     /// Acting on a task with `uses_goal`: how many of the task's regions, the
-    /// nearest to the tool, are behaviour goals (at least 1).
+    /// nearest to the achieved goal, are behaviour goals (at least 1).
     pub behaviour_goals: u8,
     /// Past states in the condition, L, at most [`MAX_CONTEXT`].
     pub context: u8,
-    /// World position (metres) of the unit cube's corner (-1, -1, -1).
-    pub position_low: [f32; 3],
-    /// World position of the corner (1, 1, 1); above `position_low` everywhere.
-    pub position_high: [f32; 3],
+    /// The goal-space point (`goal_dim` values) of the unit cube's corner (-1, .., -1).
+    pub position_low: Vec<f32, MAX_GOAL_DIM>,
+    /// The point of the corner (1, .., 1); above `position_low` in every component.
+    pub position_high: Vec<f32, MAX_GOAL_DIM>,
     /// Weight of the exploration bonus `mean ||x - position||` (0: off).
     pub explore: f32,
 }

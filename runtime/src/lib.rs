@@ -2,7 +2,7 @@
 //!
 //! `#![no_std]`, no `alloc`: every capacity is a constant (see [`format`]).
 //!
-//! * [`format`]: the model-blob format, version 5 (`FORMAT.md` beside it specifies the
+//! * [`format`]: the model-blob format, version 6 (`FORMAT.md` beside it specifies the
 //!   bytes).
 //! * [`Model::from_bytes`] validates a blob once; after that no call panics,
 //!   and inference fails only on bad inputs (wrong length, NaN, infinity).
@@ -52,6 +52,7 @@ mod kernels;
 mod layout;
 mod model;
 mod network;
+mod point;
 pub mod task;
 mod validate;
 pub mod wire;
@@ -60,3 +61,4 @@ pub use crc32::crc32;
 pub use error::{Capacity, Error, Invalid, Result, Section};
 pub use model::{Model, Points};
 pub use network::{Executor, Network};
+pub use point::{Point, MAX_POINT_DIM};

@@ -1,14 +1,13 @@
 //! A validated model: [`Model::from_bytes`] checks a blob once, and every
 //! accessor after that is infallible or fails only on the caller's arguments.
 
-use glam::Vec3;
-
 use crate::error::{Error, Result, Section};
 use crate::format::{
     ControllerDesc, Metadata, Payload, Region, SchedulePair, FORMAT_VERSION, HEADER_LEN, MAGIC,
 };
 use crate::kernels::f32s;
 use crate::network::Network;
+use crate::point::{distance, Point};
 use crate::validate::validate_payload;
 
 /// A loaded model, borrowing its weights from the blob.
@@ -151,10 +150,10 @@ impl<'a> Model<'a> {
 }
 
 impl Region {
-    /// Whether `point` lies inside the region (strictly closer than the radius).
-    pub fn contains(&self, point: Vec3) -> bool {
-        let [x, y, z] = self.centre;
-        point.distance(Vec3::new(x, y, z)) < self.radius
+    /// Whether `point` (a goal-space point of the centre's width) lies inside the region
+    /// (strictly closer than the radius).
+    pub fn contains(&self, point: &[f32]) -> bool {
+        distance(&self.centre, point) < self.radius
     }
 }
 
@@ -196,16 +195,10 @@ impl<'a> Points<'a> {
         Some(f32s(bytes))
     }
 
-    /// Point `index` as a 3-vector, for tables of dimension 3.
-    pub fn get_vec3(&self, index: usize) -> Option<Vec3> {
-        if self.dim != 3 {
-            return None;
-        }
+    /// Point `index` as a [`Point`]; `None` past the end or for tables wider than
+    /// [`MAX_POINT_DIM`](crate::MAX_POINT_DIM).
+    pub fn point(&self, index: usize) -> Option<Point> {
         let mut components = self.get(index)?;
-        Some(Vec3::new(
-            components.next()?,
-            components.next()?,
-            components.next()?,
-        ))
+        Point::from_fn(self.dim, |_| components.next().unwrap_or(0.0))
     }
 }

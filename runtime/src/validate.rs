@@ -21,7 +21,7 @@ pub(crate) fn validate_payload(payload: &Payload<'_>) -> Result<usize> {
     let meta = &payload.metadata;
     in_section(Section::Actions, points(payload.actions, meta.action_dim))?;
     in_section(Section::Goals, points(payload.goals, meta.goal_dim))?;
-    in_section(Section::Regions, regions(&payload.regions))?;
+    in_section(Section::Regions, regions(&payload.regions, meta.goal_dim))?;
     if payload.networks.is_empty() {
         return Err(invalid(Section::Payload, Invalid::Empty));
     }
@@ -92,6 +92,18 @@ fn metadata(meta: &Metadata<'_>) -> Check {
     ensure(
         meta.gamma.is_finite() && meta.gamma > 0.0 && meta.gamma < 1.0,
         Invalid::BadValue,
+    )?;
+    ensure(
+        meta.success_distance.is_finite() && meta.success_distance > 0.0,
+        Invalid::BadValue,
+    )?;
+    if !meta.goal_in_observation.is_empty() {
+        same_len(usize::from(meta.goal_dim), meta.goal_in_observation.len())?;
+    }
+    let inside = |&i: &u8| u16::from(i) < meta.observation_dim;
+    ensure(
+        meta.goal_in_observation.iter().all(inside),
+        Invalid::BadValue,
     )
 }
 
@@ -130,9 +142,10 @@ fn points(bytes: &[u8], dim: u16) -> Check {
     finite_f32s(bytes, bytes.len() / 4)
 }
 
-fn regions(regions: &[Region]) -> Check {
+fn regions(regions: &[Region], goal_dim: u16) -> Check {
     for (i, region) in regions.iter().enumerate() {
         ensure(region.name.is_ascii_alphabetic(), Invalid::BadValue)?;
+        same_len(usize::from(goal_dim), region.centre.len())?;
         ensure(
             region.centre.iter().all(|c| c.is_finite())
                 && region.radius.is_finite()
@@ -413,22 +426,31 @@ fn controller(payload: &Payload<'_>) -> Check {
     }
 }
 
-/// Dimensions every controller relies on: 3-D positions that are the first
-/// components of the observation, and a bounded, non-empty action table.
-fn controller_dims(payload: &Payload<'_>) -> core::result::Result<(usize, usize), Invalid> {
+/// What every controller relies on: bounded widths, an achieved goal found in
+/// the observation, and a bounded, non-empty action table.
+fn controller_dims(payload: &Payload<'_>) -> core::result::Result<Dims, Invalid> {
     let meta = &payload.metadata;
-    let (observation, goal) = (
-        usize::from(meta.observation_dim),
-        usize::from(meta.goal_dim),
-    );
-    same_len(3, goal)?;
-    same_len(3, usize::from(meta.action_dim))?;
-    capacity(Capacity::ObservationDim, observation)?;
+    let dims = Dims {
+        observation: usize::from(meta.observation_dim),
+        goal: usize::from(meta.goal_dim),
+        actions: 0,
+    };
+    capacity(Capacity::ObservationDim, dims.observation)?;
+    capacity(Capacity::GoalDim, dims.goal)?;
+    capacity(Capacity::ActionDim, usize::from(meta.action_dim))?;
+    same_len(dims.goal, meta.goal_in_observation.len())?;
     let row = usize::from(meta.action_dim) * 4;
     let actions = payload.actions.len().checked_div(row).unwrap_or(0);
     ensure(actions > 0, Invalid::Empty)?;
     capacity(Capacity::Actions, actions)?;
-    Ok((observation, actions))
+    Ok(Dims { actions, ..dims })
+}
+
+/// The widths a controller's networks are checked against.
+struct Dims {
+    observation: usize,
+    goal: usize,
+    actions: usize,
 }
 
 /// The network called `name`.
@@ -462,7 +484,8 @@ fn ports(network: &NetworkDesc<'_>, inputs: &[usize], outputs: &[usize]) -> Chec
 }
 
 fn wvf_desc(payload: &Payload<'_>, wvf: &WvfDesc<'_>) -> Check {
-    let (observation, actions) = controller_dims(payload)?;
+    let dims = controller_dims(payload)?;
+    let (actions, state_goal) = (dims.actions, dims.observation + 2 * dims.goal);
     ensure(!wvf.heads.is_empty(), Invalid::Empty)?;
     for (i, head) in wvf.heads.iter().enumerate() {
         if let Head::Region(name) = head {
@@ -473,23 +496,21 @@ fn wvf_desc(payload: &Payload<'_>, wvf: &WvfDesc<'_>) -> Check {
             Invalid::DuplicateName,
         )?;
     }
-    let goals = payload.goals.len() / (3 * 4);
+    let goals = payload.goals.len() / (dims.goal * 4);
     capacity(Capacity::Goals, goals)?;
     let values = wvf.heads.len() * actions;
-    ports(named(payload, wvf.q)?, &[observation + 6], &[values])?;
+    ports(named(payload, wvf.q)?, &[state_goal], &[values])?;
     if !wvf.behaviour.is_empty() {
         ensure(wvf.behaviour != wvf.q, Invalid::DuplicateName)?;
-        ports(
-            named(payload, wvf.behaviour)?,
-            &[observation + 6],
-            &[actions],
-        )?;
+        ports(named(payload, wvf.behaviour)?, &[state_goal], &[actions])?;
     }
     ensure((0.0..=1.0).contains(&wvf.tau), Invalid::BadValue)
 }
 
 fn dvf_desc(payload: &Payload<'_>, dvf: &DvfDesc<'_>) -> Check {
-    let (observation, _) = controller_dims(payload)?;
+    let Dims {
+        observation, goal, ..
+    } = controller_dims(payload)?;
     let steps = payload.schedule.len();
     ensure(steps > 0, Invalid::Empty)?;
     let samples = usize::from(dvf.samples);
@@ -508,14 +529,17 @@ fn dvf_desc(payload: &Payload<'_>, dvf: &DvfDesc<'_>) -> Check {
         .get(1)
         .and_then(|input| buffer(&denoiser.buffers, input.buffer).ok())
         .map_or(0, |b| usize::from(b.len));
-    ports(denoiser, &[3, hidden, hidden], &[3])?;
-    // The goal (3) and its flag follow the states and the action.
-    let condition_len = observation * (context + 1) + usize::from(payload.metadata.action_dim) + 4;
+    ports(denoiser, &[goal, hidden, hidden], &[goal])?;
+    // The goal and its flag follow the states and the action.
+    let action = usize::from(payload.metadata.action_dim);
+    let condition_len = observation * (context + 1) + action + goal + 1;
     ports(named(payload, dvf.condition)?, &[condition_len], &[hidden])?;
     ports(named(payload, dvf.timestep)?, &[1], &[hidden])?;
     if !dvf.reward.is_empty() {
-        ports(named(payload, dvf.reward)?, &[6], &[1])?;
+        ports(named(payload, dvf.reward)?, &[2 * goal], &[1])?;
     }
+    same_len(goal, dvf.position_low.len())?;
+    same_len(goal, dvf.position_high.len())?;
     let bounds = dvf.position_low.iter().zip(&dvf.position_high);
     let ordered = |(low, high): (&f32, &f32)| low.is_finite() && high.is_finite() && low < high;
     ensure(bounds.clone().all(ordered), Invalid::BadValue)?;

@@ -23,6 +23,16 @@ use crate::scenario::{self, Scenario};
 /// A continuous action: TCP displacement in units of [`EnvConfig::action_scale`], in [-1, 1]^3.
 pub type Action = [f32; 3];
 
+/// `values` as a Panda action, or the error of a model whose actions have another width.
+pub fn panda_action(values: &[f32]) -> Result<Action, String> {
+    Action::try_from(values).map_err(|_| {
+        format!(
+            "the model's actions have {} values; the Panda takes 3",
+            values.len()
+        )
+    })
+}
+
 /// Sparse or dense reward.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum RewardKind {

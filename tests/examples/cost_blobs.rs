@@ -186,6 +186,8 @@ fn metadata() -> BlobMetadata {
         observation_dim: 6,
         action_dim: 3,
         goal_dim: 3,
+        goal_in_observation: vec![0, 1, 2],
+        success_distance: 0.05,
         producer: "microvalue-tests cost_blobs".to_owned(),
         dataset_digest: [0; 32],
     }

@@ -156,7 +156,7 @@ pub fn regions4() -> (Vec<Region>, Vec<[f32; GOAL_DIM]>) {
         .enumerate()
         .map(|(i, &centre)| Region {
             name: b'A' + i as u8,
-            centre,
+            centre: centre.into(),
             radius: 0.05,
         })
         .collect();
@@ -270,6 +270,8 @@ fn metadata() -> BlobMetadata {
         observation_dim: OBS_DIM as u16,
         action_dim: ACTION_DIM as u16,
         goal_dim: GOAL_DIM as u16,
+        goal_in_observation: vec![0, 1, 2],
+        success_distance: 0.05,
         producer: "microvalue-tests controller_blobs".to_owned(),
         dataset_digest: [0; 32],
     }
@@ -462,6 +464,7 @@ pub fn random_dvf(seed: u64, shape: DenoiserShape, reward_hidden: usize) -> DvfM
             high: [0.25, 0.25, 0.4],
             obs_mean: [0.0, 0.0, 0.15, 0.0, 0.0, 0.0],
             obs_std: [0.1, 0.1, 0.08, 0.2, 0.2, 0.2],
+            success_distance: 0.05,
         },
         gamma: 0.95,
         diffusion_steps: 100,
@@ -736,8 +739,8 @@ pub fn dvf_blob(model: &DvfModel, acting: DvfActing, mode: Mode) -> Vec<u8> {
         samples: acting.samples,
         behaviour_goals: acting.behaviour_goals,
         context: CONTEXT_STATES as u8,
-        position_low: n.low,
-        position_high: n.high,
+        position_low: n.low.to_vec(),
+        position_high: n.high.to_vec(),
         explore: acting.explore,
     };
     BlobBuilder::new(BlobMetadata {

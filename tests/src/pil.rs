@@ -47,6 +47,8 @@ pub fn reacher_blob() -> Vec<u8> {
         observation_dim: 6,
         action_dim: 3,
         goal_dim: 3,
+        goal_in_observation: vec![0, 1, 2],
+        success_distance: 0.05,
         producer: "microvalue-tests pil reacher".to_owned(),
         dataset_digest: [0; 32],
     })

@@ -17,6 +17,8 @@ fn metadata() -> BlobMetadata {
         observation_dim: 3,
         action_dim: 3,
         goal_dim: 3,
+        goal_in_observation: vec![0, 1, 2],
+        success_distance: 0.05,
         producer: "bad-blob tests".to_owned(),
         dataset_digest: [0; 32],
     }
@@ -171,12 +173,12 @@ fn inconsistent_model_tables_are_reported() {
     ));
     let region = Region {
         name: b'A',
-        centre: [0.0; 3],
+        centre: [0.0; 3].into(),
         radius: 0.05,
     };
     let builder = BlobBuilder::new(metadata())
         .network(small_network("q"))
-        .regions(&[region, region]);
+        .regions(&[region.clone(), region]);
     assert_eq!(
         load_error(builder),
         section_error(Section::Regions, Invalid::DuplicateName)
@@ -318,8 +320,8 @@ fn dvf_spec() -> DvfSpec {
         samples: 4,
         behaviour_goals: 1,
         context: 1,
-        position_low: [-0.5, -0.5, 0.0],
-        position_high: [0.5, 0.5, 0.5],
+        position_low: [-0.5, -0.5, 0.0].to_vec(),
+        position_high: [0.5, 0.5, 0.5].to_vec(),
         explore: 0.0,
     }
 }
@@ -429,6 +431,8 @@ fn inconsistent_wvf_controllers_are_reported() {
         (
             BlobBuilder::new(BlobMetadata {
                 goal_dim: 2,
+                goal_in_observation: vec![0, 1, 2],
+                success_distance: 0.05,
                 ..metadata()
             })
             .network(dense_network("q", &[9], 81))
@@ -538,7 +542,7 @@ fn inconsistent_dvf_controllers_are_reported() {
         (
             dvf_builder(
                 DvfSpec {
-                    position_high: [0.5, -0.5, 0.5],
+                    position_high: [0.5, -0.5, 0.5].to_vec(),
                     ..dvf_spec()
                 },
                 13,

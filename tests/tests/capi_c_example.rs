@@ -212,7 +212,7 @@ fn c_example_given_the_history_acts_as_a_dvf_controller_kept_across_steps() {
         let observation = [0.05 + t, -0.02, 0.12 - t, 0.5, 0.0, -0.5];
         let seed = 40 + step;
         let action = controller
-            .act(&observation, Objective::Goal([0.1, 0.05, 0.1]), seed)
+            .act(&observation, Objective::Goal(&[0.1, 0.05, 0.1]), seed)
             .unwrap();
         history.extend_from_slice(&observation);
         let from_c = act_in_c(&example, &blob, seed, &goal, &history);

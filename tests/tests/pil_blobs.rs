@@ -25,7 +25,11 @@ fn decision(response: &Response) -> String {
         response.status,
         response.detail,
         response.action_index,
-        response.action.map(f32::to_bits)
+        response
+            .action
+            .iter()
+            .map(|v| v.to_bits())
+            .collect::<Vec<_>>()
     )
 }
 
@@ -54,7 +58,7 @@ fn one_firmware_build_serves_two_blobs_at_once_each_with_its_own_controller() {
         .collect();
     let observation = [0.1, -0.2, 0.3, 0.0, 0.0, 0.0];
     let requests = [
-        Request::new(0, 9, &observation, Target::Goal([0.3, -0.2, 0.1])).unwrap(),
+        Request::new(0, 9, &observation, Target::goal(&[0.3, -0.2, 0.1]).unwrap()).unwrap(),
         Request::new(0, 9, &observation, Target::Task("(A|B)&!C")).unwrap(),
     ];
     let mut answers = [Vec::new(), Vec::new()];

@@ -8,7 +8,13 @@ use microvalue_runtime::wire::{Request, Response, Status, Target};
 use microvalue_tests::pil::faulty_reacher_link;
 
 fn request(goal: [f32; 3]) -> Request<'static> {
-    Request::new(0, 9, &[0.1, -0.2, 0.3, 0.0, 0.0, 0.0], Target::Goal(goal)).unwrap()
+    Request::new(
+        0,
+        9,
+        &[0.1, -0.2, 0.3, 0.0, 0.0, 0.0],
+        Target::goal(&goal).unwrap(),
+    )
+    .unwrap()
 }
 
 /// The action the reacher blob must choose for [`request`]: each axis
@@ -45,7 +51,7 @@ fn the_firmware_answers_with_the_action_and_its_instruction_count() {
         let response = link.exchange(&request(goal)).unwrap();
         assert_reacher_answer(&response, goal);
     }
-    let bad = Request::new(0, 1, &[0.0; 4], Target::Goal([0.0; 3])).unwrap();
+    let bad = Request::new(0, 1, &[0.0; 4], Target::goal(&[0.0; 3]).unwrap()).unwrap();
     let response = link.exchange(&bad).unwrap();
     assert_eq!(response.status, Status::BadRequest);
     let task = Request::new(0, 1, &[0.0; 6], Target::Task("A&(")).unwrap();

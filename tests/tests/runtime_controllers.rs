@@ -30,7 +30,7 @@ use microvalue_model::dvf::networks::{timestep_embedding, DenoiserShape};
 use microvalue_model::dvf::reward::{behaviour_goals as nearest_behaviour_goals, Reward};
 use microvalue_model::dvf::sampler::{ddim_step, Prediction, Sampler};
 use microvalue_model::dvf::schedule::DdimSchedule;
-use microvalue_model::widths::OBS_DIM;
+use microvalue_model::widths::{fixed, OBS_DIM};
 use microvalue_model::wvf::compose::HeadValues;
 use microvalue_model::wvf::inputs::Head as TrainerHead;
 use microvalue_model::wvf::{Algo, ModelInfo, Rewards, WvfPolicy};
@@ -39,7 +39,7 @@ use microvalue_runtime::control::{
 };
 use microvalue_runtime::format::Head;
 use microvalue_runtime::task::TaskExpr;
-use microvalue_runtime::{Error, Model};
+use microvalue_runtime::{Error, Model, Point};
 use microvalue_tests::controller_blobs::{
     random_dvf, regions4, DvfActing, Mode, Weights, WvfTwin, ACTIONS,
 };
@@ -261,7 +261,7 @@ fn wvf_regions_blob_reproduces_the_trainers_task_values_and_actions() {
             let action = controller.act(&obs, Objective::Task(&task), 0).unwrap();
             let trainer_action = policy.act_task(&obs, &task).unwrap();
             if decisive(&want).is_some() {
-                assert_eq!(action.vector, trainer_action, "{text}");
+                assert_eq!(*action.vector, trainer_action, "{text}");
                 decided += 1;
             }
         }
@@ -284,15 +284,15 @@ fn wvf_reach_blob_reproduces_the_trainers_goal_values_and_actions() {
         let goal = [g[0], g[1], g[2]];
         let mut values = [0.0f32; ACTIONS];
         controller
-            .q_values(obs, Objective::Goal(goal), &mut values)
+            .q_values(obs, Objective::Goal(&goal), &mut values)
             .unwrap();
         let mut input = Vec::new();
         twin.normaliser.push_state_goal(obs, &goal, &mut input);
         let want = twin.q.forward(&input);
         assert_close(&values, &want, "reach");
-        let action = controller.act(obs, Objective::Goal(goal), 0).unwrap();
+        let action = controller.act(obs, Objective::Goal(&goal), 0).unwrap();
         if decisive(&want).is_some() {
-            assert_eq!(action.vector, policy.act_goal(obs, &goal).unwrap());
+            assert_eq!(*action.vector, policy.act_goal(obs, &goal).unwrap());
             decided += 1;
         }
     }
@@ -317,13 +317,13 @@ fn wvf_objectives_the_model_cannot_serve_are_typed_errors() {
     );
     assert_eq!(
         controller
-            .act(&obs, Objective::Goal([0.0; 3]), 0)
+            .act(&obs, Objective::Goal(&[0.0; 3]), 0)
             .unwrap_err(),
         Error::UnsupportedObjective
     );
     assert_eq!(
         controller
-            .act(&obs[..5], Objective::Goal([0.0; 3]), 0)
+            .act(&obs[..5], Objective::Goal(&[0.0; 3]), 0)
             .unwrap_err(),
         Error::WrongLength {
             expected: 6,
@@ -428,7 +428,8 @@ fn dvf_blob_reproduces_the_trainers_noise_predictions() {
                 None => raw.extend([0.0; 4]),
             }
             let t = [99usize, 74, 49, 24, 12, 0, 66, 32][case as usize];
-            let x = noise.gaussian3();
+            let mut x = [0.0f32; 3];
+            noise.fill_gaussian(&mut x);
             cond.set_input(0, &raw).unwrap();
             cond.run().unwrap();
             time.set_input(0, &[t as f32]).unwrap();
@@ -504,25 +505,35 @@ fn dvf_sampled_futures_match_the_trainers_given_the_same_noise() {
                 DvfController::new(&loaded, &mut scratch, DvfReward::Dense).unwrap();
             let ddim = ddim_of(&model, steps);
             let mut rng = NoiseRng::new(21);
-            let noise: Vec<[f32; 3]> = (0..16).map(|_| rng.gaussian3()).collect();
+            let noise: Vec<Point> = (0..16)
+                .map(|_| {
+                    let mut x = Point::zeros(3).unwrap();
+                    rng.fill_gaussian(&mut x);
+                    x
+                })
+                .collect();
+            let noise3: Vec<[f32; 3]> = noise.iter().map(|p| fixed(p)).collect();
             for (case, action) in [0usize, 13, 26].into_iter().enumerate() {
                 let (states, flat) = history(30 + case as u64);
                 for goal in [Some([0.05, -0.1, 0.2]), None] {
                     let what = format!("{kind}, goal {goal:?}, K = {steps}");
-                    let mut futures = vec![[0.0f32; 3]; noise.len()];
+                    let mut futures = vec![Point::zeros(3).unwrap(); noise.len()];
+                    let goal_slice = goal.as_ref().map(|g: &[f32; 3]| &g[..]);
                     controller
-                        .sample_futures(&flat, action, goal, &noise, &mut futures)
+                        .sample_futures(&flat, action, goal_slice, &noise, &mut futures)
                         .unwrap();
+                    let futures: Vec<[f32; 3]> = futures.iter().map(|p| fixed(p)).collect();
                     let condition = (&states[..], &action_table()[action], goal);
-                    let want = trainer_futures(&model, &ddim, condition, &noise);
+                    let want = trainer_futures(&model, &ddim, condition, &noise3);
                     let tolerance = sampler_tolerance(&model);
                     assert_within(&futures.concat(), &want.concat(), tolerance, &what);
                     // Reuse off computes the same numbers.
                     controller.set_reuse(false);
-                    let mut again = vec![[0.0f32; 3]; noise.len()];
+                    let mut again = vec![Point::zeros(3).unwrap(); noise.len()];
                     controller
-                        .sample_futures(&flat, action, goal, &noise, &mut again)
+                        .sample_futures(&flat, action, goal_slice, &noise, &mut again)
                         .unwrap();
+                    let again: Vec<[f32; 3]> = again.iter().map(|p| fixed(p)).collect();
                     controller.set_reuse(true);
                     assert_eq!(again, futures, "{what}");
                 }
@@ -541,8 +552,9 @@ fn trainer_q_values(
     reward: &Reward,
     (samples, seed, explore): (usize, u64, f32),
 ) -> Vec<f32> {
-    let mut noise = vec![[0.0f32; 3]; samples];
-    NoiseRng::new(seed).fill_latin_hypercube(&mut noise);
+    let mut points = vec![Point::zeros(3).unwrap(); samples];
+    NoiseRng::new(seed).fill_latin_hypercube(&mut points);
+    let noise: Vec<[f32; 3]> = points.iter().map(|p| fixed(p)).collect();
     let here = &states[states.len() - 1][..3];
     action_table()
         .iter()
@@ -581,7 +593,7 @@ fn behaviour_goals(
 ) -> Vec<Option<[f32; 3]>> {
     match objective {
         _ if !model.uses_goal => vec![None],
-        Objective::Goal(goal) => vec![Some(*goal)],
+        Objective::Goal(goal) => vec![Some(fixed(goal))],
         Objective::Task(task) => nearest_behaviour_goals(task, regions, here, count)
             .into_iter()
             .map(Some)
@@ -598,17 +610,17 @@ fn dvf_q_values_and_actions_match_the_trainers_for_every_reward() {
     let cases: Vec<(DvfReward, Objective<'_>, Reward)> = vec![
         (
             DvfReward::Dense,
-            Objective::Goal(goal),
+            Objective::Goal(&goal),
             Reward::GoalDistance { goal },
         ),
         (
             DvfReward::Sparse,
-            Objective::Goal(goal),
+            Objective::Goal(&goal),
             Reward::GoalReached { goal, radius: 0.05 },
         ),
         (
             DvfReward::Learned,
-            Objective::Goal(goal),
+            Objective::Goal(&goal),
             Reward::Learned { goal },
         ),
         (
@@ -698,14 +710,14 @@ fn dvf_objectives_the_model_cannot_serve_are_typed_errors() {
         Error::UnsupportedObjective
     );
     assert_eq!(
-        controller.q_values(&[], Objective::Goal([0.0; 3]), 0, &mut [0.0; ACTIONS]),
+        controller.q_values(&[], Objective::Goal(&[0.0; 3]), 0, &mut [0.0; ACTIONS]),
         Err(Error::WrongLength {
             expected: 6,
             found: 0
         })
     );
     assert_eq!(
-        controller.act(&[f32::NAN; 6], Objective::Goal([0.0; 3]), 0),
+        controller.act(&[f32::NAN; 6], Objective::Goal(&[0.0; 3]), 0),
         Err(Error::NonFiniteInput { position: 0 })
     );
     assert_eq!(

@@ -9,7 +9,7 @@ use microvalue_runtime::control::{
 };
 use microvalue_runtime::format::ControllerDesc;
 use microvalue_runtime::task::TaskExpr;
-use microvalue_runtime::{Error, Model};
+use microvalue_runtime::{Error, Model, Point};
 use microvalue_tests::controller_blobs::{dvf_blob, random_dvf, DvfActing, Mode, WvfTwin};
 use proptest::prelude::*;
 
@@ -82,20 +82,20 @@ proptest! {
     #[test]
     fn wvf_never_panics(
         observation in proptest::collection::vec(any_value(), 0..9),
-        goal in proptest::array::uniform3(any_value()),
+        goal in proptest::collection::vec(any_value(), 0..5),
         task in task(),
     ) {
         let blob = wvf_blob();
         let model = Model::from_bytes(&blob).unwrap();
         act_once(&model, &observation, Objective::Task(&task), 0);
-        act_once(&model, &observation, Objective::Goal(goal), 0);
+        act_once(&model, &observation, Objective::Goal(&goal), 0);
     }
 
     #[test]
     fn dvf_never_panics(
         observations in proptest::collection::vec(
             proptest::collection::vec(any_value(), 5..8), 1..4),
-        goal in proptest::array::uniform3(any_value()),
+        goal in proptest::collection::vec(any_value(), 0..5),
         task in task(),
         seed in any::<u64>(),
         reward in prop_oneof![Just(DvfReward::Dense), Just(DvfReward::Sparse), Just(DvfReward::Learned)],
@@ -105,7 +105,7 @@ proptest! {
         let mut scratch = vec![0u8; required_scratch(&model).unwrap()];
         let mut controller = DvfController::new(&model, &mut scratch, reward).unwrap();
         for observation in &observations {
-            for objective in [Objective::Goal(goal), Objective::Task(&task)] {
+            for objective in [Objective::Goal(&goal), Objective::Task(&task)] {
                 match controller.act(observation, objective, seed) {
                     Ok(action) => prop_assert!(action.index < 27 && !action.value.is_nan()),
                     Err(error) => prop_assert!(!error.to_string().is_empty()),
@@ -114,10 +114,11 @@ proptest! {
         }
         let mut values = [0.0f32; 27];
         let history: Vec<f32> = observations.concat();
-        let _ = controller.q_values(&history, Objective::Goal(goal), seed, &mut values);
-        let noise = [goal; 2];
-        let mut futures = [[0.0f32; 3]; 2];
-        let goal = Some(goal).filter(|_| seed % 2 == 0);
+        let _ = controller.q_values(&history, Objective::Goal(&goal), seed, &mut values);
+        let point = Point::from_slice(&goal).unwrap();
+        let noise = [point; 2];
+        let mut futures = [Point::zeros(3).unwrap(); 2];
+        let goal = Some(&goal[..]).filter(|_| seed % 2 == 0);
         let _ = controller.sample_futures(&history, (seed % 40) as usize, goal, &noise, &mut futures);
     }
 }
@@ -161,7 +162,7 @@ fn damaged_controller_blobs_never_panic() {
             loaded += 1;
             let observation = [0.05, -0.02, 0.18, 0.1, 0.0, -0.1];
             act_once(&model, &observation, Objective::Task(&task), 1);
-            act_once(&model, &observation, Objective::Goal([0.1, 0.0, 0.1]), 2);
+            act_once(&model, &observation, Objective::Goal(&[0.1, 0.0, 0.1]), 2);
         }
     }
     // Edits inside weights keep a blob loadable: some must have been acted with.

@@ -1,11 +1,13 @@
 /* Acts with the controller of a model blob through the microvalue C ABI and
  * prints the action: its index, then the bit patterns of its vector and value.
  *
- *   act BLOB SEED goal X Y Z OBSERVATIONS...
+ *   act BLOB SEED goal G... OBSERVATIONS...
  *   act BLOB SEED task EXPRESSION OBSERVATIONS...
  *
- * OBSERVATIONS: the episode's last observations, oldest first, the current
- * one last (at most mv_history_length(model) of them are read).
+ * G...: the goal, as many values as the model's goal width
+ * (mv_model_widths). OBSERVATIONS: the episode's last observations, oldest
+ * first, the current one last (at most mv_history_length(model) of them are
+ * read).
  *
  * Storage and scratch are static buffers: the library allocates nothing. */
 #include <stdlib.h>
@@ -17,26 +19,34 @@ static float observations[1024];
 
 int main(int argc, char **argv) {
   if (argc < 5) {
-    fprintf(stderr, "usage: %s BLOB SEED (goal X Y Z | task EXPR) OBSERVATIONS...\n", argv[0]);
+    fprintf(stderr, "usage: %s BLOB SEED (goal G... | task EXPR) OBSERVATIONS...\n", argv[0]);
     return 2;
   }
   uint64_t seed = strtoull(argv[2], NULL, 10);
 
-  float goal[3];
+  const MvModel *model = NULL;
+  int loaded = load_model(argv[1], &model);
+  if (loaded != 0) {
+    return loaded;
+  }
+  MvWidths widths = mv_model_widths(model);
+
+  float goal[16];
   const float *goal_arg = NULL;
   const char *task = NULL;
   int next;
-  if (strcmp(argv[3], "goal") == 0 && argc >= 7) {
-    for (int k = 0; k < 3; k++) {
+  if (strcmp(argv[3], "goal") == 0 && widths.goal <= sizeof goal / sizeof goal[0] &&
+      (size_t)argc >= 4 + widths.goal) {
+    for (size_t k = 0; k < widths.goal; k++) {
       goal[k] = strtof(argv[4 + k], NULL);
     }
     goal_arg = goal;
-    next = 7;
+    next = 4 + (int)widths.goal;
   } else if (strcmp(argv[3], "task") == 0) {
     task = argv[4];
     next = 5;
   } else {
-    fprintf(stderr, "expected goal X Y Z or task EXPR\n");
+    fprintf(stderr, "expected goal and %zu values, or task EXPR\n", widths.goal);
     return 2;
   }
   size_t observations_len = (size_t)(argc - next);
@@ -48,11 +58,6 @@ int main(int argc, char **argv) {
     observations[i] = strtof(argv[next + (int)i], NULL);
   }
 
-  const MvModel *model = NULL;
-  int loaded = load_model(argv[1], &model);
-  if (loaded != 0) {
-    return loaded;
-  }
   if (mv_act_scratch_size(model) > sizeof scratch) {
     return fail("scratch", MV_STATUS_SCRATCH_TOO_SMALL);
   }
@@ -62,7 +67,10 @@ int main(int argc, char **argv) {
   if (status != MV_STATUS_OK) {
     return fail("acting", status);
   }
-  printf("%zu\n%08x\n%08x\n%08x\n%08x\n", action.index, bits(action.vector[0]),
-         bits(action.vector[1]), bits(action.vector[2]), bits(action.value));
+  printf("%zu\n", action.index);
+  for (size_t k = 0; k < action.vector_len; k++) {
+    printf("%08x\n", bits(action.vector[k]));
+  }
+  printf("%08x\n", bits(action.value));
   return 0;
 }

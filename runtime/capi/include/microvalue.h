@@ -10,6 +10,11 @@
 #include <stdlib.h>
 
 /**
+ * Most components of an action ([`MvAction::vector`]).
+ */
+#define MV_MAX_ACTION_DIM 8
+
+/**
  * What a call did: `MV_STATUS_OK`, or why it failed.
  */
 typedef enum MvStatus {
@@ -125,7 +130,8 @@ typedef enum MvReward {
    */
   MV_REWARD_DENSE = 0,
   /**
-   * 0 within 5 cm of the goal, else -1; task: 1 inside an accepted region.
+   * 0 within the model's success distance of the goal, else -1; task: 1 inside an
+   * accepted region.
    */
   MV_REWARD_SPARSE = 1,
   /**
@@ -140,6 +146,24 @@ typedef enum MvReward {
 typedef struct MvModel MvModel;
 
 /**
+ * The widths of a model's vectors, as [`mv_model_widths`] reports them.
+ */
+typedef struct MvWidths {
+  /**
+   * Values per observation.
+   */
+  size_t observation;
+  /**
+   * Values per goal (the `goal` of [`mv_act`]).
+   */
+  size_t goal;
+  /**
+   * Values per action ([`MvAction::vector_len`]).
+   */
+  size_t action;
+} MvWidths;
+
+/**
  * The action a controller chose.
  */
 typedef struct MvAction {
@@ -148,9 +172,13 @@ typedef struct MvAction {
    */
   size_t index;
   /**
-   * The table's entry: tool displacement in action units.
+   * The table's entry: its first `vector_len` values; the rest are 0.
    */
-  float vector[3];
+  float vector[MV_MAX_ACTION_DIM];
+  /**
+   * How many values of `vector` the entry has: the model's action width.
+   */
+  size_t vector_len;
   /**
    * The value the choice maximised.
    */
@@ -216,6 +244,14 @@ enum MvStatus mv_network_run(const struct MvModel *model,
                              size_t output_len);
 
 /**
+ * The observation, goal and action widths of `model` (all 0 when it is null).
+ *
+ * # Safety
+ * `model` must be null or a model from [`mv_model_load`] still in place.
+ */
+struct MvWidths mv_model_widths(const struct MvModel *model);
+
+/**
  * Bytes of scratch [`mv_act`] needs for the model's controller (0 when the
  * model is null or has no controller).
  *
@@ -237,7 +273,7 @@ size_t mv_history_length(const struct MvModel *model);
 
 /**
  * The action of the model's controller after `observations` and for
- * exactly one of `goal` (3 floats, world metres) and `task` (a
+ * exactly one of `goal` (the model's goal width of floats, [`mv_model_widths`]) and `task` (a
  * NUL-terminated task expression such as `"A|B"`); `seed` seeds a DVF's
  * noise, so one call is a pure function of its arguments; `reward` is an
  * [`MvReward`] value.
@@ -250,8 +286,8 @@ size_t mv_history_length(const struct MvModel *model);
  *
  * # Safety
  * `model` must be a model from [`mv_model_load`] still in place,
- * `observations` `observations_len` readable floats, `goal` null or 3
- * readable floats, `task` null or a NUL-terminated string, `scratch`
+ * `observations` `observations_len` readable floats, `goal` null or
+ * `mv_model_widths(model).goal` readable floats, `task` null or a NUL-terminated string, `scratch`
  * `scratch_len` writable bytes and `action` a writable [`MvAction`].
  */
 enum MvStatus mv_act(const struct MvModel *model,

@@ -258,11 +258,17 @@ pub unsafe extern "C" fn mv_network_run(
 pub enum MvReward {
     /// Minus the distance to the goal or to the task's nearest region centre.
     Dense = 0,
-    /// 0 within 5 cm of the goal, else -1; task: 1 inside an accepted region.
+    /// 0 within the model's success distance of the goal, else -1; task: 1 inside an
+    /// accepted region.
     Sparse = 1,
     /// The blob's learned reward network (goals only).
     Learned = 2,
 }
+
+/// Most components of an action ([`MvAction::vector`]).
+pub const MV_MAX_ACTION_DIM: usize = 8;
+
+const _: () = assert!(MV_MAX_ACTION_DIM == microvalue_runtime::format::MAX_ACTION_DIM);
 
 /// The action a controller chose.
 #[repr(C)]
@@ -270,10 +276,48 @@ pub enum MvReward {
 pub struct MvAction {
     /// Index in the blob's action table.
     pub index: usize,
-    /// The table's entry: tool displacement in action units.
-    pub vector: [f32; 3],
+    /// The table's entry: its first `vector_len` values; the rest are 0.
+    pub vector: [f32; MV_MAX_ACTION_DIM],
+    /// How many values of `vector` the entry has: the model's action width.
+    pub vector_len: usize,
     /// The value the choice maximised.
     pub value: f32,
+}
+
+/// The widths of a model's vectors, as [`mv_model_widths`] reports them.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MvWidths {
+    /// Values per observation.
+    pub observation: usize,
+    /// Values per goal (the `goal` of [`mv_act`]).
+    pub goal: usize,
+    /// Values per action ([`MvAction::vector_len`]).
+    pub action: usize,
+}
+
+/// The observation, goal and action widths of `model` (all 0 when it is null).
+///
+/// # Safety
+/// `model` must be null or a model from [`mv_model_load`] still in place.
+#[no_mangle]
+pub unsafe extern "C" fn mv_model_widths(model: *const MvModel) -> MvWidths {
+    // SAFETY: null or a live model (caller's contract).
+    match unsafe { model.as_ref() } {
+        Some(model) => {
+            let meta = model.model.metadata();
+            MvWidths {
+                observation: usize::from(meta.observation_dim),
+                goal: usize::from(meta.goal_dim),
+                action: usize::from(meta.action_dim),
+            }
+        }
+        None => MvWidths {
+            observation: 0,
+            goal: 0,
+            action: 0,
+        },
+    }
 }
 
 /// Bytes of scratch [`mv_act`] needs for the model's controller (0 when the
@@ -308,7 +352,7 @@ pub unsafe extern "C" fn mv_history_length(model: *const MvModel) -> usize {
 }
 
 /// The action of the model's controller after `observations` and for
-/// exactly one of `goal` (3 floats, world metres) and `task` (a
+/// exactly one of `goal` (the model's goal width of floats, [`mv_model_widths`]) and `task` (a
 /// NUL-terminated task expression such as `"A|B"`); `seed` seeds a DVF's
 /// noise, so one call is a pure function of its arguments; `reward` is an
 /// [`MvReward`] value.
@@ -321,8 +365,8 @@ pub unsafe extern "C" fn mv_history_length(model: *const MvModel) -> usize {
 ///
 /// # Safety
 /// `model` must be a model from [`mv_model_load`] still in place,
-/// `observations` `observations_len` readable floats, `goal` null or 3
-/// readable floats, `task` null or a NUL-terminated string, `scratch`
+/// `observations` `observations_len` readable floats, `goal` null or
+/// `mv_model_widths(model).goal` readable floats, `task` null or a NUL-terminated string, `scratch`
 /// `scratch_len` writable bytes and `action` a writable [`MvAction`].
 #[no_mangle]
 #[allow(clippy::too_many_arguments)]
@@ -351,9 +395,10 @@ pub unsafe extern "C" fn mv_act(
         )
     };
     let parsed;
+    let goal_dim = usize::from(model.model.metadata().goal_dim);
     let objective = match (goal.is_null(), task.is_null()) {
-        // SAFETY: a non-null goal points at 3 readable floats (contract).
-        (false, true) => Objective::Goal(unsafe { goal.cast::<[f32; 3]>().read_unaligned() }),
+        // SAFETY: a non-null goal points at `goal_dim` readable floats (contract).
+        (false, true) => Objective::Goal(unsafe { core::slice::from_raw_parts(goal, goal_dim) }),
         (true, false) => {
             // SAFETY: a non-null task is NUL-terminated (contract).
             let Ok(text) = unsafe { CStr::from_ptr(task) }.to_str() else {
@@ -378,10 +423,15 @@ pub unsafe extern "C" fn mv_act(
     match act(&model.model, observations, objective, seed, reward, scratch) {
         Ok(chosen) => {
             // SAFETY: `action` is a writable MvAction (contract).
+            let mut vector = [0.0; MV_MAX_ACTION_DIM];
+            for (slot, value) in vector.iter_mut().zip(chosen.vector.iter()) {
+                *slot = *value;
+            }
             unsafe {
                 action.write(MvAction {
                     index: chosen.index,
-                    vector: chosen.vector,
+                    vector,
+                    vector_len: chosen.vector.len(),
                     value: chosen.value,
                 });
             }

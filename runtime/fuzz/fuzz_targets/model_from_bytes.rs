@@ -61,7 +61,7 @@ fn act(model: &Model<'_>) {
     let mut scratch = vec![0u8; needed];
     let task = TaskExpr::parse("(A | B) & !C").expect("a valid task");
     let observation = [0.05, -0.1, 0.15, 0.0, 0.0, 0.0];
-    for objective in [Objective::Goal([0.1, 0.0, 0.1]), Objective::Task(&task)] {
+    for objective in [Objective::Goal(&[0.1, 0.0, 0.1]), Objective::Task(&task)] {
         let acted = BlobController::new(model, &mut scratch, DvfReward::Dense)
             .and_then(|mut c| c.act(&observation, objective, 7));
         if let Ok(action) = acted {

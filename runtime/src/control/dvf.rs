@@ -5,37 +5,38 @@
 //! The condition carries the goal of the behaviour whose occupancy is sampled
 //! (as the trainer's controller acts): for a goal objective that goal; for a
 //! task, the blob's `behaviour_goals` regions of the task's set nearest the
-//! tool in turn (their centres), keeping the best Q per action (generalised
+//! achieved goal in turn (their centres), keeping the best Q per action (generalised
 //! policy improvement over those behaviours). A model without `uses_goal` is
 //! asked once, with the goal hidden.
 
 use crate::control::noise::NoiseRng;
 use crate::control::sampler::ddim_step;
 use crate::control::{
-    action_at, check_input, corrupt, distance, Action, Controller, Objective, SUCCESS_DISTANCE,
+    achieved_goal, action_at, check_goal, check_input, corrupt, Action, Controller, Objective,
 };
 use crate::error::{Error, Result};
 use crate::format::{
-    ControllerDesc, DvfDesc, SchedulePair, MAX_ACTIONS, MAX_CONTEXT, MAX_OBSERVATION_DIM,
-    MAX_REGIONS, MAX_SAMPLES,
+    ControllerDesc, DvfDesc, SchedulePair, MAX_ACTIONS, MAX_ACTION_DIM, MAX_CONTEXT, MAX_GOAL_DIM,
+    MAX_OBSERVATION_DIM, MAX_REGIONS, MAX_SAMPLES,
 };
 use crate::model::Model;
 use crate::network::{Executor, Network};
+use crate::point::{distance, Point};
 use crate::task::{RegionSet, TaskExpr, MAX_REGIONS as TASK_REGIONS};
 
 /// Most values of an observation history (`L + 1` observations).
 const HISTORY: usize = (MAX_CONTEXT + 1) * MAX_OBSERVATION_DIM;
-/// Most values of a raw condition: the history, a 3-D action, the goal and its flag.
-const CONDITION: usize = HISTORY + 3 + 4;
+/// Most values of a raw condition: the history, an action, the goal and its flag.
+const CONDITION: usize = HISTORY + MAX_ACTION_DIM + MAX_GOAL_DIM + 1;
 
-/// Which reward values a sampled future `x` (world frame).
+/// Which reward values a sampled future `x` (a point of goal space).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum DvfReward {
     /// Goal: `-||x - g||`. Task: minus the distance to the nearest centre of
     /// the task's regions.
     Dense,
-    /// Goal: 0 within [`SUCCESS_DISTANCE`] of `g`, else -1. Task: 1 inside a
-    /// region of the task's set, else 0.
+    /// Goal: 0 within the blob's `success_distance` of `g`, else -1. Task: 1
+    /// inside a region of the task's set, else 0.
     Sparse,
     /// Goal only: the blob's learned reward network `r(x, g)`.
     Learned,
@@ -44,11 +45,11 @@ pub enum DvfReward {
 /// The reward of one control step, resolved from the objective.
 #[derive(Debug, Clone, Copy)]
 enum Valuation {
-    GoalDistance([f32; 3]),
-    GoalReached([f32; 3]),
+    GoalDistance(Point),
+    GoalReached(Point),
     NearestRegion(RegionSet),
     InRegions(RegionSet),
-    Learned([f32; 3]),
+    Learned(Point),
 }
 
 /// The networks of a DVF, found once.
@@ -238,16 +239,16 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
         let values = values.get_mut(..actions).ok_or_else(corrupt)?;
         match (objective, self.desc.uses_goal) {
             (Objective::Task(task), true) => {
-                let mut nearest = [(0.0f32, [0.0f32; 3]); MAX_REGIONS];
-                let count = self.nearest_task_regions(task, here, &mut nearest);
+                let mut nearest = [(0.0f32, here); MAX_REGIONS];
+                let count = self.nearest_task_regions(task, &here, &mut nearest);
                 // A task none of whose regions the blob has gives no behaviour to value.
                 if count == 0 {
                     return Err(Error::UnsupportedObjective);
                 }
                 let goals = count.min(usize::from(self.desc.behaviour_goals));
-                for &(_, centre) in nearest.iter().take(goals) {
+                for (_, centre) in nearest.iter().take(goals) {
                     self.set_goal(&mut raw, Some(centre))?;
-                    self.goal_values(&mut raw, here, valuation, seed, values)?;
+                    self.goal_values(&mut raw, &here, valuation, seed, values)?;
                     visit(values);
                 }
             }
@@ -257,7 +258,7 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
                     _ => None,
                 };
                 self.set_goal(&mut raw, goal)?;
-                self.goal_values(&mut raw, here, valuation, seed, values)?;
+                self.goal_values(&mut raw, &here, valuation, seed, values)?;
                 visit(values);
             }
         }
@@ -269,13 +270,14 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
     fn goal_values(
         &mut self,
         raw: &mut [f32],
-        here: [f32; 3],
+        here: &[f32],
         valuation: Valuation,
         seed: u64,
         values: &mut [f32],
     ) -> Result<()> {
         let samples = usize::from(self.desc.samples);
-        let mut noise = [[0.0f32; 3]; MAX_SAMPLES];
+        let goal_dim = usize::from(self.model.metadata().goal_dim);
+        let mut noise = [Point::zeros(goal_dim).ok_or_else(corrupt)?; MAX_SAMPLES];
         let noise = noise.get_mut(..samples).ok_or_else(corrupt)?;
         NoiseRng::new(seed).fill_latin_hypercube(noise);
         let gamma = self.model.metadata().gamma;
@@ -293,9 +295,9 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
             for x_t in noise.iter() {
                 let unit = passes.sample(*x_t, condition, reuse)?;
                 let x = passes.to_world(unit);
-                reward_sum += passes.reward(valuation, x)?;
+                reward_sum += passes.reward(valuation, &x)?;
                 if explore != 0.0 {
-                    bonus_sum += distance(x, here);
+                    bonus_sum += distance(&x, here);
                 }
             }
             let n = samples as f32;
@@ -317,9 +319,9 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
         &mut self,
         history: &[f32],
         action: usize,
-        goal: Option<[f32; 3]>,
-        noise: &[[f32; 3]],
-        futures: &mut [[f32; 3]],
+        goal: Option<&[f32]>,
+        noise: &[Point],
+        futures: &mut [Point],
     ) -> Result<()> {
         if futures.len() != noise.len() {
             return Err(Error::WrongLength {
@@ -334,13 +336,17 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
                 found: action,
             });
         }
-        for (position, x) in noise.iter().flatten().enumerate() {
-            if !x.is_finite() {
-                return Err(Error::NonFiniteInput { position });
-            }
+        let goal_dim = usize::from(self.model.metadata().goal_dim);
+        for (index, x) in noise.iter().enumerate() {
+            check_input(x, goal_dim).map_err(|error| match error {
+                Error::NonFiniteInput { position } => Error::NonFiniteInput {
+                    position: index * goal_dim + position,
+                },
+                other => other,
+            })?;
         }
         if let Some(goal) = goal {
-            check_input(&goal, 3)?;
+            check_goal(self.model, goal)?;
         }
         let mut raw = [0.0f32; CONDITION];
         self.condition_history(history, &mut raw)?;
@@ -367,11 +373,10 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
     fn nearest_task_regions(
         &self,
         task: &TaskExpr,
-        here: [f32; 3],
-        out: &mut [(f32, [f32; 3]); MAX_REGIONS],
+        here: &[f32],
+        out: &mut [(f32, Point); MAX_REGIONS],
     ) -> usize {
         let set = task.regions(TASK_REGIONS);
-        let [h0, h1, h2] = here;
         let members = self
             .model
             .regions()
@@ -379,9 +384,11 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
             .filter(|region| set.contains(usize::from(region.name.wrapping_sub(b'A'))));
         let mut count = 0usize;
         for (region, slot) in members.zip(out.iter_mut()) {
-            let [c0, c1, c2] = region.centre;
-            let (d0, d1, d2) = (c0 - h0, c1 - h1, c2 - h2);
-            *slot = (d0 * d0 + d1 * d1 + d2 * d2, region.centre);
+            let Some(centre) = Point::from_slice(&region.centre) else {
+                continue;
+            };
+            let squares = centre.iter().zip(here).map(|(c, h)| (c - h) * (c - h));
+            *slot = (squares.fold(0.0, |sum, v| sum + v), centre);
             count += 1;
         }
         // Insertion sort: stable (ties keep region order), at most MAX_REGIONS
@@ -401,21 +408,26 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
 
     /// Writes the goal part of the raw condition: `goal` in network units and
     /// the flag 1, or zeros when it is hidden.
-    fn set_goal(&self, condition: &mut [f32], goal: Option<[f32; 3]>) -> Result<()> {
-        let dim = usize::from(self.model.metadata().observation_dim);
-        let at = dim * (usize::from(self.desc.context) + 1) + 3;
-        let slot = condition.get_mut(at..at + 4).ok_or_else(corrupt)?;
-        let (low, high) = (self.desc.position_low, self.desc.position_high);
-        // The trainer's `position_to_unit`, in the same operations.
-        let unit = |p: f32, l: f32, h: f32| 2.0 * (p - l) / (h - l) - 1.0;
-        let values = match goal {
-            Some([p0, p1, p2]) => {
-                let ([l0, l1, l2], [h0, h1, h2]) = (low, high);
-                [unit(p0, l0, h0), unit(p1, l1, h1), unit(p2, l2, h2), 1.0]
+    fn set_goal(&self, condition: &mut [f32], goal: Option<&[f32]>) -> Result<()> {
+        let meta = self.model.metadata();
+        let (dim, goal_dim) = (
+            usize::from(meta.observation_dim),
+            usize::from(meta.goal_dim),
+        );
+        let at = dim * (usize::from(self.desc.context) + 1) + usize::from(meta.action_dim);
+        let slot = condition.get_mut(at..=at + goal_dim).ok_or_else(corrupt)?;
+        let (values, flag) = slot.split_at_mut_checked(goal_dim).ok_or_else(corrupt)?;
+        let bounds = self.desc.position_low.iter().zip(&self.desc.position_high);
+        match goal {
+            Some(goal) => {
+                for ((slot, p), (l, h)) in values.iter_mut().zip(goal).zip(bounds) {
+                    // The trainer's `position_to_unit`, in the same operations.
+                    *slot = 2.0 * (p - l) / (h - l) - 1.0;
+                }
+                flag.fill(1.0);
             }
-            None => [0.0; 4],
-        };
-        slot.copy_from_slice(&values);
+            None => slot.fill(0.0),
+        }
         Ok(())
     }
 
@@ -423,7 +435,8 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
     fn valuation(&self, objective: Objective<'_>) -> Result<Valuation> {
         Ok(match (objective, self.reward) {
             (Objective::Goal(goal), reward) => {
-                check_input(&goal, 3)?;
+                check_goal(self.model, goal)?;
+                let goal = Point::from_slice(goal).ok_or_else(corrupt)?;
                 match reward {
                     DvfReward::Dense => Valuation::GoalDistance(goal),
                     DvfReward::Sparse => Valuation::GoalReached(goal),
@@ -441,9 +454,10 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
     }
 
     /// Writes the history part of the raw condition, `[s_t, (action), s_{t-1},
-    /// .., s_{t-L}]` with a gap for the action, and returns the current position.
-    fn condition_history(&self, history: &[f32], condition: &mut [f32]) -> Result<[f32; 3]> {
-        let dim = usize::from(self.model.metadata().observation_dim);
+    /// .., s_{t-L}]` with a gap for the action, and returns the current achieved goal.
+    fn condition_history(&self, history: &[f32], condition: &mut [f32]) -> Result<Point> {
+        let meta = self.model.metadata();
+        let dim = usize::from(meta.observation_dim);
         let count = history.len() / dim.max(1);
         if count == 0 || !history.len().is_multiple_of(dim.max(1)) {
             return Err(Error::WrongLength {
@@ -461,14 +475,13 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
         let current = observation(0)?;
         let (now, rest) = condition.split_at_mut_checked(dim).ok_or_else(corrupt)?;
         now.copy_from_slice(current);
-        let past = rest.get_mut(3..).ok_or_else(corrupt)?;
+        let past = rest
+            .get_mut(usize::from(meta.action_dim)..)
+            .ok_or_else(corrupt)?;
         for (back, slot) in (1..=usize::from(self.desc.context)).zip(past.chunks_exact_mut(dim)) {
             slot.copy_from_slice(observation(back)?);
         }
-        match *current {
-            [x, y, z, ..] => Ok([x, y, z]),
-            _ => Err(corrupt()),
-        }
+        achieved_goal(self.model, current)
     }
 }
 
@@ -565,9 +578,11 @@ impl<'m, 'a, 's> Passes<'m, 'a, 's> {
     /// Completes the raw condition of `action` (the history part is in place).
     fn condition_of<'c>(&self, condition: &'c mut [f32], action: usize) -> Result<&'c [f32]> {
         let dim = usize::from(self.model.metadata().observation_dim);
-        let vector = self.model.actions().get_vec3(action).ok_or_else(corrupt)?;
-        let slot = condition.get_mut(dim..dim + 3).ok_or_else(corrupt)?;
-        slot.copy_from_slice(&vector.to_array());
+        let vector = self.model.actions().point(action).ok_or_else(corrupt)?;
+        let slot = condition
+            .get_mut(dim..dim + vector.len())
+            .ok_or_else(corrupt)?;
+        slot.copy_from_slice(&vector);
         let len = self.condition.network().input_len(0)?;
         condition
             .get(..len)
@@ -581,7 +596,7 @@ impl<'m, 'a, 's> Passes<'m, 'a, 's> {
     }
 
     /// One future in the unit cube from the initial noise `x_t`.
-    fn sample(&mut self, mut x_t: [f32; 3], condition: &[f32], reuse: bool) -> Result<[f32; 3]> {
+    fn sample(&mut self, mut x_t: Point, condition: &[f32], reuse: bool) -> Result<Point> {
         let hidden = self.denoiser.network().input_len(2)?;
         for (k, step) in self.steps().iter().enumerate() {
             if !reuse {
@@ -608,38 +623,37 @@ impl<'m, 'a, 's> Passes<'m, 'a, 's> {
                     .map_err(as_output_error)?;
             }
             self.denoiser.run()?;
-            let mut e = [0.0f32; 3];
+            let mut e = x_t;
             self.denoiser.read_output(0, &mut e)?;
-            x_t = ddim_step(x_t, e, step, self.desc.prediction);
+            ddim_step(&mut x_t, &e, step, self.desc.prediction);
         }
         Ok(x_t)
     }
 
-    /// A unit-cube point in the world frame, as the trainer's normaliser maps it.
-    fn to_world(&self, unit: [f32; 3]) -> [f32; 3] {
-        let (low, high) = (self.desc.position_low, self.desc.position_high);
-        let corner = |u: f32, l: f32, h: f32| l + (u + 1.0) * 0.5 * (h - l);
-        let ([u0, u1, u2], [l0, l1, l2], [h0, h1, h2]) = (unit, low, high);
-        [corner(u0, l0, h0), corner(u1, l1, h1), corner(u2, l2, h2)]
+    /// A unit-cube point in goal space, as the trainer's normaliser maps it.
+    fn to_world(&self, mut unit: Point) -> Point {
+        let bounds = self.desc.position_low.iter().zip(&self.desc.position_high);
+        for (u, (l, h)) in unit.iter_mut().zip(bounds) {
+            *u = l + (*u + 1.0) * 0.5 * (h - l);
+        }
+        unit
     }
 
-    /// `r(x)` for a world-frame future.
-    fn reward(&mut self, valuation: Valuation, x: [f32; 3]) -> Result<f32> {
+    /// `r(x)` for a future `x` in goal space.
+    fn reward(&mut self, valuation: Valuation, x: &[f32]) -> Result<f32> {
         let regions = self.model.regions();
         let in_set = |set: RegionSet, name: u8| set.contains(usize::from(name.wrapping_sub(b'A')));
         Ok(match valuation {
-            Valuation::GoalDistance(goal) => -distance(x, goal),
+            Valuation::GoalDistance(goal) => -distance(x, &goal),
             Valuation::GoalReached(goal) => {
-                if distance(x, goal) < SUCCESS_DISTANCE {
+                if distance(x, &goal) < self.model.metadata().success_distance {
                     0.0
                 } else {
                     -1.0
                 }
             }
             Valuation::InRegions(set) => {
-                let inside = regions
-                    .iter()
-                    .any(|r| in_set(set, r.name) && distance(x, r.centre) < r.radius);
+                let inside = regions.iter().any(|r| in_set(set, r.name) && r.contains(x));
                 if inside {
                     1.0
                 } else {
@@ -649,13 +663,16 @@ impl<'m, 'a, 's> Passes<'m, 'a, 's> {
             Valuation::NearestRegion(set) => -regions
                 .iter()
                 .filter(|r| in_set(set, r.name))
-                .map(|r| distance(x, r.centre))
+                .map(|r| distance(x, &r.centre))
                 .fold(f32::INFINITY, f32::min),
             Valuation::Learned(goal) => {
                 let network = self.reward.as_mut().ok_or(Error::UnsupportedObjective)?;
-                let [x0, x1, x2] = x;
-                let [g0, g1, g2] = goal;
-                network.set_input(0, &[x0, x1, x2, g0, g1, g2])?;
+                let mut input = [0.0f32; 2 * MAX_GOAL_DIM];
+                let input = input.get_mut(..x.len() + goal.len()).ok_or_else(corrupt)?;
+                for (slot, value) in input.iter_mut().zip(x.iter().chain(goal.iter())) {
+                    *slot = *value;
+                }
+                network.set_input(0, input)?;
                 network.run()?;
                 let mut r = [0.0f32];
                 network.read_output(0, &mut r)?;

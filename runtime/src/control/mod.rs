@@ -25,7 +25,7 @@
 //! let needed = required_scratch(&model)?;
 //! let mut controller = WvfController::new(&model, &mut scratch[..needed])?;
 //! let observation = [0.1, 0.0, 0.2, 0.0, 0.0, 0.0];
-//! let action = controller.act(&observation, Objective::Goal([0.0, 0.1, 0.1]), 0)?;
+//! let action = controller.act(&observation, Objective::Goal(&[0.0, 0.1, 0.1]), 0)?;
 //! assert!(action.index < model.actions().len());
 //! # Ok(())
 //! # }
@@ -45,17 +45,14 @@ pub use wvf::WvfController;
 use crate::error::{Error, Result, Section};
 use crate::format::ControllerDesc;
 use crate::model::Model;
+use crate::point::Point;
 use crate::task::TaskExpr;
-
-/// Distance (metres) within which a goal counts as reached
-/// (`docs/method.md#panda-reach`): the sparse reward's radius.
-pub const SUCCESS_DISTANCE: f32 = 0.05;
 
 /// What the controller is asked to achieve.
 #[derive(Debug, Clone, Copy)]
 pub enum Objective<'t> {
-    /// Reach this world position (metres).
-    Goal([f32; 3]),
+    /// Reach this point of goal space (`goal_dim` values).
+    Goal(&'t [f32]),
     /// End in a region that satisfies this task expression.
     Task(&'t TaskExpr),
 }
@@ -65,8 +62,8 @@ pub enum Objective<'t> {
 pub struct Action {
     /// Index in the blob's action table.
     pub index: usize,
-    /// The action table's entry.
-    pub vector: [f32; 3],
+    /// The action table's entry (`action_dim` values).
+    pub vector: Point,
     /// The value the choice maximised (`Q(s, a)` of the objective).
     pub value: f32,
 }
@@ -111,10 +108,10 @@ fn first_argmax(values: impl Iterator<Item = f32>) -> Option<(usize, f32)> {
 
 /// The action at `index` of the model's table.
 fn action_at(model: &Model<'_>, index: usize, value: f32) -> Result<Action> {
-    let vector = model.actions().get_vec3(index).ok_or_else(corrupt)?;
+    let vector = model.actions().point(index).ok_or_else(corrupt)?;
     Ok(Action {
         index,
-        vector: vector.to_array(),
+        vector,
         value,
     })
 }
@@ -133,8 +130,18 @@ fn check_input(values: &[f32], expected: usize) -> Result<()> {
     }
 }
 
-/// Euclidean distance of two points, summed in index order.
-fn distance(a: [f32; 3], b: [f32; 3]) -> f32 {
-    let squares = a.iter().zip(&b).map(|(x, y)| (x - y) * (x - y));
-    libm::sqrtf(squares.fold(0.0, |sum, v| sum + v))
+/// Fails unless `goal` is a finite point of the model's goal space.
+fn check_goal(model: &Model<'_>, goal: &[f32]) -> Result<()> {
+    check_input(goal, usize::from(model.metadata().goal_dim))
+}
+
+/// The achieved goal inside `observation` (checked to have the model's width): the
+/// components the metadata's `goal_in_observation` names.
+fn achieved_goal(model: &Model<'_>, observation: &[f32]) -> Result<Point> {
+    let indices = &model.metadata().goal_in_observation;
+    let mut point = Point::zeros(indices.len()).ok_or_else(corrupt)?;
+    for (slot, &i) in point.iter_mut().zip(indices.iter()) {
+        *slot = *observation.get(usize::from(i)).ok_or_else(corrupt)?;
+    }
+    Ok(point)
 }

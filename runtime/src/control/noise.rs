@@ -12,11 +12,11 @@
 //!   that order.
 //!
 //! * Latin hypercube ([`NoiseRng::fill_latin_hypercube`], the initial noise
-//!   `x_T` of a control step's N samples): for each component x, y, z in turn,
+//!   `x_T` of a control step's N samples): for each component in turn,
 //!   write the strata `0..N` into that component in sample order, then shuffle
 //!   the samples (whole points) by Fisher-Yates: for `i` from `N - 1` down to
 //!   1, swap sample `i` with sample `j = ((z >> 32) * (i + 1)) >> 32` of the
-//!   next draw `z`. Then, in sample order and components x, y, z, a stratum
+//!   next draw `z`. Then, in sample order and component order, a stratum
 //!   `s` becomes `Phi^-1((s + w) / N)` with `w = (k + 0.5) / 2^24` from the
 //!   next draw's top 24 bits `k`, and `Phi^-1` the standard normal quantile of
 //!   [`standard_normal_quantile`].
@@ -39,6 +39,8 @@
 //! ```
 
 use core::f32::consts::{FRAC_1_SQRT_2, TAU};
+
+use crate::point::Point;
 
 /// `sqrt(2 pi)`.
 const SQRT_TAU: f32 = 2.506_628_3;
@@ -89,9 +91,11 @@ impl NoiseRng {
         radius * libm::cosf(angle)
     }
 
-    /// The next point of three standard normal values.
-    pub fn gaussian3(&mut self) -> [f32; 3] {
-        [self.gaussian(), self.gaussian(), self.gaussian()]
+    /// Fills `point` with standard normal values, in component order.
+    pub fn fill_gaussian(&mut self, point: &mut [f32]) {
+        for v in point {
+            *v = self.gaussian();
+        }
     }
 
     /// A uniform integer in `0..bound` (`bound >= 1`) by multiply-shift of
@@ -104,9 +108,10 @@ impl NoiseRng {
     /// Fills `points` with a Latin hypercube of standard normal points (the
     /// module docs give the exact draws): along each component, every one of
     /// the `points.len()` equal-probability strata holds exactly one point.
-    pub fn fill_latin_hypercube(&mut self, points: &mut [[f32; 3]]) {
+    pub fn fill_latin_hypercube(&mut self, points: &mut [Point]) {
         let n = points.len();
-        for component in 0..3 {
+        let dim = points.iter().map(|p| p.len()).max().unwrap_or(0);
+        for component in 0..dim {
             for (stratum, point) in points.iter_mut().enumerate() {
                 if let Some(v) = point.get_mut(component) {
                     *v = stratum as f32;
@@ -241,11 +246,11 @@ mod tests {
     #[test]
     fn a_latin_hypercube_puts_one_point_in_every_stratum_of_each_component() {
         let phi = |z: f32| 0.5 * (1.0 + libm::erff(z / core::f32::consts::SQRT_2));
-        for (seed, n) in [(1u64, 1usize), (2, 2), (3, 8), (4, 16)] {
-            let mut points = [[0.0f32; 3]; 16];
+        for (seed, n, dim) in [(1u64, 1usize, 3), (2, 2, 3), (3, 8, 2), (4, 16, 5)] {
+            let mut points = [Point::zeros(dim).unwrap(); 16];
             let points = &mut points[..n];
             NoiseRng::new(seed).fill_latin_hypercube(points);
-            for component in 0..3 {
+            for component in 0..dim {
                 let mut seen = [false; 16];
                 for p in points.iter() {
                     let stratum = (phi(p[component]) * n as f32) as usize;
@@ -262,9 +267,9 @@ mod tests {
         // and variance are 0 and 1 (standard errors 0.006 and 0.009 for 32,000 values).
         let (mut sum, mut sum_sq, mut count) = (0.0f64, 0.0f64, 0.0f64);
         for seed in 0..4000 {
-            let mut points = [[0.0f32; 3]; 8];
+            let mut points = [Point::zeros(3).unwrap(); 8];
             NoiseRng::new(seed).fill_latin_hypercube(&mut points);
-            for v in points.iter().flatten() {
+            for v in points.iter().flat_map(|p| p.iter()) {
                 sum += f64::from(*v);
                 sum_sq += f64::from(*v) * f64::from(*v);
                 count += 1.0;

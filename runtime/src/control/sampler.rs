@@ -3,7 +3,7 @@
 
 use crate::format::{Prediction, SchedulePair};
 
-/// From `x_t` and the denoiser's output `o`, the clean estimate `x0_hat` and
+/// In place, from `x_t` and the denoiser's output `o` (per component), the clean estimate `x0_hat` and
 /// the noise estimate `e` (as the trainer's `Prediction::split`), then
 /// `x_prev = sqrt(abar_prev) x0_hat + sqrt(1 - abar_prev) e` (just `x0_hat`
 /// on the last step, where `abar_prev` is 1).
@@ -12,12 +12,7 @@ use crate::format::{Prediction, SchedulePair};
 /// `e = o`; the clip matters at the first step, where `abar_t` ~ 2e-7
 /// amplifies any error in `o`. Velocity: `x0_hat = clip(sqrt(abar_t) x_t -
 /// sqrt(1 - abar_t) o, -1, 1)`, `e = sqrt(1 - abar_t) x_t + sqrt(abar_t) o`.
-pub(crate) fn ddim_step(
-    x: [f32; 3],
-    o: [f32; 3],
-    step: &SchedulePair,
-    prediction: Prediction,
-) -> [f32; 3] {
+pub(crate) fn ddim_step(x: &mut [f32], o: &[f32], step: &SchedulePair, prediction: Prediction) {
     let (a, s) = (libm::sqrtf(step.abar_t), libm::sqrtf(1.0 - step.abar_t));
     let (a_prev, s_prev) = (
         libm::sqrtf(step.abar_prev),
@@ -27,13 +22,10 @@ pub(crate) fn ddim_step(
         Prediction::Noise => (((x - s * o) / a).clamp(-1.0, 1.0), o),
         Prediction::Velocity => ((a * x - s * o).clamp(-1.0, 1.0), s * x + a * o),
     };
-    let next = |x: f32, o: f32| {
-        let (clean, e) = split(x, o);
-        a_prev * clean + s_prev * e
-    };
-    let [x0, x1, x2] = x;
-    let [o0, o1, o2] = o;
-    [next(x0, o0), next(x1, o1), next(x2, o2)]
+    for (x, &o) in x.iter_mut().zip(o) {
+        let (clean, e) = split(*x, o);
+        *x = a_prev * clean + s_prev * e;
+    }
 }
 
 #[cfg(test)]
@@ -45,14 +37,14 @@ mod tests {
         let x0 = [0.3f32, -0.7, 0.1];
         let eps = [1.2f32, -0.4, 0.8];
         for (abar_t, abar_prev) in [(0.01f32, 0.5f32), (0.5, 1.0), (0.9, 0.99)] {
-            let x_t =
+            let mut x_prev: [f32; 3] =
                 core::array::from_fn(|i| abar_t.sqrt() * x0[i] + (1.0 - abar_t).sqrt() * eps[i]);
             let step = SchedulePair {
                 timestep: 1,
                 abar_t,
                 abar_prev,
             };
-            let x_prev = ddim_step(x_t, eps, &step, Prediction::Noise);
+            ddim_step(&mut x_prev, &eps, &step, Prediction::Noise);
             for i in 0..3 {
                 let want = abar_prev.sqrt() * x0[i] + (1.0 - abar_prev).sqrt() * eps[i];
                 assert!((x_prev[i] - want).abs() < 1e-5, "{} vs {want}", x_prev[i]);
@@ -66,14 +58,14 @@ mod tests {
         let eps = [1.2f32, -0.4, 0.8];
         for (abar_t, abar_prev) in [(2.4e-7f32, 0.2f32), (0.5, 1.0), (0.9, 0.99)] {
             let (a, s) = (abar_t.sqrt(), (1.0 - abar_t).sqrt());
-            let x_t = core::array::from_fn(|i| a * x0[i] + s * eps[i]);
-            let v = core::array::from_fn(|i| a * eps[i] - s * x0[i]);
+            let mut x_prev: [f32; 3] = core::array::from_fn(|i| a * x0[i] + s * eps[i]);
+            let v: [f32; 3] = core::array::from_fn(|i| a * eps[i] - s * x0[i]);
             let step = SchedulePair {
                 timestep: 1,
                 abar_t,
                 abar_prev,
             };
-            let x_prev = ddim_step(x_t, v, &step, Prediction::Velocity);
+            ddim_step(&mut x_prev, &v, &step, Prediction::Velocity);
             for i in 0..3 {
                 let want = abar_prev.sqrt() * x0[i] + (1.0 - abar_prev).sqrt() * eps[i];
                 assert!((x_prev[i] - want).abs() < 1e-5, "{} vs {want}", x_prev[i]);
@@ -88,12 +80,8 @@ mod tests {
             abar_t: 2.4e-7,
             abar_prev: 1.0,
         };
-        let x = ddim_step(
-            [0.5, -0.5, 0.0],
-            [0.49, -0.49, 0.0],
-            &first,
-            Prediction::Noise,
-        );
+        let mut x = [0.5, -0.5, 0.0];
+        ddim_step(&mut x, &[0.49, -0.49, 0.0], &first, Prediction::Noise);
         assert_eq!(x, [1.0, -1.0, 0.0]);
     }
 }

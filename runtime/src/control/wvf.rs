@@ -3,10 +3,13 @@
 //! allows towards it.
 
 use crate::control::{
-    action_at, check_input, corrupt, first_argmax, Action, Controller, Objective,
+    achieved_goal, action_at, check_goal, check_input, corrupt, first_argmax, Action, Controller,
+    Objective,
 };
 use crate::error::{Error, Result};
-use crate::format::{ControllerDesc, Head, WvfDesc, MAX_ACTIONS, MAX_OBSERVATION_DIM};
+use crate::format::{
+    ControllerDesc, Head, WvfDesc, MAX_ACTIONS, MAX_GOAL_DIM, MAX_OBSERVATION_DIM,
+};
 use crate::model::Model;
 use crate::network::{Executor, Network};
 use crate::task::TaskAlgebra;
@@ -95,7 +98,7 @@ impl<'m, 'a, 's> WvfController<'m, 'a, 's> {
         let goals = self.model.goals();
         let (goal_count, reach) = match objective {
             Objective::Goal(goal) => {
-                check_input(&goal, 3)?;
+                check_goal(self.model, goal)?;
                 let reach = self.desc.heads.iter().position(|h| *h == Head::Reach);
                 (1, Some(reach.ok_or(Error::UnsupportedObjective)?))
             }
@@ -103,18 +106,23 @@ impl<'m, 'a, 's> WvfController<'m, 'a, 's> {
             Objective::Task(_) => (goals.len(), None),
         };
         values.fill(f32::NEG_INFINITY);
-        let mut input = [0.0f32; MAX_OBSERVATION_DIM + 6];
-        let input = input.get_mut(..dim + 6).ok_or_else(corrupt)?;
+        let mut input = [0.0f32; STATE_GOAL];
+        let input = input.get_mut(..self.state_goal_len()).ok_or_else(corrupt)?;
+        let achieved = achieved_goal(self.model, observation)?;
         let mut at_goal = [0.0f32; MAX_ACTIONS];
         let at_goal = at_goal.get_mut(..actions).ok_or_else(corrupt)?;
         let mut allowed = [true; MAX_ACTIONS];
         let allowed = allowed.get_mut(..actions).ok_or_else(corrupt)?;
         for g in 0..goal_count {
+            let table_goal;
             let goal = match objective {
                 Objective::Goal(goal) => goal,
-                Objective::Task(_) => goals.get_vec3(g).ok_or_else(corrupt)?.to_array(),
+                Objective::Task(_) => {
+                    table_goal = goals.point(g).ok_or_else(corrupt)?;
+                    &table_goal
+                }
             };
-            state_goal(observation, goal, input);
+            state_goal(observation, goal, &achieved, input);
             let mut executor = self.q.executor(self.scratch)?;
             executor.set_input(0, input)?;
             executor.run()?;
@@ -148,12 +156,12 @@ impl<'m, 'a, 's> WvfController<'m, 'a, 's> {
     pub fn allowed_actions(
         &mut self,
         observation: &[f32],
-        goal: [f32; 3],
+        goal: &[f32],
         allowed: &mut [bool],
     ) -> Result<()> {
         let dim = usize::from(self.model.metadata().observation_dim);
         check_input(observation, dim)?;
-        check_input(&goal, 3)?;
+        check_goal(self.model, goal)?;
         let actions = self.model.actions().len();
         if allowed.len() != actions {
             return Err(Error::WrongLength {
@@ -161,10 +169,17 @@ impl<'m, 'a, 's> WvfController<'m, 'a, 's> {
                 found: allowed.len(),
             });
         }
-        let mut input = [0.0f32; MAX_OBSERVATION_DIM + 6];
-        let input = input.get_mut(..dim + 6).ok_or_else(corrupt)?;
-        state_goal(observation, goal, input);
+        let mut input = [0.0f32; STATE_GOAL];
+        let input = input.get_mut(..self.state_goal_len()).ok_or_else(corrupt)?;
+        let achieved = achieved_goal(self.model, observation)?;
+        state_goal(observation, goal, &achieved, input);
         self.allowed_towards(input, allowed)
+    }
+
+    /// Width of the networks' input: `observation_dim + 2 goal_dim`.
+    fn state_goal_len(&self) -> usize {
+        let meta = self.model.metadata();
+        usize::from(meta.observation_dim) + 2 * usize::from(meta.goal_dim)
     }
 
     /// [`WvfController::allowed_actions`] from the raw state-goal `input`.
@@ -205,11 +220,13 @@ impl Controller for WvfController<'_, '_, '_> {
     }
 }
 
-/// The raw input of `q`: `[observation, goal, goal - position]`.
-fn state_goal(observation: &[f32], goal: [f32; 3], input: &mut [f32]) {
-    let position = observation.iter().chain(core::iter::repeat(&0.0));
-    let relative = goal.iter().zip(position).map(|(g, p)| g - p);
-    let values = observation.iter().copied().chain(goal).chain(relative);
+/// Most values of a state-goal input.
+const STATE_GOAL: usize = MAX_OBSERVATION_DIM + 2 * MAX_GOAL_DIM;
+
+/// The raw input of `q`: `[observation, goal, goal - achieved goal]`.
+fn state_goal(observation: &[f32], goal: &[f32], achieved: &[f32], input: &mut [f32]) {
+    let relative = goal.iter().zip(achieved).map(|(g, p)| g - p);
+    let values = observation.iter().chain(goal).copied().chain(relative);
     for (slot, value) in input.iter_mut().zip(values) {
         *slot = value;
     }

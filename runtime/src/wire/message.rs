@@ -4,15 +4,26 @@ use serde::{Deserialize, Serialize};
 
 use super::frame::{decode_exact, encode, unwrap_frame, WireError};
 use super::{MAX_OBSERVATION, MAX_TASK};
+use crate::format::{MAX_ACTION_DIM, MAX_GOAL_DIM};
 
 /// What the controller is asked to achieve in this step.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Target<'a> {
-    /// A goal position (reach tasks).
-    Goal([f32; 3]),
+    /// A point of goal space (the blob's `goal_dim` values).
+    Goal(Vec<f32, MAX_GOAL_DIM>),
     /// A task expression over the blob's region names, e.g. `A|!B`
     /// (`crate::task::TaskExpr` syntax).
     Task(&'a str),
+}
+
+impl Target<'_> {
+    /// The target of reaching `goal`; fails with [`WireError::TooLong`] for more than
+    /// [`MAX_GOAL_DIM`] values.
+    pub fn goal(goal: &[f32]) -> Result<Self, WireError> {
+        Vec::from_slice(goal)
+            .map(Target::Goal)
+            .map_err(|_| WireError::TooLong)
+    }
 }
 
 /// One control step asked of the device.
@@ -79,7 +90,7 @@ pub enum Status {
 }
 
 /// The device's answer to one [`Request`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Response {
     /// The request's sequence number (0 for an undecodable request).
     pub sequence: u32,
@@ -89,8 +100,8 @@ pub struct Response {
     pub detail: u16,
     /// Index of the chosen action in the blob's action table.
     pub action_index: u8,
-    /// The chosen action.
-    pub action: [f32; 3],
+    /// The chosen action (the blob's `action_dim` values; empty on failure).
+    pub action: Vec<f32, MAX_ACTION_DIM>,
     /// Instructions the step took on the device (0 where it is not counted).
     pub instructions: u32,
 }
@@ -103,7 +114,7 @@ impl Response {
             status,
             detail,
             action_index: 0,
-            action: [0.0; 3],
+            action: Vec::new(),
             instructions: 0,
         }
     }
@@ -111,7 +122,7 @@ impl Response {
 
 /// Encodes a request frame into `out`; returns its length.
 pub fn encode_request(request: &Request<'_>, out: &mut [u8]) -> Result<usize, WireError> {
-    if let Target::Task(text) = request.target {
+    if let Target::Task(text) = &request.target {
         if text.len() > MAX_TASK {
             return Err(WireError::TooLong);
         }

@@ -29,7 +29,7 @@ pub use server::{bad_request, runtime_failure, Server, StepFailure, SERIAL_REWAR
 
 /// The protocol version this module speaks; a frame of another version is
 /// rejected with [`WireError::UnsupportedVersion`].
-pub const VERSION: u8 = 2;
+pub const VERSION: u8 = 3;
 /// Longest frame on the wire, delimiter included.
 pub const MAX_FRAME: usize = 256;
 /// Most observation values a request carries.
@@ -73,7 +73,7 @@ mod tests {
         let frame = frame_of(&request(Target::Task("A|!B")));
         assert_eq!(
             hex(&frame),
-            "0d0207888e98a8c0e0808101060101023f010380bf01010101010102400103803e01010dbe0104417c2142015a57daf600"
+            "0d0307888e98a8c0e0808101060101023f010380bf01010101010102400103803e01010dbe0104417c214201a1a1c9b100"
         );
         let mut body = frame[..frame.len() - 1].to_vec();
         assert_eq!(
@@ -90,14 +90,14 @@ mod tests {
             status: Status::Ok,
             detail: 0,
             action_index: 22,
-            action: [1.0, 0.0, -1.0],
+            action: Vec::from_slice(&[1.0, 0.0, -1.0]).unwrap(),
             instructions: 123_456,
         };
         let mut out = [0u8; MAX_FRAME];
         let len = encode_response(&response, &mut out).unwrap();
         assert_eq!(
             hex(&out[..len]),
-            "0302070102160103803f01010101010a80bfc0c407a542eea800"
+            "030307010316030103803f01010101010a80bfc0c407e9088ed000"
         );
         let mut body = out[..len - 1].to_vec();
         assert_eq!(decode_response(&mut body).unwrap(), response);
@@ -105,7 +105,7 @@ mod tests {
 
     #[test]
     fn every_single_bit_flip_is_rejected() {
-        let frame = frame_of(&request(Target::Goal([0.1, 0.2, 0.3])));
+        let frame = frame_of(&request(Target::goal(&[0.1, 0.2, 0.3]).unwrap()));
         let body = &frame[..frame.len() - 1];
         for i in 0..body.len() {
             for bit in 0..8 {
@@ -118,16 +118,17 @@ mod tests {
 
     #[test]
     fn truncated_frames_and_other_versions_are_rejected() {
-        let frame = frame_of(&request(Target::Goal([0.1, 0.2, 0.3])));
+        let frame = frame_of(&request(Target::goal(&[0.1, 0.2, 0.3]).unwrap()));
         let body = &frame[..frame.len() - 1];
         for len in 0..body.len() {
             assert!(decode_request(&mut body[..len].to_vec()).is_err(), "{len}");
         }
         let mut bytes = [0u8; MAX_FRAME];
         bytes[0] = VERSION + 1;
-        let message = postcard::to_slice(&request(Target::Goal([0.0; 3])), &mut bytes[1..])
-            .unwrap()
-            .len();
+        let message =
+            postcard::to_slice(&request(Target::goal(&[0.0; 3]).unwrap()), &mut bytes[1..])
+                .unwrap()
+                .len();
         let crc = crc32(&bytes[..1 + message]);
         bytes[1 + message..5 + message].copy_from_slice(&crc.to_le_bytes());
         let mut out = [0u8; MAX_FRAME];
@@ -203,7 +204,7 @@ mod tests {
             goal in proptest::array::uniform3(-2.0f32..2.0),
             use_goal in any::<bool>(),
         ) {
-            let target = if use_goal { Target::Goal(goal) } else { Target::Task(&task) };
+            let target = if use_goal { Target::goal(&goal).unwrap() } else { Target::Task(&task) };
             let request = Request {
                 sequence,
                 seed,

@@ -4,6 +4,7 @@ use super::frame::WireError;
 use super::message::{decode_request, encode_response, Request, Response, Status, Target};
 use crate::control::{required_scratch, Action, BlobController, Controller, DvfReward, Objective};
 use crate::task::TaskExpr;
+use heapless::Vec;
 
 /// How the serial firmware's DVF values futures (`microvalue eval`'s default).
 pub const SERIAL_REWARD: DvfReward = DvfReward::Dense;
@@ -123,19 +124,22 @@ impl<'m, 'a, 's> Server<'m, 'a, 's> {
         out: &mut [u8],
         measure: impl FnOnce(&mut dyn FnMut() -> Response) -> (Response, u32),
     ) -> Result<usize, WireError> {
-        let response = match decode_request(frame) {
-            Err(error) => Response::failure(0, Status::BadFrame, error.code()),
-            Ok(request) => match self.last {
-                Some(last) if last.sequence == request.sequence => last,
+        let failure;
+        let response: &Response = match decode_request(frame) {
+            Err(error) => {
+                failure = Response::failure(0, Status::BadFrame, error.code());
+                &failure
+            }
+            Ok(request) => match self.last.take() {
+                Some(last) if last.sequence == request.sequence => self.last.insert(last),
                 _ => {
                     let (mut response, instructions) = measure(&mut || self.respond(&request));
                     response.instructions = instructions;
-                    self.last = Some(response);
-                    response
+                    self.last.insert(response)
                 }
             },
         };
-        encode_response(&response, out)
+        encode_response(response, out)
     }
 
     /// The response to a decoded request (instructions 0).
@@ -147,7 +151,7 @@ impl<'m, 'a, 's> Server<'m, 'a, 's> {
                 detail: 0,
                 // The runtime holds at most 255 actions (`format::MAX_ACTIONS`).
                 action_index: u8::try_from(action.index).unwrap_or(u8::MAX),
-                action: action.vector,
+                action: Vec::from_slice(&action.vector).unwrap_or_default(),
                 instructions: 0,
             },
             Err(failure) => Response::failure(request.sequence, failure.status, failure.detail),
@@ -160,7 +164,7 @@ impl<'m, 'a, 's> Server<'m, 'a, 's> {
         if request.reset {
             controller.reset();
         }
-        match request.target {
+        match &request.target {
             Target::Goal(goal) => {
                 Ok(controller.act(&request.observation, Objective::Goal(goal), request.seed)?)
             }

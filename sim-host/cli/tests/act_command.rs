@@ -105,7 +105,7 @@ fn a_wvf_blob_answers_every_line_and_survives_bad_ones() {
         .unwrap();
         assert_eq!(answers[line]["index"], want.index, "{}", answers[line]);
         let action: Vec<f32> = serde_json::from_value(answers[line]["action"].clone()).unwrap();
-        assert_eq!(action, want.vector);
+        assert_eq!(action, *want.vector);
     }
 }
 
@@ -141,7 +141,7 @@ fn a_dvf_blob_with_its_learned_reward_acts_on_goals_with_it() {
     let model = Model::from_bytes(&blob).unwrap();
     let obs = [0.02, -0.03, 0.12, 0.1, 0.0, -0.2];
     let want = with_controller(&model, DvfReward::Learned, |c| {
-        Ok(c.act(&obs, Objective::Goal([0.1, 0.0, 0.1]), 5)?)
+        Ok(c.act(&obs, Objective::Goal(&[0.1, 0.0, 0.1]), 5)?)
     })
     .unwrap();
     assert_eq!(answers[0]["index"], want.index, "{}", answers[0]);

@@ -7,7 +7,7 @@
 //! {"observation": [...], "task": "A|B", "seed": 7, "reset": true}
 //! ```
 //!
-//! with `goal` (reach) or `task` (a region expression), an optional `seed` for a DVF's
+//! with the blob's widths (`inspect` shows them; the Panda's above), `goal` (reach) or `task` (a region expression), an optional `seed` for a DVF's
 //! sampler (default: the number of the step since the last reset) and an optional `reset`
 //! that starts a new episode first (a DVF remembers the last observations). Each answer is one
 //! line, `{"index": 4, "action": [-1.0, 0.0, 1.0], "value": -3.2}`, or `{"error": "..."}`
@@ -21,7 +21,6 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use microvalue_export::acting::with_controller;
 use microvalue_export::ExportError;
-use microvalue_model::widths::GOAL_DIM;
 use microvalue_runtime::control::{Controller, DvfReward, Objective};
 use microvalue_runtime::task::TaskExpr;
 use microvalue_runtime::{Error, Model};
@@ -127,7 +126,12 @@ struct Request {
 }
 
 /// The answer to one request line.
-fn answer(controller: &mut dyn Controller, line: &str, step: &mut u64) -> serde_json::Value {
+fn answer(
+    controller: &mut dyn Controller,
+    goal_dim: usize,
+    line: &str,
+    step: &mut u64,
+) -> serde_json::Value {
     let request: Request = match serde_json::from_str(line) {
         Ok(request) => request,
         Err(e) => return serde_json::json!({ "error": format!("not a request: {e}") }),
@@ -142,15 +146,13 @@ fn answer(controller: &mut dyn Controller, line: &str, step: &mut u64) -> serde_
     };
     let objective = match (&task, request.goal.as_deref()) {
         (Some(task), _) => Objective::Task(task),
-        (None, Some(goal)) => match <[f32; GOAL_DIM]>::try_from(goal) {
-            Ok(goal) => Objective::Goal(goal),
-            Err(_) => {
-                let found = goal.len();
-                return serde_json::json!({
-                    "error": format!("the goal has {found} numbers, the model needs {GOAL_DIM}")
-                });
-            }
-        },
+        (None, Some(goal)) if goal.len() == goal_dim => Objective::Goal(goal),
+        (None, Some(goal)) => {
+            let found = goal.len();
+            return serde_json::json!({
+                "error": format!("the goal has {found} numbers, the model needs {goal_dim}")
+            });
+        }
         (None, None) => return serde_json::json!({ "error": "no objective" }),
     };
     if request.reset {
@@ -161,7 +163,7 @@ fn answer(controller: &mut dyn Controller, line: &str, step: &mut u64) -> serde_
     match controller.act(&request.observation, objective, seed) {
         Ok(action) => {
             *step += 1;
-            serde_json::json!({ "index": action.index, "action": action.vector, "value": action.value })
+            serde_json::json!({ "index": action.index, "action": &*action.vector, "value": action.value })
         }
         Err(Error::WrongLength { expected, found }) if found == request.observation.len() => {
             serde_json::json!({
@@ -179,6 +181,7 @@ pub fn run(args: &ActArgs) -> anyhow::Result<()> {
     let model = Model::from_bytes(&blob)
         .map_err(|e| anyhow::anyhow!("{path}: not a valid model blob: {e}"))?;
     let reward: DvfReward = args.reward.into();
+    let goal_dim = usize::from(model.metadata().goal_dim);
     with_controller(&model, reward, |controller| {
         let mut input = std::io::stdin().lock();
         let mut out = std::io::stdout().lock();
@@ -201,7 +204,7 @@ pub fn run(args: &ActArgs) -> anyhow::Result<()> {
                 (Line::Whole, Ok(text)) if text.trim().is_empty() => {
                     serde_json::json!({ "error": "empty line: expected a JSON request" })
                 }
-                (Line::Whole, Ok(text)) => answer(controller, text, &mut step),
+                (Line::Whole, Ok(text)) => answer(controller, goal_dim, text, &mut step),
             };
             writeln!(out, "{reply}")
                 .and_then(|()| out.flush())

@@ -16,7 +16,7 @@ use microvalue_runtime::Model;
 
 use super::link::{Link, Transport};
 use crate::policies::blob::step_seed;
-use microvalue_sim::env::{Action, EnvConfig, Observation, ReachEnv};
+use microvalue_sim::env::{panda_action, Action, EnvConfig, Observation, ReachEnv};
 use microvalue_sim::evaluate::{run_episode, EpisodeOutcome};
 use microvalue_sim::policy::{Policy, TaskSpec};
 use microvalue_sim::scenario::Scenario;
@@ -55,7 +55,7 @@ impl Steps {
     ) -> Request<'t> {
         let seed = step_seed(self.episode_seed, self.step);
         let target = match task {
-            TaskSpec::Reach => Target::Goal(obs.desired_goal),
+            TaskSpec::Reach => Target::Goal(obs.desired_goal.into()),
             TaskSpec::Regions { .. } => Target::Task(text),
         };
         let request =
@@ -121,11 +121,12 @@ impl Policy for PilPolicy {
             .link
             .exchange(&request)
             .map_err(|e| e.to_string())
-            .and_then(checked);
+            .and_then(checked)
+            .and_then(|response| Ok((panda_action(&response.action)?, response.instructions)));
         match outcome {
-            Ok(response) => {
-                self.record.instructions.push(response.instructions);
-                response.action
+            Ok((action, instructions)) => {
+                self.record.instructions.push(instructions);
+                action
             }
             Err(error) => {
                 self.record.error.get_or_insert(error);
@@ -227,7 +228,8 @@ impl Policy for InProcessPolicy {
     fn act(&mut self, obs: &Observation, task: &TaskSpec) -> Action {
         let text = task_text(task);
         let request = self.steps.next_request(obs, task, &text);
-        self.exchange(request).action
+        // A failed step (an empty action) holds the arm still, as the device's failure does.
+        panda_action(&self.exchange(request).action).unwrap_or([0.0; 3])
     }
 }
 

@@ -4,15 +4,15 @@ use microvalue_export::acting::with_controller;
 use microvalue_runtime::control::{Controller as RuntimeController, DvfReward, Objective};
 use microvalue_runtime::Model;
 
-use microvalue_sim::env::{Action, EnvConfig, Observation, ReachEnv};
+use microvalue_sim::env::{panda_action, Action, EnvConfig, Observation, ReachEnv};
 use microvalue_sim::evaluate::{run_episode, EpisodeOutcome};
 use microvalue_sim::policy::{Policy, TaskSpec};
 use microvalue_sim::scenario::Scenario;
 
 /// The objective of `task` at `obs`: the episode's goal (reach) or the task expression.
-pub fn objective<'t>(obs: &Observation, task: &'t TaskSpec) -> Objective<'t> {
+pub fn objective<'t>(obs: &'t Observation, task: &'t TaskSpec) -> Objective<'t> {
     match task {
-        TaskSpec::Reach => Objective::Goal(obs.desired_goal),
+        TaskSpec::Reach => Objective::Goal(&obs.desired_goal),
         TaskSpec::Regions { task, .. } => Objective::Task(task),
     }
 }
@@ -76,13 +76,15 @@ impl Policy for BlobPolicy<'_> {
         let episode = self.seed ^ self.controller_seed.wrapping_mul(0xD1B5_4A32_D192_ED03);
         let seed = step_seed(episode, self.step);
         self.step += 1;
-        match self.inner.act(&obs.observation, objective(obs, task), seed) {
-            Ok(action) => action.vector,
-            Err(e) => {
-                self.first_error.get_or_insert_with(|| e.to_string());
-                [0.0; 3]
-            }
-        }
+        let action = self
+            .inner
+            .act(&obs.observation, objective(obs, task), seed)
+            .map_err(|e| e.to_string())
+            .and_then(|action| panda_action(&action.vector));
+        action.unwrap_or_else(|e| {
+            self.first_error.get_or_insert(e);
+            [0.0; 3]
+        })
     }
 }
 
@@ -171,7 +173,7 @@ mod tests {
             self.0.push(seed);
             Ok(RuntimeAction {
                 index: 0,
-                vector: [0.0; 3],
+                vector: microvalue_runtime::Point::zeros(3).unwrap(),
                 value: 0.0,
             })
         }

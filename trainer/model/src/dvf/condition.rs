@@ -32,6 +32,8 @@ pub struct Normaliser {
     pub obs_mean: [f32; OBS_DIM],
     /// Standard deviation of the data's observations (at least 1e-3).
     pub obs_std: [f32; OBS_DIM],
+    /// The data's success distance: the radius of a reached goal (goal-space units).
+    pub success_distance: f32,
 }
 
 impl Normaliser {
@@ -81,6 +83,7 @@ impl Normaliser {
             high,
             obs_mean,
             obs_std,
+            success_distance: dataset.meta.success_distance,
         })
     }
 

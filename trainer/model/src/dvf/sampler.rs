@@ -8,11 +8,12 @@ use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 use microvalue_runtime::control::NoiseRng;
+use microvalue_runtime::Point;
 
 use crate::dvf::condition::COND_DIM;
 use crate::dvf::networks::DenseDenoiser;
 use crate::dvf::schedule::{CosineSchedule, DdimSchedule};
-use crate::widths::GOAL_DIM;
+use crate::widths::{fixed, GOAL_DIM};
 
 /// What the denoiser's output `o` is trained to predict, at noise level `abar` of
 /// `x_t = sqrt(abar) x_0 + sqrt(1 - abar) eps`.
@@ -137,9 +138,10 @@ impl Sampler {
 /// from the same seed. Each point is a standard normal draw, so a value stays an unbiased mean;
 /// stratifying each component shrinks its error (`docs/method.md#initial-noise`).
 fn initial_noise(seed: u64, n: usize) -> Vec<[f32; GOAL_DIM]> {
-    let mut points = vec![[0.0; GOAL_DIM]; n];
+    let zero = Point::zeros(GOAL_DIM).expect("the goal width fits a runtime point");
+    let mut points = vec![zero; n];
     NoiseRng::new(seed).fill_latin_hypercube(&mut points);
-    points
+    points.iter().map(|p| fixed(p)).collect()
 }
 
 fn gaussian(rng: &mut ChaCha8Rng) -> [f32; GOAL_DIM] {
