@@ -6,7 +6,6 @@ use microvalue_model::dvf::condition::CONTEXT_STATES;
 use microvalue_model::dvf::model::DvfModel;
 use microvalue_model::dvf::sampler::{ddim_step, Prediction};
 use microvalue_model::dvf::schedule::DdimStep;
-use microvalue_model::widths::{ACTION_DIM, GOAL_DIM, OBS_DIM, WIDTHS};
 use microvalue_model::wvf::Head;
 use microvalue_runtime::control::{required_scratch, DvfReward};
 use microvalue_runtime::format::{
@@ -112,11 +111,6 @@ pub fn blob_prediction(prediction: Prediction) -> BlobPrediction {
     }
 }
 
-/// The 27-entry action table of the DVF controller (the exporter's default table).
-pub fn table_actions() -> Vec<[f32; ACTION_DIM]> {
-    microvalue_runtime::format::GRID_ACTIONS.to_vec()
-}
-
 fn digest_bytes(hex: &str) -> [u8; 32] {
     let mut bytes = [0u8; 32];
     let value = u32::from_str_radix(hex, 16).unwrap_or(0);
@@ -124,30 +118,100 @@ fn digest_bytes(hex: &str) -> [u8; 32] {
     bytes
 }
 
-/// The blob's metadata for a model of the learners' widths, whose achieved goal is the
-/// observation's first `GOAL_DIM` values (as the learners read it).
-fn metadata(gamma: f32, success_distance: f32, digest: &str, what: String) -> BlobMetadata {
-    BlobMetadata {
-        gamma,
-        observation_dim: OBS_DIM as u16,
-        action_dim: ACTION_DIM as u16,
-        goal_dim: GOAL_DIM as u16,
-        goal_in_observation: (0..GOAL_DIM as u8).collect(),
-        success_distance,
-        producer: format!("microvalue-export {} ({what})", env!("CARGO_PKG_VERSION")),
-        dataset_digest: digest_bytes(digest),
+/// The widths and goal layout of a model, as its checkpoint holds them.
+#[derive(Debug, Clone, PartialEq)]
+struct Widths {
+    observation: usize,
+    action: usize,
+    goal_in_observation: Vec<usize>,
+    success_distance: f32,
+}
+
+impl Widths {
+    fn of(source: &Source) -> Self {
+        match source {
+            Source::Wvf(wvf) => Self::of_wvf(wvf),
+            Source::Dvf(dvf) => Self::of_dvf(dvf),
+        }
+    }
+
+    fn of_wvf(wvf: &WvfSource) -> Self {
+        let info = &wvf.info;
+        Widths {
+            observation: info.normaliser.observation_dim(),
+            action: info.action_table.first().map_or(0, Vec::len),
+            goal_in_observation: info.normaliser.goal_in_observation.clone(),
+            success_distance: info.rewards.goal_tolerance,
+        }
+    }
+
+    fn of_dvf(dvf: &DvfSource) -> Self {
+        let n = &dvf.model.normaliser;
+        Widths {
+            observation: n.observation_dim(),
+            action: n.action_dim,
+            goal_in_observation: n.goal_in_observation.clone(),
+            success_distance: n.success_distance,
+        }
+    }
+
+    /// Refuses a dataset of other widths than the model's.
+    fn check(&self, dataset: &Dataset) -> Result<()> {
+        let meta = &dataset.meta;
+        let found = (meta.observation_dim(), meta.goal_dim(), meta.action_dim());
+        let model = (
+            self.observation,
+            self.goal_in_observation.len(),
+            self.action,
+        );
+        if found == model {
+            return Ok(());
+        }
+        Err(ExportError::BadOption(format!(
+            "the model takes observations of {} numbers, goals of {} and actions of {}; the \
+             dataset ({}) has {}, {} and {}",
+            model.0, model.1, model.2, meta.scenario, found.0, found.1, found.2
+        )))
+    }
+
+    /// The blob's metadata for a model of these widths.
+    fn metadata(&self, gamma: f32, digest: &str, what: String) -> Result<BlobMetadata> {
+        let narrow = |what: &str, value: usize| {
+            u16::try_from(value)
+                .map_err(|_| ExportError::BadOption(format!("{what} {value} exceeds a blob's")))
+        };
+        Ok(BlobMetadata {
+            gamma,
+            observation_dim: narrow("an observation width of", self.observation)?,
+            action_dim: narrow("an action width of", self.action)?,
+            goal_dim: narrow("a goal width of", self.goal_in_observation.len())?,
+            goal_in_observation: self
+                .goal_in_observation
+                .iter()
+                .map(|&i| u8::try_from(i).unwrap_or(u8::MAX))
+                .collect(),
+            success_distance: self.success_distance,
+            producer: format!("microvalue-export {} ({what})", env!("CARGO_PKG_VERSION")),
+            dataset_digest: digest_bytes(digest),
+        })
     }
 }
 
-fn q_input(obs: &[f32; OBS_DIM], goal: &[f32; GOAL_DIM]) -> Vec<f32> {
+/// The raw input of `q`: `[observation, goal, goal - achieved goal]`, as the runtime writes it.
+fn q_input(obs: &[f32], goal: &[f32], goal_in_observation: &[usize]) -> Vec<f32> {
     let mut x = obs.to_vec();
     x.extend_from_slice(goal);
-    x.extend((0..GOAL_DIM).map(|d| goal[d] - obs[d]));
+    x.extend(
+        goal.iter()
+            .zip(goal_in_observation)
+            .map(|(g, &i)| g - obs[i]),
+    );
     x
 }
 
-fn wvf_plan(source: &WvfSource, probes: &Probes, options: &ExportOptions) -> Plan {
+fn wvf_plan(source: &WvfSource, probes: &Probes, options: &ExportOptions) -> Result<Plan> {
     let info = &source.info;
+    let at = &info.normaliser.goal_in_observation;
     let goals = select_goals(&info.goal_set, &info.regions, options.goals);
     let mut graphs = vec![networks::q_graph(&source.q, &info.normaliser)];
     if let Some((behaviour, _)) = &source.behaviour {
@@ -157,7 +221,7 @@ fn wvf_plan(source: &WvfSource, probes: &Probes, options: &ExportOptions) -> Pla
         let q: Cases = probes
             .iter()
             .flat_map(|p| {
-                let own = [p.goal];
+                let own = [p.goal.clone()];
                 let goals = if goals.is_empty() {
                     &own[..]
                 } else {
@@ -165,7 +229,7 @@ fn wvf_plan(source: &WvfSource, probes: &Probes, options: &ExportOptions) -> Pla
                 };
                 goals
                     .iter()
-                    .map(|g| vec![q_input(p.observation(), g)])
+                    .map(|g| vec![q_input(p.observation(), g, at)])
                     .collect::<Vec<_>>()
             })
             .collect();
@@ -173,16 +237,12 @@ fn wvf_plan(source: &WvfSource, probes: &Probes, options: &ExportOptions) -> Pla
         vec![q.clone(), q]
     };
     let what = format!("wvf {}", info.algo);
-    Plan {
+    let widths = Widths::of_wvf(source);
+    Ok(Plan {
         calibration: cases(&probes.calibration),
         held_out: cases(&probes.held_out),
         graphs,
-        metadata: metadata(
-            source.gamma,
-            info.rewards.goal_tolerance,
-            &source.dataset_digest,
-            what,
-        ),
+        metadata: widths.metadata(source.gamma, &source.dataset_digest, what)?,
         schedule: Vec::new(),
         actions: info.action_table.clone(),
         goals,
@@ -191,13 +251,13 @@ fn wvf_plan(source: &WvfSource, probes: &Probes, options: &ExportOptions) -> Pla
             heads: info.heads.clone(),
             tau: source.behaviour.as_ref().map(|(_, tau)| *tau),
         },
-    }
+    })
 }
 
 /// Inputs of the DVF networks along f32 sampler trajectories: for each probe's condition,
 /// one seeded sample through every step of `schedule`. The behaviour goal is the probe's goal
-/// (hidden for a model without `uses_goal`); a reward network sees the sampled future (world
-/// frame) with that goal.
+/// (hidden for a model without `uses_goal`); a reward network sees the sampled future (goal
+/// space) with that goal.
 fn dvf_cases(
     model: &DvfModel,
     graphs: &[Graph],
@@ -219,22 +279,24 @@ fn dvf_cases(
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (mut conditions, mut passes, mut rewards) = (Vec::new(), Vec::new(), Vec::new());
     for probe in probes {
-        let goal = Some(probe.goal).filter(|_| model.uses_goal);
+        let goal = Some(&probe.goal[..]).filter(|_| model.uses_goal);
         let c = networks::raw_condition(&model.normaliser, &probe.history, &probe.action, goal);
         let hc = condition.forward(&[&c], |_| ()).remove(0);
         conditions.push(vec![c]);
-        let mut x: [f32; GOAL_DIM] = std::array::from_fn(|_| StandardNormal.sample(&mut rng));
+        let mut x: Vec<f32> = (0..model.normaliser.goal_dim())
+            .map(|_| StandardNormal.sample(&mut rng))
+            .collect();
         for (step, ht) in schedule.iter().zip(&ht) {
-            let inputs = vec![x.to_vec(), hc.clone(), ht.clone()];
+            let inputs = vec![x.clone(), hc.clone(), ht.clone()];
             let e = denoiser
                 .forward(&[&inputs[0], &inputs[1], &inputs[2]], |_| ())
                 .remove(0);
             passes.push(inputs);
-            let (x0, e) = model.prediction.split(x, [e[0], e[1], e[2]], step.abar);
-            x = ddim_step(x0, e, step.abar_prev);
+            let (x0, e) = model.prediction.split(&x, &e, step.abar);
+            x = ddim_step(&x0, &e, step.abar_prev);
         }
-        let future = model.normaliser.position_from_unit(x);
-        rewards.push(vec![[future, probe.goal].concat()]);
+        let future = model.normaliser.position_from_unit(&x);
+        rewards.push(vec![[&future[..], &probe.goal].concat()]);
     }
     let mut cases = vec![conditions, timesteps, passes];
     if graphs.len() > cases.len() {
@@ -280,14 +342,13 @@ fn dvf_plan(
         calibration: dvf_cases(model, &graphs, &schedule, &probes.calibration, 1),
         held_out: dvf_cases(model, &graphs, &schedule, &probes.held_out, 2),
         graphs,
-        metadata: metadata(
+        metadata: Widths::of_dvf(source).metadata(
             model.gamma,
-            model.normaliser.success_distance,
             &source.dataset_digest,
             "dvf".into(),
-        ),
+        )?,
         schedule,
-        actions: table_actions(),
+        actions: model.action_table.clone(),
         goals: Vec::new(),
         regions,
         controller: ControllerPlan::Dvf {
@@ -459,7 +520,7 @@ pub fn export(
         return Err(ExportError::NoCalibration);
     }
     if let Some(data) = dataset {
-        data.meta.require_widths("the exporter", WIDTHS)?;
+        Widths::of(source).check(data)?;
     }
     if let Some(bits) = options
         .precision_bits
@@ -476,15 +537,19 @@ pub fn export(
         (Some(data), _) => Probes::from_dataset(data, options.probes),
         (None, Source::Wvf(wvf)) => {
             let n = &wvf.info.normaliser;
-            Probes::synthetic(&n.mean, &n.std, &wvf.info.action_table, options.probes, 3)
+            let statistics = (&n.mean[..], &n.std[..]);
+            let table = &wvf.info.action_table;
+            Probes::synthetic(statistics, &n.goal_in_observation, table, options.probes, 3)
         }
         (None, Source::Dvf(dvf)) => {
             let n = &dvf.model.normaliser;
-            Probes::synthetic(&n.obs_mean, &n.obs_std, &table_actions(), options.probes, 3)
+            let statistics = (&n.obs_mean[..], &n.obs_std[..]);
+            let table = &dvf.model.action_table;
+            Probes::synthetic(statistics, &n.goal_in_observation, table, options.probes, 3)
         }
     };
     let plan = match source {
-        Source::Wvf(wvf) => wvf_plan(wvf, &probes, options),
+        Source::Wvf(wvf) => wvf_plan(wvf, &probes, options)?,
         Source::Dvf(dvf) => {
             let regions = dataset.map(|d| d.meta.regions.clone()).unwrap_or_default();
             dvf_plan(dvf, &probes, regions, options)?

@@ -8,7 +8,6 @@
 //! checkpoint's goal set (which the trainer itself picked from the data's terminal
 //! states), so every region keeps goals spread over its extent.
 use microvalue_model::dataset::Region;
-use microvalue_model::widths::GOAL_DIM;
 use microvalue_model::wvf::inputs::{distance, farthest_points};
 
 /// Default goal-set size: 1 goal for each of 4 regions, as the trainer's own default
@@ -22,11 +21,7 @@ pub const DEFAULT_GOALS: usize = 4;
 /// `size % regions` regions get one more), each region's share by farthest-point
 /// selection among the goals inside it; goals outside every region are used only
 /// without regions.
-pub fn select_goals(
-    goals: &[[f32; GOAL_DIM]],
-    regions: &[Region],
-    size: usize,
-) -> Vec<[f32; GOAL_DIM]> {
+pub fn select_goals(goals: &[Vec<f32>], regions: &[Region], size: usize) -> Vec<Vec<f32>> {
     if regions.is_empty() {
         return farthest_points(goals, size);
     }
@@ -35,10 +30,10 @@ pub fn select_goals(
         .iter()
         .enumerate()
         .flat_map(|(i, region)| {
-            let inside: Vec<[f32; GOAL_DIM]> = goals
+            let inside: Vec<Vec<f32>> = goals
                 .iter()
-                .filter(|g| distance(*g, &region.centre) < region.radius)
-                .copied()
+                .filter(|g| distance(g, &region.centre) < region.radius)
+                .cloned()
                 .collect();
             farthest_points(&inside, share + usize::from(i < extra))
         })
@@ -57,22 +52,18 @@ mod tests {
             radius: 0.1,
         };
         let regions = [region('A', 0.0), region('B', 1.0)];
-        let goals = [
-            [0.0, 0.0, 0.0],
-            [0.01, 0.0, 0.0],
-            [0.05, 0.0, 0.0],
-            [1.0, 0.0, 0.0],
-            [1.02, 0.0, 0.0],
-            [0.5, 0.0, 0.0],
-        ];
+        let goals: Vec<Vec<f32>> = [0.0, 0.01, 0.05, 1.0, 1.02, 0.5]
+            .iter()
+            .map(|&x| vec![x, 0.0, 0.0])
+            .collect();
         let chosen = select_goals(&goals, &regions, 3);
         assert_eq!(
             chosen,
-            [[0.01, 0.0, 0.0], [0.05, 0.0, 0.0], [1.0, 0.0, 0.0]]
+            [[0.01, 0.0, 0.0], [0.05, 0.0, 0.0], [1.0, 0.0, 0.0]].map(|g| g.to_vec())
         );
         assert_eq!(
             select_goals(&goals, &[], 2),
-            [[0.5, 0.0, 0.0], [1.02, 0.0, 0.0]]
+            [[0.5, 0.0, 0.0], [1.02, 0.0, 0.0]].map(|g| g.to_vec())
         );
     }
 }

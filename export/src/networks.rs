@@ -1,24 +1,25 @@
 //! The trained networks as [`Graph`]s, laid out as the runtime controllers
 //! expect them (the contract of the blob's controller section):
 //!
-//! * WVF `q`: input 0 = the raw 12-vector `[observation (6), goal (3), goal - tcp (3)]`,
-//!   which the blob's input normalisation maps to the trainer's input
-//!   (`(o - mean) / std`, `(g - mean) / std`, `(g - tcp) / std`); output 0 = heads x actions.
-//! * WVF `behaviour`: input 0 = the same raw 12-vector as `q` (BCQ's behaviour model is
+//! * WVF `q`: input 0 = the raw `[observation (O), goal (G), goal - achieved goal (G)]`
+//!   (the Panda's O = 6, G = 3: 12 numbers), which the blob's input normalisation maps to the
+//!   trainer's input (`(o - mean) / std`, `(g - mean) / std`, `(g - achieved) / std`, the
+//!   goal with the statistics of the observation values that hold the achieved goal);
+//!   output 0 = heads x actions.
+//! * WVF `behaviour`: input 0 = the same raw vector as `q` (BCQ's behaviour model is
 //!   goal-conditioned); output 0 = logits over the action table.
 //! * DVF `condition`: input 0 = the raw condition `[s, a, s_{t-1}, .., s_{t-L}, goal, flag]`
 //!   (the goal already in network units, 0 and flag 0 when hidden), the states normalised
 //!   in the blob; output 0 = `W_c c + b` (the first layer's bias travels here).
 //! * DVF `timestep`: input 0 = `[t]`; output 0 = `W_t temb(t)`.
-//! * DVF `denoiser`: inputs `x_t` (3), `hc`, `ht`; output 0 = the predicted noise or
+//! * DVF `denoiser`: inputs `x_t` (G), `hc`, `ht`; output 0 = the predicted noise or
 //!   velocity (the model's `prediction`).
-//! * DVF `reward` (optional): input 0 = `[x (3), g (3)]`, a world-frame future and goal,
+//! * DVF `reward` (optional): input 0 = `[x (G), g (G)]`, a future and a goal in goal space,
 //!   which the blob's input normalisation maps to network units; output 0 = `r_psi(x, g)`.
 
 use microvalue_model::dense::{DenseLayer, DenseNetwork};
-use microvalue_model::dvf::condition::{Normaliser as DvfNormaliser, COND_DIM, CONTEXT_STATES};
+use microvalue_model::dvf::condition::{Normaliser as DvfNormaliser, CONTEXT_STATES};
 use microvalue_model::dvf::model::DvfModel;
-use microvalue_model::widths::{ACTION_DIM, GOAL_DIM, OBS_DIM};
 use microvalue_model::wvf::inputs::Normaliser as WvfNormaliser;
 
 use crate::graph::{Graph, Layer};
@@ -37,11 +38,6 @@ pub const DENOISER: &str = "denoiser";
 pub const REWARD: &str = "reward";
 /// Longest period of the timestep embedding (the trainer's).
 pub const MAX_PERIOD: f32 = 10_000.0;
-
-/// Width of the WVF Q input.
-pub const Q_INPUT: usize = OBS_DIM + 2 * GOAL_DIM;
-/// Width of the DVF condition (the trainer's, goal and flag included).
-pub const CONDITION_INPUT: usize = COND_DIM;
 
 /// A ReLU MLP (ReLU between layers, none after the last) reading one normalised input.
 fn mlp_graph(name: &str, network: &DenseNetwork, normalisation: (Vec<f32>, Vec<f32>)) -> Graph {
@@ -65,16 +61,18 @@ pub fn q_graph(network: &DenseNetwork, normaliser: &WvfNormaliser) -> Graph {
     mlp_graph(Q, network, state_goal_normalisation(normaliser))
 }
 
-/// The WVF state-goal normalisation of the raw 12-vector (shared by `q` and `behaviour`).
+/// The WVF state-goal normalisation of the raw input (shared by `q` and `behaviour`).
 fn state_goal_normalisation(normaliser: &WvfNormaliser) -> (Vec<f32>, Vec<f32>) {
     let (mut offset, mut scale) = standardise(&normaliser.mean, &normaliser.std);
-    let (position_offset, position_scale) =
-        standardise(&normaliser.mean[..GOAL_DIM], &normaliser.std[..GOAL_DIM]);
-    offset.extend(&position_offset);
-    scale.extend(&position_scale);
-    // goal - tcp is a difference of positions: no offset.
-    offset.extend([0.0; GOAL_DIM]);
-    scale.extend(&position_scale);
+    let at = &normaliser.goal_in_observation;
+    let goal_mean: Vec<f32> = at.iter().map(|&i| normaliser.mean[i]).collect();
+    let goal_std: Vec<f32> = at.iter().map(|&i| normaliser.std[i]).collect();
+    let (goal_offset, goal_scale) = standardise(&goal_mean, &goal_std);
+    offset.extend(&goal_offset);
+    scale.extend(&goal_scale);
+    // goal - achieved goal is a difference of goal-space points: no offset.
+    offset.extend(std::iter::repeat_n(0.0, at.len()));
+    scale.extend(&goal_scale);
     (offset, scale)
 }
 
@@ -86,25 +84,25 @@ pub fn behaviour_graph(network: &DenseNetwork, normaliser: &WvfNormaliser) -> Gr
 /// The raw DVF condition `[s, a, s_{t-1}, .., s_{t-L}, goal, flag]` of `history` (oldest
 /// first, current last; padded with its oldest state, as the trainer does), `action` and the
 /// behaviour's `goal` (world frame, mapped to network units; `None`: hidden, zeros).
-pub fn raw_condition(
+pub fn raw_condition<O: AsRef<[f32]>>(
     normaliser: &DvfNormaliser,
-    history: &[[f32; OBS_DIM]],
-    action: &[f32; ACTION_DIM],
-    goal: Option<[f32; GOAL_DIM]>,
+    history: &[O],
+    action: &[f32],
+    goal: Option<&[f32]>,
 ) -> Vec<f32> {
     let current = history.len().saturating_sub(1);
-    let mut c = Vec::with_capacity(CONDITION_INPUT);
-    c.extend_from_slice(&history[current]);
+    let mut c = Vec::with_capacity(normaliser.condition_dim());
+    c.extend_from_slice(history[current].as_ref());
     c.extend_from_slice(action);
     for back in 1..=CONTEXT_STATES {
-        c.extend_from_slice(&history[current.saturating_sub(back)]);
+        c.extend_from_slice(history[current.saturating_sub(back)].as_ref());
     }
     match goal {
         Some(goal) => {
             c.extend_from_slice(&normaliser.position_to_unit(goal));
             c.push(1.0);
         }
-        None => c.extend([0.0; GOAL_DIM + 1]),
+        None => c.extend(std::iter::repeat_n(0.0, normaliser.goal_dim() + 1)),
     }
     c
 }
@@ -115,14 +113,14 @@ fn condition_normalisation(normaliser: &DvfNormaliser) -> (Vec<f32>, Vec<f32>) {
     let (mean, inverse) = standardise(&normaliser.obs_mean, &normaliser.obs_std);
     let mut offset = mean.clone();
     let mut scale = inverse.clone();
-    offset.extend([0.0; ACTION_DIM]);
-    scale.extend([1.0; ACTION_DIM]);
+    offset.extend(std::iter::repeat_n(0.0, normaliser.action_dim));
+    scale.extend(std::iter::repeat_n(1.0, normaliser.action_dim));
     for _ in 0..CONTEXT_STATES {
         offset.extend(&mean);
         scale.extend(&inverse);
     }
-    offset.extend([0.0; GOAL_DIM + 1]);
-    scale.extend([1.0; GOAL_DIM + 1]);
+    offset.extend(std::iter::repeat_n(0.0, normaliser.goal_dim() + 1));
+    scale.extend(std::iter::repeat_n(1.0, normaliser.goal_dim() + 1));
     (offset, scale)
 }
 
@@ -131,7 +129,7 @@ pub fn condition_graph(model: &DvfModel) -> Graph {
     let denoiser = &model.denoiser;
     let mut graph = Graph::new(CONDITION);
     let c = graph.input(
-        CONDITION_INPUT,
+        model.normaliser.condition_dim(),
         Some(condition_normalisation(&model.normaliser)),
     );
     let projection = DenseLayer {
@@ -165,7 +163,7 @@ pub fn denoiser_graph(model: &DvfModel) -> Graph {
     let denoiser = &model.denoiser;
     let hidden = denoiser.shape.hidden;
     let mut graph = Graph::new(DENOISER);
-    let x = graph.input(GOAL_DIM, None);
+    let x = graph.input(denoiser.goal_dim(), None);
     let hc = graph.input(hidden, None);
     let ht = graph.input(hidden, None);
     let position = DenseLayer {
@@ -211,18 +209,18 @@ pub fn denoiser_graph(model: &DvfModel) -> Graph {
     graph
 }
 
-/// The DVF's learned reward model `r_psi(x, g)` (Mish between layers), reading world-frame
-/// positions; `None` for a model that has none.
+/// The DVF's learned reward model `r_psi(x, g)` (Mish between layers), reading goal-space
+/// points; `None` for a model that has none.
 pub fn reward_graph(model: &DvfModel) -> Option<Graph> {
     let layers = &model.reward.layers;
     let last = layers.len().checked_sub(1)?;
-    let (low, high) = (model.normaliser.low, model.normaliser.high);
+    let (low, high) = (&model.normaliser.low, &model.normaliser.high);
     // 2 (p - low) / (high - low) - 1, the trainer's unit cube, as (p - offset) * scale.
-    let offset: Vec<f32> = (0..GOAL_DIM).map(|i| 0.5 * (low[i] + high[i])).collect();
-    let scale: Vec<f32> = (0..GOAL_DIM).map(|i| 2.0 / (high[i] - low[i])).collect();
+    let offset: Vec<f32> = low.iter().zip(high).map(|(l, h)| 0.5 * (l + h)).collect();
+    let scale: Vec<f32> = low.iter().zip(high).map(|(l, h)| 2.0 / (h - l)).collect();
     let mut graph = Graph::new(REWARD);
     let mut h = graph.input(
-        2 * GOAL_DIM,
+        2 * low.len(),
         Some((
             [&offset[..], &offset].concat(),
             [&scale[..], &scale].concat(),

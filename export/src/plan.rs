@@ -3,7 +3,6 @@
 use microvalue_model::dataset::Region;
 use microvalue_model::dvf::sampler::Prediction;
 use microvalue_model::dvf::schedule::DdimStep;
-use microvalue_model::widths::{ACTION_DIM, GOAL_DIM};
 use microvalue_model::wvf::Head;
 
 use crate::blob::BlobMetadata;
@@ -19,8 +18,8 @@ pub(crate) struct Plan {
     pub held_out: Vec<Cases>,
     pub metadata: BlobMetadata,
     pub schedule: Vec<DdimStep>,
-    pub actions: Vec<[f32; ACTION_DIM]>,
-    pub goals: Vec<[f32; GOAL_DIM]>,
+    pub actions: Vec<Vec<f32>>,
+    pub goals: Vec<Vec<f32>>,
     pub regions: Vec<Region>,
     pub controller: ControllerPlan,
 }

@@ -9,23 +9,22 @@ use rand_distr::{Distribution, Normal};
 
 use microvalue_model::dataset::Dataset;
 use microvalue_model::dvf::condition::CONTEXT_STATES;
-use microvalue_model::widths::{fixed, ACTION_DIM, GOAL_DIM, OBS_DIM};
 
 /// One state with what the networks are asked about it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Probe {
     /// The last `L + 1` observations, oldest first, current last (shorter at an episode's start).
-    pub history: Vec<[f32; OBS_DIM]>,
+    pub history: Vec<Vec<f32>>,
     /// The action taken there (a table entry).
-    pub action: [f32; ACTION_DIM],
+    pub action: Vec<f32>,
     /// The episode's desired goal.
-    pub goal: [f32; GOAL_DIM],
+    pub goal: Vec<f32>,
 }
 
 impl Probe {
     /// The current observation.
-    pub fn observation(&self) -> &[f32; OBS_DIM] {
-        self.history.last().unwrap_or(&[0.0; OBS_DIM])
+    pub fn observation(&self) -> &[f32] {
+        self.history.last().map_or(&[], Vec::as_slice)
     }
 }
 
@@ -66,10 +65,10 @@ impl Probes {
                 target.push(Probe {
                     history: episode.steps[start..=t]
                         .iter()
-                        .map(|s| fixed(&s.observation))
+                        .map(|s| s.observation.clone())
                         .collect(),
-                    action: fixed(&episode.steps[t].action),
-                    goal: fixed(&episode.desired_goal),
+                    action: episode.steps[t].action.clone(),
+                    goal: episode.desired_goal.clone(),
                 });
             }
         }
@@ -84,12 +83,12 @@ impl Probes {
     }
 
     /// `count` held-out probes drawn from N(mean, std) per observation component
-    /// (a stationary history), actions uniform over `actions`, goals at the position
-    /// plus N(0, std); no calibration probes.
+    /// (a stationary history), actions uniform over `actions`, goals at the achieved goal
+    /// (observation values `goal_in_observation`) plus N(0, std); no calibration probes.
     pub fn synthetic(
-        mean: &[f32; OBS_DIM],
-        std: &[f32; OBS_DIM],
-        actions: &[[f32; ACTION_DIM]],
+        (mean, std): (&[f32], &[f32]),
+        goal_in_observation: &[usize],
+        actions: &[Vec<f32>],
         count: usize,
         seed: u64,
     ) -> Self {
@@ -99,13 +98,17 @@ impl Probes {
         };
         let held_out = (0..count)
             .map(|_| {
-                let obs: [f32; OBS_DIM] =
-                    std::array::from_fn(|d| gaussian(mean[d], std[d], &mut rng));
-                let goal = std::array::from_fn(|d| gaussian(obs[d], std[d], &mut rng));
+                let obs: Vec<f32> = (0..mean.len())
+                    .map(|d| gaussian(mean[d], std[d], &mut rng))
+                    .collect();
+                let goal = goal_in_observation
+                    .iter()
+                    .map(|&i| gaussian(obs[i], std[i], &mut rng))
+                    .collect();
                 let action = if actions.is_empty() {
-                    [0.0; ACTION_DIM]
+                    Vec::new()
                 } else {
-                    actions[rng.random_range(0..actions.len())]
+                    actions[rng.random_range(0..actions.len())].clone()
                 };
                 Probe {
                     history: vec![obs],

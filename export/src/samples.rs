@@ -3,7 +3,7 @@
 //! shapes and tables of real checkpoints, none of the training time.
 use microvalue_model::dataset::{Dataset, DatasetMeta, Dimensions, Episode, Region, Step};
 use microvalue_model::dense::{DenseLayer, DenseNetwork};
-use microvalue_model::dvf::condition::{Normaliser as DvfNormaliser, COND_DIM};
+use microvalue_model::dvf::condition::Normaliser as DvfNormaliser;
 use microvalue_model::dvf::dense::Norm;
 use microvalue_model::dvf::model::DvfModel;
 use microvalue_model::dvf::networks::{DenoiserShape, DenseBlock, DenseDenoiser, DenseRewardModel};
@@ -13,8 +13,15 @@ use microvalue_model::wvf::{Algo, Head, ModelInfo, Rewards};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::export::table_actions;
 use crate::source::{DvfSource, WvfSource};
+
+/// The Panda's 27-entry action table.
+fn table_actions() -> Vec<Vec<f32>> {
+    microvalue_runtime::format::GRID_ACTIONS
+        .iter()
+        .map(|a| a.to_vec())
+        .collect()
+}
 
 fn uniform(rng: &mut ChaCha8Rng, n: usize, amplitude: f32) -> Vec<f32> {
     (0..n)
@@ -70,7 +77,7 @@ pub fn dataset(episodes: usize) -> Dataset {
             let steps = (0..20)
                 .map(|_| {
                     let index = rng.random_range(0..27usize);
-                    let a = actions[index];
+                    let a = &actions[index];
                     let v: [f32; 3] = std::array::from_fn(|d| a[d] * 0.05 / 0.04);
                     let observation = [p[0], p[1], p[2], v[0], v[1], v[2]];
                     p = std::array::from_fn(|d| (p[d] + 0.05 * a[d]).clamp(-0.2, 0.2));
@@ -105,7 +112,7 @@ pub fn dataset(episodes: usize) -> Dataset {
                 ..Dimensions::panda()
             },
             goal_in_observation: Some(vec![0, 1, 2]),
-            action_table: table_actions().iter().map(|a| a.to_vec()).collect(),
+            action_table: table_actions(),
             regions: regions(),
             goal_range: (vec![-0.15, -0.15, 0.0], vec![0.15, 0.15, 0.3]),
             success_distance: 0.05,
@@ -124,18 +131,19 @@ pub fn wvf_source(bcq: bool) -> WvfSource {
     let q = mlp(&mut rng, &[12, 32, 32, heads.len() * 27]);
     let behaviour = bcq.then(|| (mlp(&mut rng, &[12, 32, 32, 27]), 0.3));
     let normaliser = Normaliser {
-        mean: [0.0, 0.0, 0.1, 0.0, 0.0, 0.0],
-        std: [0.1, 0.1, 0.1, 0.7, 0.7, 0.7],
+        mean: vec![0.0, 0.0, 0.1, 0.0, 0.0, 0.0],
+        std: vec![0.1, 0.1, 0.1, 0.7, 0.7, 0.7],
+        goal_in_observation: vec![0, 1, 2],
     };
     let goal_set = vec![
-        [-0.1, 0.0, 0.1],
-        [-0.12, 0.01, 0.1],
-        [-0.08, -0.02, 0.11],
-        [0.1, 0.0, 0.1],
-        [0.11, 0.02, 0.09],
+        vec![-0.1, 0.0, 0.1],
+        vec![-0.12, 0.01, 0.1],
+        vec![-0.08, -0.02, 0.11],
+        vec![0.1, 0.0, 0.1],
+        vec![0.11, 0.02, 0.09],
     ];
     WvfSource {
-        info: ModelInfo {
+        info: Box::new(ModelInfo {
             algo: if bcq { Algo::Bcq } else { Algo::Dqn },
             heads,
             normaliser,
@@ -151,7 +159,7 @@ pub fn wvf_source(bcq: bool) -> WvfSource {
             bcq_tau: behaviour.as_ref().map(|(_, tau)| *tau),
             cbcq: None,
             regions: regions(),
-        },
+        }),
         q,
         behaviour,
         gamma: 0.98,
@@ -183,7 +191,7 @@ pub fn dvf_source() -> DvfSource {
         shape,
         x_in: affine(&mut rng, 3, 16),
         t_in: no_bias(affine(&mut rng, 8, 16)),
-        c_in: no_bias(affine(&mut rng, COND_DIM, 16)),
+        c_in: no_bias(affine(&mut rng, 37, 16)),
         blocks: vec![DenseBlock {
             norm: norm(&mut rng),
             first: affine(&mut rng, 16, 16),
@@ -193,12 +201,14 @@ pub fn dvf_source() -> DvfSource {
         out: affine(&mut rng, 16, 3),
     };
     DvfSource {
-        model: DvfModel {
+        model: Box::new(DvfModel {
             normaliser: DvfNormaliser {
-                low: [-0.25, -0.25, -0.05],
-                high: [0.25, 0.25, 0.35],
-                obs_mean: [0.0, 0.0, 0.1, 0.0, 0.0, 0.0],
-                obs_std: [0.1, 0.1, 0.1, 0.7, 0.7, 0.7],
+                low: vec![-0.25, -0.25, -0.05],
+                high: vec![0.25, 0.25, 0.35],
+                obs_mean: vec![0.0, 0.0, 0.1, 0.0, 0.0, 0.0],
+                obs_std: vec![0.1, 0.1, 0.1, 0.7, 0.7, 0.7],
+                action_dim: 3,
+                goal_in_observation: vec![0, 1, 2],
                 success_distance: 0.05,
             },
             gamma: 0.95,
@@ -209,7 +219,8 @@ pub fn dvf_source() -> DvfSource {
             reward: DenseRewardModel {
                 layers: vec![affine(&mut rng, 6, 8), affine(&mut rng, 8, 1)],
             },
-        },
+            action_table: table_actions(),
+        }),
         dataset_digest: "12345678".into(),
     }
 }

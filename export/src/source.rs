@@ -12,8 +12,9 @@ use crate::{ExportError, Result};
 /// A trained WVF with a discrete action table (offline DQN or discrete BCQ).
 #[derive(Debug, Clone)]
 pub struct WvfSource {
-    /// What acting needs beside the weights.
-    pub info: ModelInfo,
+    /// What acting needs beside the weights (boxed, as a DVF's model: the tables make it
+    /// most of a source's size).
+    pub info: Box<ModelInfo>,
     /// The Q network.
     pub q: DenseNetwork,
     /// The behaviour network and BCQ's tau (discrete BCQ only).
@@ -27,8 +28,8 @@ pub struct WvfSource {
 /// A trained DVF.
 #[derive(Debug, Clone)]
 pub struct DvfSource {
-    /// The f32 model.
-    pub model: DvfModel,
+    /// The f32 model (boxed: it is most of a source's size).
+    pub model: Box<DvfModel>,
     /// CRC-32 (hex) of the training data.
     pub dataset_digest: String,
 }
@@ -61,7 +62,7 @@ impl Source {
             Some("dvf") => {
                 let checkpoint = Checkpoint::load(dir)?;
                 Ok(Source::Dvf(DvfSource {
-                    model: DvfModel::from_checkpoint(&checkpoint, dir)?,
+                    model: Box::new(DvfModel::from_checkpoint(&checkpoint, dir)?),
                     dataset_digest: checkpoint.manifest.dataset.digest,
                 }))
             }
@@ -93,9 +94,9 @@ impl Source {
             _ => None,
         };
         Ok(Source::Wvf(WvfSource {
+            info: Box::new(info),
             q: weights.network("q")?,
             behaviour,
-            info,
             gamma,
             dataset_digest: checkpoint.manifest.dataset.digest,
         }))

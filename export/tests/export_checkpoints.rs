@@ -46,13 +46,13 @@ fn an_f32_wvf_blob_computes_the_trainers_q_values() {
     assert_eq!(model.goals().len(), 4, "2 goals for each of 2 regions");
     let norm = &source.info.normaliser;
     for probe in Probes::from_dataset(&data, 50).held_out {
-        let obs = *probe.observation();
-        let goal = probe.goal;
+        let obs = probe.observation().to_vec();
+        let goal = probe.goal.clone();
         let mut trainer_input = Vec::new();
         norm.push_state_goal(&obs, &goal, &mut trainer_input);
         let want = source.q.forward(&trainer_input);
         let mut raw = obs.to_vec();
-        raw.extend(goal);
+        raw.extend(&goal);
         raw.extend((0..3).map(|d| goal[d] - obs[d]));
         let got = run_network(&model, "q", &[raw.clone()]).unwrap().remove(0);
         for (g, w) in got.iter().zip(&want) {
@@ -265,7 +265,7 @@ fn an_f32_dvf_blob_predicts_the_trainers_noise() {
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     for probe in Probes::from_dataset(&data, 20).held_out {
         let norm = &source.model.normaliser;
-        for goal in [Some(probe.goal), None] {
+        for goal in [Some(&probe.goal[..]), None] {
             let raw = microvalue_export::networks::raw_condition(
                 norm,
                 &probe.history,
@@ -288,7 +288,7 @@ fn an_f32_dvf_blob_predicts_the_trainers_noise() {
                     assert!((g - w).abs() < 1e-4, "timestep {t}: {g} vs {w}");
                 }
                 let x: [f32; 3] = std::array::from_fn(|_| rng.random_range(-1.5..1.5));
-                let want = dense.predict_noise(x, &ht_want, &hc_want);
+                let want = dense.predict_noise(&x, &ht_want, &hc_want);
                 let got = run_network(
                     &model,
                     "denoiser",
@@ -320,7 +320,7 @@ fn a_dvf_blob_exported_with_its_learned_reward_computes_the_trainers_reward() {
     for _ in 0..50 {
         let [x, goal]: [[f32; 3]; 2] =
             std::array::from_fn(|_| std::array::from_fn(|_| rng.random_range(-0.3..0.3)));
-        let want = source.model.learned_reward(x, goal);
+        let want = source.model.learned_reward(&x, &goal);
         let got = run_network(&model, "reward", &[[x, goal].concat()]).unwrap()[0][0];
         // The blob maps positions to network units as (p - centre) * (2 / extent), the trainer
         // as 2 (p - low) / extent - 1: the inputs differ by an ulp or two.

@@ -19,18 +19,22 @@ use microvalue_export::quantise::{
     activation_table, quantise_dense_w8a8, quantise_weights, ActivationQuant,
 };
 use microvalue_model::dense::{DenseLayer, DenseNetwork};
-use microvalue_model::dvf::condition::{Normaliser as DvfNormaliser, COND_DIM, CONTEXT_STATES};
+use microvalue_model::dvf::condition::{Normaliser as DvfNormaliser, CONTEXT_STATES};
 use microvalue_model::dvf::dense::Norm;
 use microvalue_model::dvf::model::DvfModel;
-use microvalue_model::dvf::networks::{
-    DenoiserShape, DenseBlock, DenseDenoiser, DenseRewardModel, REWARD_INPUT,
-};
+use microvalue_model::dvf::networks::{DenoiserShape, DenseBlock, DenseDenoiser, DenseRewardModel};
 use microvalue_model::dvf::sampler::Prediction;
 use microvalue_model::dvf::schedule::CosineSchedule;
 use microvalue_model::widths::{ACTION_DIM, GOAL_DIM, OBS_DIM};
+
+/// Width of the Panda's DVF condition: the state and its context, the action, the goal and
+/// its flag.
+const COND_DIM: usize = OBS_DIM * (CONTEXT_STATES + 1) + ACTION_DIM + GOAL_DIM + 1;
+/// Width of the learned reward's input: a future and a goal.
+const REWARD_INPUT: usize = 2 * GOAL_DIM;
 use microvalue_model::wvf::inputs::Normaliser as WvfNormaliser;
 use microvalue_runtime::control::NoiseRng;
-use microvalue_runtime::format::{Activation, Head, Op, Region, SchedulePair};
+use microvalue_runtime::format::{Activation, Head, Op, Region, SchedulePair, GRID_ACTIONS};
 
 /// How a blob's dense layers compute (FORMAT.md, `DenseLayer`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -205,8 +209,9 @@ impl WvfTwin {
         // Discrete BCQ's behaviour model reads the same state-goal input as `q`.
         let behaviour = tau.map(|tau| (w.mlp(&[OBS_DIM + 2 * GOAL_DIM, 32, ACTIONS]), tau));
         let normaliser = WvfNormaliser {
-            mean: [0.0, 0.0, 0.15, 0.0, 0.0, 0.0],
-            std: [0.1, 0.1, 0.08, 0.2, 0.2, 0.2],
+            mean: vec![0.0, 0.0, 0.15, 0.0, 0.0, 0.0],
+            std: vec![0.1, 0.1, 0.08, 0.2, 0.2, 0.2],
+            goal_in_observation: vec![0, 1, 2],
         };
         WvfTwin {
             q,
@@ -460,10 +465,12 @@ pub fn random_dvf(seed: u64, shape: DenoiserShape, reward_hidden: usize) -> DvfM
     };
     DvfModel {
         normaliser: DvfNormaliser {
-            low: [-0.25, -0.25, -0.05],
-            high: [0.25, 0.25, 0.4],
-            obs_mean: [0.0, 0.0, 0.15, 0.0, 0.0, 0.0],
-            obs_std: [0.1, 0.1, 0.08, 0.2, 0.2, 0.2],
+            low: vec![-0.25, -0.25, -0.05],
+            high: vec![0.25, 0.25, 0.4],
+            obs_mean: vec![0.0, 0.0, 0.15, 0.0, 0.0, 0.0],
+            obs_std: vec![0.1, 0.1, 0.08, 0.2, 0.2, 0.2],
+            action_dim: ACTION_DIM,
+            goal_in_observation: vec![0, 1, 2],
             success_distance: 0.05,
         },
         gamma: 0.95,
@@ -472,6 +479,7 @@ pub fn random_dvf(seed: u64, shape: DenoiserShape, reward_hidden: usize) -> DvfM
         prediction: Prediction::Noise,
         denoiser,
         reward,
+        action_table: GRID_ACTIONS.iter().map(|a| a.to_vec()).collect(),
     }
 }
 
@@ -500,7 +508,7 @@ pub fn dvf_blob(model: &DvfModel, acting: DvfActing, mode: Mode) -> Vec<u8> {
     offset.extend([0.0; ACTION_DIM]);
     scale.extend([1.0; ACTION_DIM]);
     for _ in 0..CONTEXT_STATES {
-        offset.extend(n.obs_mean);
+        offset.extend(&n.obs_mean);
         scale.extend(&inv);
     }
     let mut condition_bound: Vec<f32> = scale.iter().map(|s| 0.6 * s).collect();

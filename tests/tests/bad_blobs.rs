@@ -72,7 +72,7 @@ fn header_errors_are_reported() {
         Model::from_bytes(&bad_magic),
         Err(Error::BadMagic { found }) if &found == b"XVBL"
     ));
-    for old_or_new in [4, 6] {
+    for old_or_new in [5, 7] {
         let mut version = blob.clone();
         version[4] = old_or_new;
         assert_eq!(
@@ -121,6 +121,31 @@ fn inconsistent_model_tables_are_reported() {
         load_error(builder),
         section_error(Section::Metadata, Invalid::BadValue)
     );
+    // The achieved goal must lie inside the observation (3 values), a reached goal needs a
+    // positive radius, and the goal's indices must be goal_dim of them.
+    for (goal_in_observation, success_distance, reason) in [
+        (vec![0, 1, 3], 0.05, Invalid::BadValue),
+        (vec![0, 1, 2], 0.0, Invalid::BadValue),
+        (
+            vec![0, 1],
+            0.05,
+            Invalid::LengthMismatch {
+                expected: 3,
+                found: 2,
+            },
+        ),
+    ] {
+        let meta = BlobMetadata {
+            goal_in_observation,
+            success_distance,
+            ..metadata()
+        };
+        let builder = BlobBuilder::new(meta).network(small_network("q"));
+        assert_eq!(
+            load_error(builder),
+            section_error(Section::Metadata, reason)
+        );
+    }
     let pair = SchedulePair {
         timestep: 9,
         abar_t: 0.9,
@@ -182,6 +207,24 @@ fn inconsistent_model_tables_are_reported() {
     assert_eq!(
         load_error(builder),
         section_error(Section::Regions, Invalid::DuplicateName)
+    );
+    let flat = Region {
+        name: b'B',
+        centre: [0.0; 2].into(),
+        radius: 0.05,
+    };
+    let builder = BlobBuilder::new(metadata())
+        .network(small_network("q"))
+        .regions(&[flat]);
+    assert_eq!(
+        load_error(builder),
+        section_error(
+            Section::Regions,
+            Invalid::LengthMismatch {
+                expected: 3,
+                found: 2
+            }
+        )
     );
     let builder = BlobBuilder::new(metadata())
         .network(small_network("q"))
@@ -429,10 +472,10 @@ fn inconsistent_wvf_controllers_are_reported() {
         ),
         (wvf_builder(wvf_spec(), 81).actions(&[]), Invalid::Empty),
         (
+            // A 2-D goal: `q` reads observation 3 + 2 x 2 values, not the 3-D goal's 9.
             BlobBuilder::new(BlobMetadata {
                 goal_dim: 2,
-                goal_in_observation: vec![0, 1, 2],
-                success_distance: 0.05,
+                goal_in_observation: vec![0, 1],
                 ..metadata()
             })
             .network(dense_network("q", &[9], 81))
@@ -441,8 +484,8 @@ fn inconsistent_wvf_controllers_are_reported() {
                 ..wvf_spec()
             })),
             Invalid::LengthMismatch {
-                expected: 3,
-                found: 2,
+                expected: 7,
+                found: 9,
             },
         ),
     ];

@@ -133,10 +133,10 @@ fn trainer_regions() -> Vec<TrainerRegion> {
         .collect()
 }
 
-fn action_table() -> Vec<[f32; 3]> {
+fn action_table() -> Vec<Vec<f32>> {
     default_action_table()
         .chunks_exact(3)
-        .map(|a| [a[0], a[1], a[2]])
+        .map(|a| a.to_vec())
         .collect()
 }
 
@@ -156,7 +156,7 @@ fn trainer_policy(twin: &WvfTwin, name: &str) -> WvfPolicy {
         heads: trainer_heads(&twin.heads),
         normaliser: twin.normaliser.clone(),
         action_table: action_table(),
-        goal_set: twin.goals.clone(),
+        goal_set: twin.goals.iter().map(|g| g.to_vec()).collect(),
         rewards: Rewards {
             r_max: 0.0,
             r_min: -20.0,
@@ -409,20 +409,22 @@ fn dvf_blob_reproduces_the_trainers_noise_predictions() {
         let mut noise = NoiseRng::new(11);
         for case in 0..8 {
             let (states, _) = history(12 + case);
-            let action = actions[(5 * case as usize) % ACTIONS];
+            let action = actions[(5 * case as usize) % ACTIONS].clone();
             // Every other case gives the behaviour's goal.
             let goal = (case % 2 == 0)
                 .then_some(states[0])
                 .map(|s| [s[0], s[1], s[2]]);
-            let c = model.normaliser.condition(&states, &action, goal);
+            let c = model
+                .normaliser
+                .condition(&states, &action, goal.as_ref().map(|g| &g[..]));
             let mut raw = states[CONTEXT_STATES].to_vec();
-            raw.extend(action);
+            raw.extend(&action);
             for back in 1..=CONTEXT_STATES {
                 raw.extend(states[CONTEXT_STATES - back]);
             }
             match goal {
                 Some(g) => {
-                    raw.extend(model.normaliser.position_to_unit(g));
+                    raw.extend(model.normaliser.position_to_unit(&g));
                     raw.push(1.0);
                 }
                 None => raw.extend([0.0; 4]),
@@ -451,7 +453,7 @@ fn dvf_blob_reproduces_the_trainers_noise_predictions() {
             let mut e = [0.0f32; 3];
             den.read_output(0, &mut e).unwrap();
             let want = model.denoiser.predict_noise(
-                x,
+                &x,
                 &model.denoiser.timestep_projection(t),
                 &model.denoiser.condition_projection(&c),
             );
@@ -465,24 +467,24 @@ fn dvf_blob_reproduces_the_trainers_noise_predictions() {
 fn trainer_futures(
     model: &DvfModel,
     ddim: &DdimSchedule,
-    (states, action, goal): (&[[f32; OBS_DIM]], &[f32; 3], Option<[f32; 3]>),
+    (states, action, goal): (&[[f32; OBS_DIM]], &[f32], Option<&[f32]>),
     noise: &[[f32; 3]],
-) -> Vec<[f32; 3]> {
+) -> Vec<Vec<f32>> {
     let c = model
         .normaliser
         .condition(states, action, goal.filter(|_| model.uses_goal));
     let c_proj = model.denoiser.condition_projection(&c);
     noise
         .iter()
-        .map(|&x_t| {
-            let mut x = x_t;
+        .map(|x_t| {
+            let mut x = x_t.to_vec();
             for step in ddim.steps() {
                 let t_proj = model.denoiser.timestep_projection(step.timestep);
-                let o = model.denoiser.predict_noise(x, &t_proj, &c_proj);
-                let (x0, e) = model.prediction.split(x, o, step.abar);
-                x = ddim_step(x0, e, step.abar_prev);
+                let o = model.denoiser.predict_noise(&x, &t_proj, &c_proj);
+                let (x0, e) = model.prediction.split(&x, &o, step.abar);
+                x = ddim_step(&x0, &e, step.abar_prev);
             }
-            model.normaliser.position_from_unit(x)
+            model.normaliser.position_from_unit(&x)
         })
         .collect()
 }
@@ -523,7 +525,8 @@ fn dvf_sampled_futures_match_the_trainers_given_the_same_noise() {
                         .sample_futures(&flat, action, goal_slice, &noise, &mut futures)
                         .unwrap();
                     let futures: Vec<[f32; 3]> = futures.iter().map(|p| fixed(p)).collect();
-                    let condition = (&states[..], &action_table()[action], goal);
+                    let table = action_table();
+                    let condition = (&states[..], &table[action][..], goal_slice);
                     let want = trainer_futures(&model, &ddim, condition, &noise3);
                     let tolerance = sampler_tolerance(&model);
                     assert_within(&futures.concat(), &want.concat(), tolerance, &what);
@@ -548,7 +551,7 @@ fn dvf_sampled_futures_match_the_trainers_given_the_same_noise() {
 fn trainer_q_values(
     model: &DvfModel,
     ddim: &DdimSchedule,
-    (states, goals): (&[[f32; OBS_DIM]], &[Option<[f32; 3]>]),
+    (states, goals): (&[[f32; OBS_DIM]], &[Option<Vec<f32>>]),
     reward: &Reward,
     (samples, seed, explore): (usize, u64, f32),
 ) -> Vec<f32> {
@@ -559,8 +562,9 @@ fn trainer_q_values(
     action_table()
         .iter()
         .map(|action| {
-            let value = |goal: &Option<[f32; 3]>| {
-                let futures = trainer_futures(model, ddim, (states, action, *goal), &noise);
+            let value = |goal: &Option<Vec<f32>>| {
+                let futures =
+                    trainer_futures(model, ddim, (states, action, goal.as_deref()), &noise);
                 let mut q = model.q_from_futures(&futures, reward);
                 if explore != 0.0 {
                     let bonus = futures
@@ -590,11 +594,11 @@ fn behaviour_goals(
     model: &DvfModel,
     objective: &Objective<'_>,
     (regions, here, count): (&[TrainerRegion], [f32; 3], usize),
-) -> Vec<Option<[f32; 3]>> {
+) -> Vec<Option<Vec<f32>>> {
     match objective {
         _ if !model.uses_goal => vec![None],
-        Objective::Goal(goal) => vec![Some(fixed(goal))],
-        Objective::Task(task) => nearest_behaviour_goals(task, regions, here, count)
+        Objective::Goal(goal) => vec![Some(goal.to_vec())],
+        Objective::Task(task) => nearest_behaviour_goals(task, regions, &here, count)
             .into_iter()
             .map(Some)
             .collect(),
@@ -611,17 +615,24 @@ fn dvf_q_values_and_actions_match_the_trainers_for_every_reward() {
         (
             DvfReward::Dense,
             Objective::Goal(&goal),
-            Reward::GoalDistance { goal },
+            Reward::GoalDistance {
+                goal: goal.to_vec(),
+            },
         ),
         (
             DvfReward::Sparse,
             Objective::Goal(&goal),
-            Reward::GoalReached { goal, radius: 0.05 },
+            Reward::GoalReached {
+                goal: goal.to_vec(),
+                radius: 0.05,
+            },
         ),
         (
             DvfReward::Learned,
             Objective::Goal(&goal),
-            Reward::Learned { goal },
+            Reward::Learned {
+                goal: goal.to_vec(),
+            },
         ),
         (
             DvfReward::Sparse,

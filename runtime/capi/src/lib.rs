@@ -422,11 +422,11 @@ pub unsafe extern "C" fn mv_act(
     };
     match act(&model.model, observations, objective, seed, reward, scratch) {
         Ok(chosen) => {
-            // SAFETY: `action` is a writable MvAction (contract).
             let mut vector = [0.0; MV_MAX_ACTION_DIM];
             for (slot, value) in vector.iter_mut().zip(chosen.vector.iter()) {
                 *slot = *value;
             }
+            // SAFETY: `action` is a writable MvAction (contract).
             unsafe {
                 action.write(MvAction {
                     index: chosen.index,

@@ -1,7 +1,7 @@
-//! The widths the learners and their f32 models are built for: the Panda reach task's
-//! (observation 6: TCP position and velocity; goal 3: a TCP position; action 3). A dataset
-//! of other widths is refused where training or evaluation starts, with
-//! [`DatasetMeta::require_widths`](crate::dataset::DatasetMeta::require_widths).
+//! The Panda's widths (observation 6: TCP position and velocity; goal 3: a TCP position;
+//! action 3), for the code that works with the simulated Panda only. The learners and their
+//! models take their widths from the data; the Panda simulation refuses a dataset or model of
+//! other widths with [`DatasetMeta::require_widths`](crate::dataset::DatasetMeta::require_widths).
 
 /// Width of an observation.
 pub const OBS_DIM: usize = 6;

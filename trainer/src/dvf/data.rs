@@ -17,8 +17,8 @@ use rand::Rng;
 
 use crate::TrainerError;
 use microvalue_model::dataset::Dataset;
-use microvalue_model::dvf::condition::{Normaliser, COND_DIM, CONTEXT_STATES};
-use microvalue_model::widths::{fixed, GOAL_DIM, OBS_DIM};
+use microvalue_model::dvf::condition::{Normaliser, CONTEXT_STATES};
+use microvalue_model::dvf::networks::DenoiserWidths;
 
 /// Where a transition's futures are in [`OccupancyData::positions`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -37,23 +37,25 @@ struct TransitionFuture {
 pub struct OccupancyData {
     /// The normaliser the conditions were built with.
     pub normaliser: Normaliser,
-    /// Conditions with the episode's goal given, row-major `[transitions][COND_DIM]`.
+    /// The data's discrete action table.
+    pub action_table: Vec<Vec<f32>>,
+    /// Conditions with the episode's goal given, row-major `[transitions][condition_dim]`.
     pub conditions: Vec<f32>,
-    /// Achieved positions in network units, per episode in order.
-    positions: Vec<[f32; GOAL_DIM]>,
+    /// Achieved goals in network units, per episode in order, row-major `[steps][goal_dim]`.
+    positions: Vec<f32>,
     futures: Vec<TransitionFuture>,
     /// Achieved positions (network units) and desired goals (network units) and rewards of
     /// every transition, for the reward model.
     pub rewards: Vec<RewardSample>,
 }
 
-/// One reward observation of the data: `r` at achieved position `x` for goal `g`.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// One reward observation of the data: `r` at achieved goal `x` for goal `g`.
+#[derive(Clone, Debug, PartialEq)]
 pub struct RewardSample {
-    /// Achieved position `phi(s_{t+1})`, network units.
-    pub x: [f32; GOAL_DIM],
+    /// Achieved goal `phi(s_{t+1})`, network units.
+    pub x: Vec<f32>,
     /// The episode's desired goal, network units.
-    pub goal: [f32; GOAL_DIM],
+    pub goal: Vec<f32>,
     /// The recorded reward.
     pub reward: f32,
 }
@@ -68,23 +70,23 @@ impl OccupancyData {
         let mut rewards = Vec::new();
         for episode in &dataset.episodes {
             let n = episode.steps.len();
-            let first = positions.len();
-            let history: Vec<[f32; OBS_DIM]> = episode
+            let first = futures.len();
+            let history: Vec<&[f32]> = episode
                 .steps
                 .iter()
-                .map(|s| fixed(&s.observation))
+                .map(|s| s.observation.as_slice())
                 .collect();
-            let desired = fixed(&episode.desired_goal);
+            let desired = &episode.desired_goal;
             let goal = normaliser.position_to_unit(desired);
             for (t, step) in episode.steps.iter().enumerate() {
                 let start = t.saturating_sub(CONTEXT_STATES);
                 conditions.extend(normaliser.condition(
                     &history[start..=t],
-                    &fixed(&step.action),
+                    &step.action,
                     Some(desired),
                 ));
-                let x = normaliser.position_to_unit(fixed(&step.achieved_goal));
-                positions.push(x);
+                let x = normaliser.position_to_unit(&step.achieved_goal);
+                positions.extend_from_slice(&x);
                 futures.push(TransitionFuture {
                     first: first + t,
                     remaining: n - t,
@@ -92,7 +94,7 @@ impl OccupancyData {
                 });
                 rewards.push(RewardSample {
                     x,
-                    goal,
+                    goal: goal.clone(),
                     reward: step.reward,
                 });
             }
@@ -102,6 +104,7 @@ impl OccupancyData {
         }
         Ok(OccupancyData {
             normaliser,
+            action_table: dataset.meta.action_table.clone(),
             conditions,
             positions,
             futures,
@@ -119,14 +122,23 @@ impl OccupancyData {
         self.futures.is_empty()
     }
 
+    /// The widths the denoiser reads and writes.
+    pub fn widths(&self) -> DenoiserWidths {
+        DenoiserWidths {
+            goal: self.normaliser.goal_dim(),
+            condition: self.normaliser.condition_dim(),
+        }
+    }
+
     /// The condition of transition `i`.
     pub fn condition(&self, i: usize) -> &[f32] {
-        &self.conditions[i * COND_DIM..(i + 1) * COND_DIM]
+        let width = self.normaliser.condition_dim();
+        &self.conditions[i * width..(i + 1) * width]
     }
 
     /// A Monte Carlo sample `x_0 ~ d(. | s_i, a_i)` of transition `i`'s discounted occupancy,
     /// network units (see the module docs for episode ends).
-    pub fn sample_future(&self, i: usize, gamma: f32, rng: &mut impl Rng) -> [f32; GOAL_DIM] {
+    pub fn sample_future(&self, i: usize, gamma: f32, rng: &mut impl Rng) -> &[f32] {
         let future = self.futures[i];
         let u: f64 = rng.random();
         let gamma = f64::from(gamma);
@@ -136,7 +148,8 @@ impl OccupancyData {
             geometric_offset(u, gamma, Some(future.remaining))
         };
         let k = k.min(future.remaining);
-        self.positions[future.first + k - 1]
+        let (width, at) = (self.normaliser.goal_dim(), future.first + k - 1);
+        &self.positions[at * width..(at + 1) * width]
     }
 }
 
@@ -159,8 +172,7 @@ pub fn geometric_offset(u: f64, gamma: f64, limit: Option<usize>) -> usize {
 mod tests {
     use super::*;
     use crate::dvf::testdata::line_dataset;
-    use microvalue_model::dvf::condition::{hide_goal, GOAL_AT, GOAL_FLAG_AT};
-    use microvalue_model::widths::ACTION_DIM;
+    use microvalue_model::widths::{ACTION_DIM, OBS_DIM};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
@@ -218,7 +230,7 @@ mod tests {
         let data = OccupancyData::new(&dataset).unwrap();
         let terminal = data
             .normaliser
-            .position_to_unit(fixed(&dataset.episodes[0].steps[2].achieved_goal));
+            .position_to_unit(&dataset.episodes[0].steps[2].achieved_goal);
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let (mut at_end, mut draws) = (0, 20_000);
         for _ in 0..draws {
@@ -234,7 +246,7 @@ mod tests {
         // Last transition of the truncated episode: only phi(s_n) is known.
         let last = data
             .normaliser
-            .position_to_unit(fixed(&dataset.episodes[1].steps[2].achieved_goal));
+            .position_to_unit(&dataset.episodes[1].steps[2].achieved_goal);
         draws = 100;
         for _ in 0..draws {
             assert_eq!(data.sample_future(5, 0.95, &mut rng), last);
@@ -246,7 +258,7 @@ mod tests {
         let dataset = line_dataset(&[(6, true)]);
         let data = OccupancyData::new(&dataset).unwrap();
         let norm = &data.normaliser;
-        let obs = |t: usize| norm.observation(&fixed(&dataset.episodes[0].steps[t].observation));
+        let obs = |t: usize| norm.observation(&dataset.episodes[0].steps[t].observation);
         let ctx = |c: &[f32], back: usize| {
             let at = OBS_DIM + ACTION_DIM + (back - 1) * OBS_DIM;
             c[at..at + OBS_DIM].to_vec()
@@ -269,21 +281,22 @@ mod tests {
         let dataset = line_dataset(&[(4, true)]);
         let data = OccupancyData::new(&dataset).unwrap();
         let norm = &data.normaliser;
-        let goal = fixed(&dataset.episodes[0].desired_goal);
+        let goal = &dataset.episodes[0].desired_goal;
         let c = data.condition(2);
-        assert_eq!(&c[GOAL_AT..GOAL_FLAG_AT], &norm.position_to_unit(goal));
-        assert_eq!(c[GOAL_FLAG_AT], 1.0);
+        let (goal_at, flag_at) = (norm.goal_at(), norm.goal_flag_at());
+        assert_eq!(&c[goal_at..flag_at], &norm.position_to_unit(goal));
+        assert_eq!(c[flag_at], 1.0);
         let step = &dataset.episodes[0].steps[2];
         let history: Vec<_> = dataset.episodes[0].steps[..=2]
             .iter()
-            .map(|s| fixed(&s.observation))
+            .map(|s| s.observation.clone())
             .collect();
-        let hidden = norm.condition(&history, &fixed(&step.action), None);
+        let hidden = norm.condition(&history, &step.action, None);
         let mut masked = c.to_vec();
-        hide_goal(&mut masked);
+        norm.hide_goal(&mut masked);
         assert_eq!(masked, hidden);
-        assert!(hidden[GOAL_AT..].iter().all(|&v| v == 0.0));
-        assert_eq!(&hidden[..GOAL_AT], &c[..GOAL_AT]);
+        assert!(hidden[goal_at..].iter().all(|&v| v == 0.0));
+        assert_eq!(&hidden[..goal_at], &c[..goal_at]);
     }
 
     #[test]
@@ -291,16 +304,13 @@ mod tests {
         let dataset = line_dataset(&[(4, true)]);
         let norm = Normaliser::fit(&dataset).unwrap();
         let p = [0.03, -0.1, 0.2];
-        let back = norm.position_from_unit(norm.position_to_unit(p));
+        let back = norm.position_from_unit(&norm.position_to_unit(&p));
         for i in 0..3 {
             assert!((back[i] - p[i]).abs() < 1e-6);
         }
         // The goal range lies strictly inside the unit box.
         for corner in [&dataset.meta.goal_range.0, &dataset.meta.goal_range.1] {
-            assert!(norm
-                .position_to_unit(fixed(corner))
-                .iter()
-                .all(|v| v.abs() < 1.0));
+            assert!(norm.position_to_unit(corner).iter().all(|v| v.abs() < 1.0));
         }
     }
 }

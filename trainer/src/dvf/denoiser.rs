@@ -20,12 +20,10 @@ use burn::tensor::{Device, Tensor};
 
 use crate::weight_grid::WeightGrid;
 use microvalue_model::dense::DenseLayer;
-use microvalue_model::dvf::condition::COND_DIM;
 use microvalue_model::dvf::dense::Norm;
 use microvalue_model::dvf::networks::{
-    DenoiserShape, DenseBlock, DenseDenoiser, DenseRewardModel, NORM_EPSILON, REWARD_INPUT,
+    DenoiserShape, DenoiserWidths, DenseBlock, DenseDenoiser, DenseRewardModel, NORM_EPSILON,
 };
-use microvalue_model::widths::GOAL_DIM;
 
 /// One pre-norm residual block.
 #[derive(Module, Debug)]
@@ -63,24 +61,27 @@ pub struct OccupancyDenoiser {
 
 impl OccupancyDenoiser {
     /// A freshly initialised denoiser (burn's default initialisation, from the device's seed).
-    pub fn new(shape: &DenoiserShape, device: &Device) -> Self {
+    pub fn new(shape: &DenoiserShape, widths: DenoiserWidths, device: &Device) -> Self {
         let h = shape.hidden;
         OccupancyDenoiser {
-            x_in: LinearConfig::new(GOAL_DIM, h).init(device),
+            x_in: LinearConfig::new(widths.goal, h).init(device),
             t_in: LinearConfig::new(shape.time_embedding, h)
                 .with_bias(false)
                 .init(device),
-            c_in: LinearConfig::new(COND_DIM, h).with_bias(false).init(device),
+            c_in: LinearConfig::new(widths.condition, h)
+                .with_bias(false)
+                .init(device),
             blocks: (0..shape.blocks)
                 .map(|_| ResidualBlock::new(h, device))
                 .collect(),
             out_norm: LayerNormConfig::new(h).init(device),
-            out: LinearConfig::new(h, GOAL_DIM).init(device),
+            out: LinearConfig::new(h, widths.goal).init(device),
         }
     }
 
-    /// Predicted noise `[batch, 3]` for noisy positions `x_t [batch, 3]`, timestep embeddings
-    /// `temb [batch, E]` and conditions `c [batch, COND_DIM]`, with the weights of `grid`.
+    /// Predicted noise `[batch, goal]` for noisy goal-space points `x_t [batch, goal]`,
+    /// timestep embeddings `temb [batch, E]` and conditions `c [batch, condition]`, with the
+    /// weights of `grid`.
     pub fn forward(
         &self,
         x_t: Tensor<2>,
@@ -127,9 +128,10 @@ pub struct RewardModel {
 }
 
 impl RewardModel {
-    /// A freshly initialised reward model with the given hidden widths.
-    pub fn new(hidden: &[usize], device: &Device) -> Self {
-        let mut widths = vec![REWARD_INPUT];
+    /// A freshly initialised reward model of `(x, g)` for goals of `goal_dim` numbers, with
+    /// the given hidden widths.
+    pub fn new(goal_dim: usize, hidden: &[usize], device: &Device) -> Self {
+        let mut widths = vec![2 * goal_dim];
         widths.extend(hidden);
         widths.push(1);
         RewardModel {
@@ -219,12 +221,16 @@ mod tests {
             blocks: 2,
             time_embedding: 8,
         };
-        let net = OccupancyDenoiser::new(&shape, &device);
+        // A planar goal (2 numbers) and a 4-D observation: 4 x 5 + 2 + 2 + 1 = 25.
+        let widths = DenoiserWidths {
+            goal: 2,
+            condition: 25,
+        };
+        let (g, cw) = (widths.goal, widths.condition);
+        let net = OccupancyDenoiser::new(&shape, widths, &device);
         let batch = 3;
-        let x: Vec<f32> = (0..batch * 3).map(|i| (i as f32 * 0.41).sin()).collect();
-        let c: Vec<f32> = (0..batch * COND_DIM)
-            .map(|i| (i as f32 * 0.13).cos())
-            .collect();
+        let x: Vec<f32> = (0..batch * g).map(|i| (i as f32 * 0.41).sin()).collect();
+        let c: Vec<f32> = (0..batch * cw).map(|i| (i as f32 * 0.13).cos()).collect();
         let ts = [0usize, 49, 99];
         let temb: Vec<f32> = ts.iter().flat_map(|&t| timestep_embedding(t, 8)).collect();
         let mut outputs = Vec::new();
@@ -232,25 +238,26 @@ mod tests {
         for grid in [WeightGrid::Float, WeightGrid::Int8] {
             let dense = net.to_dense(&shape, grid);
             let burn_out = tensor_values(net.forward(
-                rows(x.clone(), 3, &device),
+                rows(x.clone(), g, &device),
                 rows(temb.clone(), 8, &device),
-                rows(c.clone(), COND_DIM, &device),
+                rows(c.clone(), cw, &device),
                 grid,
             ));
+            assert_eq!(dense.widths(), widths);
             for b in 0..batch {
-                let cond: [f32; COND_DIM] = c[b * COND_DIM..(b + 1) * COND_DIM].try_into().unwrap();
                 let e = dense.predict_noise(
-                    [x[3 * b], x[3 * b + 1], x[3 * b + 2]],
+                    &x[g * b..g * (b + 1)],
                     &dense.timestep_projection(ts[b]),
-                    &dense.condition_projection(&cond),
+                    &dense.condition_projection(&c[cw * b..cw * (b + 1)]),
                 );
-                for i in 0..3 {
+                assert_eq!(e.len(), g);
+                for i in 0..g {
                     // Same f32 arithmetic in another summation order.
                     assert!(
-                        (e[i] - burn_out[3 * b + i]).abs() < 1e-4,
+                        (e[i] - burn_out[g * b + i]).abs() < 1e-4,
                         "{grid:?}: {} vs {}",
                         e[i],
-                        burn_out[3 * b + i]
+                        burn_out[g * b + i]
                     );
                 }
             }
@@ -263,15 +270,12 @@ mod tests {
     fn reward_twin_matches_burn() {
         let device = Device::flex();
         device.seed(12);
-        let net = RewardModel::new(&[16, 16], &device);
+        let net = RewardModel::new(3, &[16, 16], &device);
         let input: Vec<f32> = (0..12).map(|i| (i as f32 * 0.3).sin()).collect();
         let burn_out = tensor_values(net.forward(rows(input.clone(), 6, &device)));
         let dense = net.to_dense();
         for b in 0..2 {
-            let r = dense.reward(
-                input[6 * b..6 * b + 3].try_into().unwrap(),
-                input[6 * b + 3..6 * b + 6].try_into().unwrap(),
-            );
+            let r = dense.reward(&input[6 * b..6 * b + 3], &input[6 * b + 3..6 * b + 6]);
             assert!((r - burn_out[b]).abs() < 1e-5);
         }
     }
@@ -283,9 +287,13 @@ mod tests {
             blocks: 1,
             time_embedding: 16,
         };
-        assert_eq!(shape.macs_per_pass(), 3 * 32 + 2 * 32 * 32 + 32 * 3);
+        let widths = DenoiserWidths {
+            goal: 3,
+            condition: 37,
+        };
+        assert_eq!(shape.macs_per_pass(widths), 3 * 32 + 2 * 32 * 32 + 32 * 3);
         let device = Device::flex();
-        let net = OccupancyDenoiser::new(&shape, &device);
-        assert_eq!(net.num_params(), shape.parameters());
+        let net = OccupancyDenoiser::new(&shape, widths, &device);
+        assert_eq!(net.num_params(), shape.parameters(widths));
     }
 }

@@ -13,7 +13,7 @@
 //! and [`INSTRUCTIONS_PER_PASS`] for each pass's sampler step, reward and op dispatch.
 use serde::{Deserialize, Serialize};
 
-use microvalue_model::dvf::networks::DenoiserShape;
+use microvalue_model::dvf::networks::{DenoiserShape, DenoiserWidths};
 
 /// Instructions per f32 multiply-accumulate on the Cortex-M4 (fitted).
 pub const INSTRUCTIONS_PER_MAC: usize = 5;
@@ -24,8 +24,14 @@ pub const INSTRUCTIONS_PER_ACTIVATION: usize = 128;
 pub const INSTRUCTIONS_PER_PASS: usize = 6_500;
 /// The budget for one DVF control step on the Cortex-M4.
 pub const INSTRUCTION_BUDGET: usize = 6_700_000;
-/// Entries of the default action table.
+/// Entries of the Panda's action table.
 pub const ACTIONS: usize = 27;
+/// The Panda's denoiser widths (goal 3; condition 6 x 5 + 3 + 3 + 1), at which the estimate
+/// was fitted.
+pub const PANDA_WIDTHS: DenoiserWidths = DenoiserWidths {
+    goal: 3,
+    condition: 37,
+};
 
 /// A denoiser shape with its acting parameters.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -46,7 +52,7 @@ impl DeviceConfig {
         goals
             * self
                 .shape
-                .macs_per_control_step(ACTIONS, self.samples, self.sampling_steps)
+                .macs_per_control_step(PANDA_WIDTHS, (ACTIONS, self.samples, self.sampling_steps))
     }
 
     /// Mish evaluations of one control step that asks about `goals` goals.
@@ -150,7 +156,7 @@ mod tests {
             behaviour_goals: 1,
         };
         let pass = 3 * 16 + 2 * 16 * 16 + 16 * 3;
-        let condition = microvalue_model::dvf::condition::COND_DIM * 16;
+        let condition = 37 * 16;
         assert_eq!(c.macs(1), 27 * 8 * pass + 27 * condition + 2 * 16 * 16);
         assert_eq!(c.macs(2), 2 * c.macs(1));
         assert_eq!(c.activations(1), 27 * 8 * 3 * 16);

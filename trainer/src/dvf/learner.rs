@@ -15,14 +15,12 @@ use crate::training::{decayed_learning_rate, step_rng, Learner};
 use crate::weight_grid::WeightGrid;
 use crate::{Result, TrainerError};
 use microvalue_model::checkpoint::{TrainState, Weights};
-use microvalue_model::dvf::condition::{hide_goal, COND_DIM};
 use microvalue_model::dvf::model::DvfModel;
 use microvalue_model::dvf::networks::{
-    timestep_embedding, DenoiserShape, DenseDenoiser, REWARD_INPUT,
+    timestep_embedding, DenoiserShape, DenoiserWidths, DenseDenoiser,
 };
 use microvalue_model::dvf::sampler::Prediction;
 use microvalue_model::dvf::schedule::CosineSchedule;
-use microvalue_model::widths::GOAL_DIM;
 
 /// Everything that defines a DVF training run (a resumed run must have the same).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -123,6 +121,7 @@ pub struct StepLoss {
 /// Denoiser inputs and targets of one batch, row-major.
 struct DenoiserBatch {
     e_dim: usize,
+    widths: DenoiserWidths,
     x_t: Vec<f32>,
     temb: Vec<f32>,
     cond: Vec<f32>,
@@ -130,27 +129,22 @@ struct DenoiserBatch {
 }
 
 impl DenoiserBatch {
-    fn new(rows: usize, e_dim: usize) -> Self {
+    fn new(rows: usize, e_dim: usize, widths: DenoiserWidths) -> Self {
         DenoiserBatch {
             e_dim,
-            x_t: Vec::with_capacity(rows * GOAL_DIM),
+            widths,
+            x_t: Vec::with_capacity(rows * widths.goal),
             temb: Vec::with_capacity(rows * e_dim),
-            cond: Vec::with_capacity(rows * COND_DIM),
-            target: Vec::with_capacity(rows * GOAL_DIM),
+            cond: Vec::with_capacity(rows * widths.condition),
+            target: Vec::with_capacity(rows * widths.goal),
         }
     }
 
-    fn push(
-        &mut self,
-        x_t: [f32; GOAL_DIM],
-        t: usize,
-        c: &[f32; COND_DIM],
-        target: [f32; GOAL_DIM],
-    ) {
-        self.x_t.extend(x_t);
+    fn push(&mut self, x_t: &[f32], t: usize, c: &[f32], target: &[f32]) {
+        self.x_t.extend_from_slice(x_t);
         self.temb.extend(timestep_embedding(t, self.e_dim));
-        self.cond.extend(c);
-        self.target.extend(target);
+        self.cond.extend_from_slice(c);
+        self.target.extend_from_slice(target);
     }
 }
 
@@ -212,10 +206,11 @@ impl DvfLearner {
             CosineSchedule::new(config.diffusion_steps).ddim(config.distill_sampling_steps)?;
         }
         device.seed(config.seed);
+        let widths = data.widths();
         Ok(DvfLearner {
             schedule: CosineSchedule::new(config.diffusion_steps),
-            denoiser: OccupancyDenoiser::new(&config.shape, &device),
-            reward: RewardModel::new(&config.reward_hidden, &device),
+            denoiser: OccupancyDenoiser::new(&config.shape, widths, &device),
+            reward: RewardModel::new(widths.goal, &config.reward_hidden, &device),
             denoiser_opt: AdamConfig::new().init(),
             reward_opt: AdamConfig::new().init(),
             teacher: None,
@@ -240,28 +235,30 @@ impl DvfLearner {
             return self.distill_step(&mut rng);
         }
         let b = self.config.batch;
-        let mut batch = DenoiserBatch::new(b, self.config.shape.time_embedding);
+        let widths = self.data.widths();
+        let mut batch = DenoiserBatch::new(b, self.config.shape.time_embedding, widths);
+        let (mut x_t, mut target) = (vec![0.0; widths.goal], vec![0.0; widths.goal]);
         for _ in 0..b {
             let i = rng.random_range(0..self.data.len());
             let x0 = self.data.sample_future(i, self.config.gamma, &mut rng);
             let t = rng.random_range(0..self.schedule.steps());
             let abar = self.schedule.abar(t) as f32;
-            let (mut x_t, mut target) = ([0.0; GOAL_DIM], [0.0; GOAL_DIM]);
-            for k in 0..GOAL_DIM {
+            for k in 0..widths.goal {
                 let e: f32 = rng.sample(StandardNormal);
                 x_t[k] = abar.sqrt() * x0[k] + (1.0 - abar).sqrt() * e;
                 target[k] = self.config.prediction.target(x0[k], e, abar);
             }
-            let mut c = self.condition(i);
+            let mut c = self.data.condition(i).to_vec();
             if rng.random::<f32>() < self.config.goal_dropout {
-                hide_goal(&mut c);
+                self.data.normaliser.hide_goal(&mut c);
             }
-            batch.push(x_t, t, &c, target);
+            batch.push(&x_t, t, &c, &target);
         }
+        let reward_width = 2 * widths.goal;
         let (mut reward_in, mut reward_target) =
-            (Vec::with_capacity(b * REWARD_INPUT), Vec::with_capacity(b));
+            (Vec::with_capacity(b * reward_width), Vec::with_capacity(b));
         for _ in 0..b {
-            let sample = self.data.rewards[rng.random_range(0..self.data.rewards.len())];
+            let sample = &self.data.rewards[rng.random_range(0..self.data.rewards.len())];
             reward_in.extend(sample.x.iter().chain(&sample.goal));
             reward_target.push(sample.reward);
         }
@@ -269,7 +266,7 @@ impl DvfLearner {
         let denoise_loss = self.denoise_loss(batch);
         let reward_loss = (self
             .reward
-            .forward(tensor2(reward_in, REWARD_INPUT, device))
+            .forward(tensor2(reward_in, reward_width, device))
             - tensor2(reward_target, 1, device))
         .powi_scalar(2)
         .mean();
@@ -286,24 +283,17 @@ impl DvfLearner {
         losses
     }
 
-    /// The condition of transition `i`, goal given.
-    fn condition(&self, i: usize) -> [f32; COND_DIM] {
-        self.data
-            .condition(i)
-            .try_into()
-            .expect("conditions are COND_DIM wide")
-    }
-
     /// The denoiser's mean squared error on `batch`.
     fn denoise_loss(&self, batch: DenoiserBatch) -> Tensor<1> {
         let device = &self.device;
+        let DenoiserWidths { goal, condition } = batch.widths;
         let predicted = self.denoiser.forward(
-            tensor2(batch.x_t, GOAL_DIM, device),
+            tensor2(batch.x_t, goal, device),
             tensor2(batch.temb, batch.e_dim, device),
-            tensor2(batch.cond, COND_DIM, device),
+            tensor2(batch.cond, condition, device),
             self.grid,
         );
-        (predicted - tensor2(batch.target, GOAL_DIM, device))
+        (predicted - tensor2(batch.target, goal, device))
             .powi_scalar(2)
             .mean()
     }
@@ -327,18 +317,21 @@ impl DvfLearner {
         }
         let teacher = self.teacher.as_ref().expect("the teacher was just set");
         let b = self.config.batch;
-        let mut batch = DenoiserBatch::new(b, self.config.shape.time_embedding);
+        let widths = self.data.widths();
+        let mut batch = DenoiserBatch::new(b, self.config.shape.time_embedding, widths);
         for _ in 0..b {
             let i = rng.random_range(0..self.data.len());
-            let x0 = self.data.sample_future(i, self.config.gamma, rng);
-            let mut c = self.condition(i);
+            let x0 = self.data.sample_future(i, self.config.gamma, rng).to_vec();
+            let mut c = self.data.condition(i).to_vec();
             if rng.random::<f32>() < self.config.goal_dropout {
-                hide_goal(&mut c);
+                self.data.normaliser.hide_goal(&mut c);
             }
-            let eps: [f32; GOAL_DIM] = std::array::from_fn(|_| rng.sample(StandardNormal));
+            let eps: Vec<f32> = (0..widths.goal)
+                .map(|_| rng.sample(StandardNormal))
+                .collect();
             let span = rng.random_range(0..teacher.spans());
-            let (x_t, target, t) = teacher.target(span, x0, eps, &c, self.config.prediction);
-            batch.push(x_t, t, &c, target);
+            let (x_t, target, t) = teacher.target(span, &x0, &eps, &c, self.config.prediction);
+            batch.push(&x_t, t, &c, &target);
         }
         let loss = self.denoise_loss(batch);
         let denoise = loss.clone().into_scalar::<f32>();
@@ -366,6 +359,7 @@ impl DvfLearner {
                 .valid()
                 .to_dense(&self.config.shape, self.grid),
             reward: self.reward.valid().to_dense(),
+            action_table: self.data.action_table.clone(),
         }
     }
 }
@@ -470,10 +464,10 @@ mod tests {
 
         // The mean of the model's samples of a transition's occupancy is closer to the mean of
         // its Monte Carlo futures than the futures of an unrelated transition are.
-        let mean = |v: &[[f32; 3]]| -> [f64; 3] {
+        let mean = |v: &[Vec<f32>]| -> [f64; 3] {
             std::array::from_fn(|k| v.iter().map(|p| f64::from(p[k])).sum::<f64>() / v.len() as f64)
         };
-        let gap = |a: &[[f32; 3]], b: &[[f32; 3]]| {
+        let gap = |a: &[Vec<f32>], b: &[Vec<f32>]| {
             let (a, b) = (mean(a), mean(b));
             (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
         };
@@ -484,14 +478,19 @@ mod tests {
         let n = data.len();
         let probes = [0, n / 4, n / 2, 3 * n / 4];
         for (j, &i) in probes.iter().enumerate() {
-            let c: [f32; COND_DIM] = data.condition(i).try_into().unwrap();
-            let samples = sampler.sample(&model.denoiser, model.prediction, &c, 64, j as u64);
-            let truth: Vec<[f32; 3]> = (0..256)
-                .map(|_| data.sample_future(i, 0.95, &mut rng))
+            let samples = sampler.sample(
+                &model.denoiser,
+                model.prediction,
+                data.condition(i),
+                64,
+                j as u64,
+            );
+            let truth: Vec<Vec<f32>> = (0..256)
+                .map(|_| data.sample_future(i, 0.95, &mut rng).to_vec())
                 .collect();
             let unrelated = probes[(j + 2) % probes.len()];
-            let far: Vec<[f32; 3]> = (0..256)
-                .map(|_| data.sample_future(unrelated, 0.95, &mut rng))
+            let far: Vec<Vec<f32>> = (0..256)
+                .map(|_| data.sample_future(unrelated, 0.95, &mut rng).to_vec())
                 .collect();
             own += gap(&samples, &truth);
             other += gap(&far, &truth);

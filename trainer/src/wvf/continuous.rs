@@ -23,8 +23,6 @@ use crate::nets::{
 use crate::training::{step_rng, Learner};
 use crate::Result;
 use microvalue_model::checkpoint::{TrainState, Weights};
-use microvalue_model::widths::{ACTION_DIM, OBS_DIM};
-use microvalue_model::wvf::inputs::STATE_GOAL_DIM;
 use microvalue_model::wvf::ModelInfo;
 
 /// The conditional VAE generator of data actions.
@@ -64,22 +62,20 @@ impl ContinuousLearner {
         let (device, _init) = crate::nets::seeded_device(config.seed);
         let heads = data.heads.len();
         let latent = config.cbcq.latent;
+        let (obs_dim, state_goal, action_dim) = widths(&data);
         let shape = |input, output| MlpShape {
             input,
             hidden: config.hidden.clone(),
             output,
         };
         let generator = Generator {
-            encoder: Mlp::new(&shape(OBS_DIM + ACTION_DIM, 2 * latent), &device),
-            decoder: Mlp::new(&shape(OBS_DIM + latent, ACTION_DIM), &device),
+            encoder: Mlp::new(&shape(obs_dim + action_dim, 2 * latent), &device),
+            decoder: Mlp::new(&shape(obs_dim + latent, action_dim), &device),
         };
-        let actor = Mlp::new(
-            &shape(STATE_GOAL_DIM + ACTION_DIM, heads * ACTION_DIM),
-            &device,
-        );
+        let actor = Mlp::new(&shape(state_goal + action_dim, heads * action_dim), &device);
         let critics = TwinCritics {
-            q1: Mlp::new(&shape(STATE_GOAL_DIM + ACTION_DIM, heads), &device),
-            q2: Mlp::new(&shape(STATE_GOAL_DIM + ACTION_DIM, heads), &device),
+            q1: Mlp::new(&shape(state_goal + action_dim, heads), &device),
+            q2: Mlp::new(&shape(state_goal + action_dim, heads), &device),
         };
         // In a fixed order (targets, then the generator), so that a seed always gives the same
         // weights.
@@ -126,24 +122,25 @@ impl ContinuousLearner {
         tensor2(values, rows, width, device)
     }
 
-    /// Per-head actions `[heads * rows, ACTION_DIM]` (head-major) from candidates `[rows, 3]`
-    /// and the actor's raw output `[rows, heads * 3]`.
+    /// Per-head actions `[heads * rows, action_dim]` (head-major) from candidates
+    /// `[rows, action_dim]` and the actor's raw output `[rows, heads * action_dim]`.
     fn perturbed(&self, candidates: Tensor<2>, raw: Tensor<2>) -> Tensor<2> {
         let heads = self.data.heads.len();
+        let action_dim = self.data.action_dim;
         let phi = self.config.cbcq.phi;
         let rows = candidates.dims()[0];
         let per_head: Vec<Tensor<2>> = (0..heads)
             .map(|h| {
                 let p = raw
                     .clone()
-                    .narrow(1, h * ACTION_DIM, ACTION_DIM)
+                    .narrow(1, h * action_dim, action_dim)
                     .tanh()
                     .mul_scalar(phi);
                 candidates.clone().add(p).clamp(-1.0, 1.0)
             })
             .collect();
         let stacked = Tensor::cat(per_head, 0);
-        debug_assert_eq!(stacked.dims(), [heads * rows, ACTION_DIM]);
+        debug_assert_eq!(stacked.dims(), [heads * rows, action_dim]);
         stacked
     }
 
@@ -164,6 +161,12 @@ impl ContinuousLearner {
     }
 }
 
+/// The widths of the data's observation, state-goal input and action.
+fn widths(data: &WvfData) -> (usize, usize, usize) {
+    let n = &data.normaliser;
+    (n.observation_dim(), n.state_goal_dim(), data.action_dim)
+}
+
 impl Learner for ContinuousLearner {
     fn train_step(&mut self, step: u64) -> Result<f32> {
         let mut rng = step_rng(self.config.seed, step);
@@ -179,10 +182,11 @@ impl Learner for ContinuousLearner {
             .sample(b, self.config.goal_sampling, self.config.gamma, &mut rng);
         let device = self.device.clone();
         let plain = device.clone().inner();
+        let (obs_dim, state_goal, action_dim) = widths(&self.data);
 
         // Generator: reconstruct the data's action, KL to N(0, I) with weight 0.5.
-        let obs = tensor2(batch.obs.clone(), b, OBS_DIM, &device);
-        let action = tensor2(batch.action.clone(), b, ACTION_DIM, &device);
+        let obs = tensor2(batch.obs.clone(), b, obs_dim, &device);
+        let action = tensor2(batch.action.clone(), b, action_dim, &device);
         let stats = self
             .generator
             .encoder
@@ -210,12 +214,12 @@ impl Learner for ContinuousLearner {
         let generator_loss = reconstruction_loss.add(kl.mul_scalar(0.5));
 
         // Critic target over n generated, perturbed candidates per next state.
-        let next_obs = tensor2(batch.next_obs, b, OBS_DIM, &plain)
+        let next_obs = tensor2(batch.next_obs, b, obs_dim, &plain)
             .repeat_dim(1, n)
-            .reshape([b * n, OBS_DIM]);
-        let next_sg = tensor2(batch.next_state_goal, b, STATE_GOAL_DIM, &plain)
+            .reshape([b * n, obs_dim]);
+        let next_sg = tensor2(batch.next_state_goal, b, state_goal, &plain)
             .repeat_dim(1, n)
-            .reshape([b * n, STATE_GOAL_DIM]);
+            .reshape([b * n, state_goal]);
         let z = self.normal(b * n, latent, Some(cfg.latent_clip), &mut rng, &plain);
         let decoder = self.generator.decoder.valid();
         let candidates = decoder.forward(Tensor::cat(vec![next_obs, z], 1)).tanh();
@@ -242,7 +246,7 @@ impl Learner for ContinuousLearner {
             .add(tensor2(batch.discount, b, h, &plain).mul(next_value))
             .clamp(low, high);
 
-        let sg = tensor2(batch.state_goal.clone(), b, STATE_GOAL_DIM, &device);
+        let sg = tensor2(batch.state_goal.clone(), b, state_goal, &device);
         let critic_input = Tensor::cat(vec![sg.clone(), action], 1);
         let critic_loss = self
             .huber
@@ -268,7 +272,7 @@ impl Learner for ContinuousLearner {
             .step(self.config.lr, self.critics.clone(), g);
 
         // Actor: maximise Q1 of each head's perturbation of generated actions.
-        let obs_plain = tensor2(batch.obs, b, OBS_DIM, &plain);
+        let obs_plain = tensor2(batch.obs, b, obs_dim, &plain);
         let z = self.normal(b, latent, Some(cfg.latent_clip), &mut rng, &plain);
         let candidates = self
             .generator

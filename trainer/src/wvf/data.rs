@@ -5,24 +5,23 @@ use serde::{Deserialize, Serialize};
 
 use crate::{Result, TrainerError};
 use microvalue_model::dataset::{Dataset, Region};
-use microvalue_model::widths::{fixed, ACTION_DIM, GOAL_DIM, OBS_DIM, WIDTHS};
 use microvalue_model::wvf::inputs::{distance, farthest_points, Head, Normaliser, Rewards};
 
 /// The dataset flattened into transitions, with the goal buffer.
 #[derive(Clone, Debug)]
 pub struct WvfData {
     /// s_t.
-    pub obs: Vec<[f32; OBS_DIM]>,
+    pub obs: Vec<Vec<f32>>,
     /// s_{t+1}.
-    pub next_obs: Vec<[f32; OBS_DIM]>,
+    pub next_obs: Vec<Vec<f32>>,
     /// Continuous action a_t.
-    pub action: Vec<[f32; ACTION_DIM]>,
+    pub action: Vec<Vec<f32>>,
     /// Index of a_t in the action table.
     pub action_index: Vec<u16>,
     /// phi(s_{t+1}).
-    pub achieved: Vec<[f32; GOAL_DIM]>,
+    pub achieved: Vec<Vec<f32>>,
     /// The goal the behaviour was heading for (its episode's desired goal).
-    pub desired: Vec<[f32; GOAL_DIM]>,
+    pub desired: Vec<Vec<f32>>,
     /// Whether s_{t+1} is absorbing (the episode terminated there).
     pub terminal: Vec<bool>,
     /// Name of the region s_{t+1} lies in, for terminal transitions of a regions scenario.
@@ -30,9 +29,9 @@ pub struct WvfData {
     /// One past the last transition of each transition's episode.
     pub episode_end: Vec<usize>,
     /// The final achieved goal of each transition's episode, when it terminated.
-    pub episode_goal: Vec<Option<[f32; GOAL_DIM]>>,
+    pub episode_goal: Vec<Option<Vec<f32>>>,
     /// Goal buffer: the terminal achieved states of the data.
-    pub goals: Vec<[f32; GOAL_DIM]>,
+    pub goals: Vec<Vec<f32>>,
     /// Region of each buffer goal (regions scenario).
     pub goal_regions: Vec<Option<char>>,
     /// The heads trained for this scenario.
@@ -43,6 +42,8 @@ pub struct WvfData {
     pub rewards: Rewards,
     /// Size of the discrete action table.
     pub actions: usize,
+    /// Width of a continuous action.
+    pub action_dim: usize,
     /// Target regions (regions scenario).
     pub regions: Vec<Region>,
 }
@@ -59,20 +60,20 @@ pub struct GoalSampling {
 /// A sampled training batch, flattened row-major.
 #[derive(Clone, Debug, Default)]
 pub struct Batch {
-    /// Rows of [`STATE_GOAL_DIM`](microvalue_model::wvf::inputs::STATE_GOAL_DIM): (s_t, g).
+    /// Rows of [`Normaliser::state_goal_dim`]: (s_t, g).
     pub state_goal: Vec<f32>,
-    /// Rows of [`STATE_GOAL_DIM`](microvalue_model::wvf::inputs::STATE_GOAL_DIM): (s_{t+1}, g).
+    /// Rows of [`Normaliser::state_goal_dim`]: (s_{t+1}, g).
     pub next_state_goal: Vec<f32>,
-    /// Rows of [`STATE_GOAL_DIM`](microvalue_model::wvf::inputs::STATE_GOAL_DIM): (s_t, the goal the behaviour was heading for), the input of
-    /// a goal-conditioned behaviour model.
+    /// Rows of [`Normaliser::state_goal_dim`]: (s_t, the goal the behaviour was heading
+    /// for), the input of a goal-conditioned behaviour model.
     pub behaviour_state_goal: Vec<f32>,
-    /// Rows of `OBS_DIM`: normalised s_t.
+    /// Rows of the observation width: normalised s_t.
     pub obs: Vec<f32>,
-    /// Rows of `OBS_DIM`: normalised s_{t+1}.
+    /// Rows of the observation width: normalised s_{t+1}.
     pub next_obs: Vec<f32>,
     /// Action table index of each row.
     pub action_index: Vec<i64>,
-    /// Rows of `ACTION_DIM`: continuous actions.
+    /// Rows of the action width: continuous actions.
     pub action: Vec<f32>,
     /// Rows of `heads`: extended reward of each head.
     pub reward: Vec<f32>,
@@ -84,7 +85,7 @@ impl WvfData {
     /// Flattens `dataset` for discount `gamma`; fails if it has no transitions or no terminal
     /// states.
     pub fn new(dataset: &Dataset, gamma: f32) -> Result<Self> {
-        dataset.meta.require_widths("the WVF learners", WIDTHS)?;
+        let goal_in_observation = dataset.meta.goal_indices("the WVF learners")?;
         let regions = &dataset.meta.regions;
         let heads: Vec<Head> = if regions.is_empty() {
             vec![Head::Reach]
@@ -113,12 +114,10 @@ impl WvfData {
             goals: vec![],
             goal_regions: vec![],
             heads,
-            normaliser: Normaliser {
-                mean: [0.0; OBS_DIM],
-                std: [1.0; OBS_DIM],
-            },
+            normaliser: Normaliser::fit(&[], Vec::new()),
             rewards: Rewards::for_dataset(dataset, gamma),
             actions,
+            action_dim: dataset.meta.action_dim(),
             regions: regions.clone(),
         };
         for (e, episode) in dataset.episodes.iter().enumerate() {
@@ -138,7 +137,7 @@ impl WvfData {
             };
             let final_goal = episode
                 .terminated
-                .then(|| fixed(&episode.steps[n - 1].achieved_goal));
+                .then(|| episode.steps[n - 1].achieved_goal.clone());
             for (t, step) in episode.steps.iter().enumerate() {
                 if step.action_index as usize >= actions {
                     return Err(TrainerError::BadDataset(format!(
@@ -147,20 +146,20 @@ impl WvfData {
                     )));
                 }
                 let last = t + 1 == n;
-                data.obs.push(fixed(&step.observation));
-                data.next_obs.push(fixed(if last {
-                    &episode.final_observation
+                data.obs.push(step.observation.clone());
+                data.next_obs.push(if last {
+                    episode.final_observation.clone()
                 } else {
-                    &episode.steps[t + 1].observation
-                }));
-                data.action.push(fixed(&step.action));
+                    episode.steps[t + 1].observation.clone()
+                });
+                data.action.push(step.action.clone());
                 data.action_index.push(step.action_index);
-                data.achieved.push(fixed(&step.achieved_goal));
-                data.desired.push(fixed(&episode.desired_goal));
+                data.achieved.push(step.achieved_goal.clone());
+                data.desired.push(episode.desired_goal.clone());
                 let terminal = last && episode.terminated;
                 data.terminal.push(terminal);
                 data.region.push(if terminal { region_name } else { None });
-                data.episode_goal.push(final_goal);
+                data.episode_goal.push(final_goal.clone());
             }
             data.episode_end.extend(std::iter::repeat_n(start + n, n));
             if let Some(goal) = final_goal {
@@ -176,7 +175,7 @@ impl WvfData {
                 "no episode terminated, so the goal buffer is empty".into(),
             ));
         }
-        data.normaliser = Normaliser::fit(&data.obs);
+        data.normaliser = Normaliser::fit(&data.obs, goal_in_observation);
         Ok(data)
     }
 
@@ -195,7 +194,7 @@ impl WvfData {
     }
 
     /// The region a goal of the buffer lies in.
-    fn region_of(&self, goal: &[f32; GOAL_DIM]) -> Option<char> {
+    fn region_of(&self, goal: &[f32]) -> Option<char> {
         self.regions
             .iter()
             .find(|r| distance(&r.centre, goal) <= r.radius + 1e-4)
@@ -203,17 +202,17 @@ impl WvfData {
     }
 
     /// Draws a training goal for transition `i`.
-    fn sample_goal(&self, i: usize, sampling: GoalSampling, rng: &mut impl Rng) -> [f32; GOAL_DIM] {
+    fn sample_goal(&self, i: usize, sampling: GoalSampling, rng: &mut impl Rng) -> &[f32] {
         if rng.random::<f32>() < sampling.hindsight {
             if self.is_regions() {
-                if let Some(goal) = self.episode_goal[i] {
+                if let Some(goal) = &self.episode_goal[i] {
                     return goal;
                 }
             } else {
-                return self.achieved[rng.random_range(i..self.episode_end[i])];
+                return &self.achieved[rng.random_range(i..self.episode_end[i])];
             }
         }
-        self.goals[rng.random_range(0..self.goals.len())]
+        &self.goals[rng.random_range(0..self.goals.len())]
     }
 
     /// Extended reward and discount of transition `i` under goal `goal`, for every head.
@@ -228,7 +227,7 @@ impl WvfData {
     fn extended_reward(
         &self,
         i: usize,
-        goal: &[f32; GOAL_DIM],
+        goal: &[f32],
         gamma: f32,
         reward: &mut Vec<f32>,
         discount: &mut Vec<f32>,
@@ -271,8 +270,8 @@ impl WvfData {
             let i = rng.random_range(0..self.len());
             let goal = self.sample_goal(i, sampling, rng);
             let norm = &self.normaliser;
-            norm.push_state_goal(&self.obs[i], &goal, &mut batch.state_goal);
-            norm.push_state_goal(&self.next_obs[i], &goal, &mut batch.next_state_goal);
+            norm.push_state_goal(&self.obs[i], goal, &mut batch.state_goal);
+            norm.push_state_goal(&self.next_obs[i], goal, &mut batch.next_state_goal);
             norm.push_state_goal(
                 &self.obs[i],
                 &self.desired[i],
@@ -284,7 +283,7 @@ impl WvfData {
                 .extend_from_slice(&norm.observation(&self.next_obs[i]));
             batch.action_index.push(self.action_index[i] as i64);
             batch.action.extend_from_slice(&self.action[i]);
-            self.extended_reward(i, &goal, gamma, &mut batch.reward, &mut batch.discount);
+            self.extended_reward(i, goal, gamma, &mut batch.reward, &mut batch.discount);
         }
         batch
     }
@@ -292,18 +291,18 @@ impl WvfData {
     /// A goal set for acting in the regions scenario: up to `per_region` buffer goals of each
     /// region, spread out by farthest-point selection (deterministic: it starts from the buffer
     /// goal nearest the mean of the region's goals, the representative when `per_region` is 1).
-    pub fn goal_set(&self, per_region: usize) -> Vec<[f32; GOAL_DIM]> {
+    pub fn goal_set(&self, per_region: usize) -> Vec<Vec<f32>> {
         let mut names: Vec<char> = self.goal_regions.iter().flatten().copied().collect();
         names.sort_unstable();
         names.dedup();
         let mut set = Vec::new();
         for name in names {
-            let members: Vec<[f32; GOAL_DIM]> = self
+            let members: Vec<Vec<f32>> = self
                 .goals
                 .iter()
                 .zip(&self.goal_regions)
                 .filter(|(_, r)| **r == Some(name))
-                .map(|(g, _)| *g)
+                .map(|(g, _)| g.clone())
                 .collect();
             set.extend(farthest_points(&members, per_region));
         }

@@ -32,7 +32,6 @@ use crate::training::{step_rng, Learner};
 use crate::weight_grid::WeightGrid;
 use crate::Result;
 use microvalue_model::checkpoint::{TrainState, Weights};
-use microvalue_model::wvf::inputs::STATE_GOAL_DIM;
 use microvalue_model::wvf::Algo;
 use microvalue_model::wvf::ModelInfo;
 
@@ -63,8 +62,9 @@ impl DiscreteLearner {
     /// `total_steps`.
     pub fn new(data: WvfData, config: WvfConfig, info: ModelInfo, total_steps: u64) -> Self {
         let (device, _init) = crate::nets::seeded_device(config.seed);
+        let state_goal = data.normaliser.state_goal_dim();
         let q_shape = MlpShape {
-            input: STATE_GOAL_DIM,
+            input: state_goal,
             hidden: config.hidden.clone(),
             output: data.heads.len() * data.actions,
         };
@@ -73,7 +73,7 @@ impl DiscreteLearner {
         let target = q.valid();
         let behaviour = (config.algo == Algo::Bcq).then(|| {
             let shape = MlpShape {
-                input: STATE_GOAL_DIM,
+                input: state_goal,
                 hidden: config.hidden.clone(),
                 output: data.actions,
             };
@@ -109,9 +109,10 @@ impl Learner for DiscreteLearner {
             .sample(b, self.config.goal_sampling, self.config.gamma, &mut rng);
         let device = &self.device;
         let plain = device.clone().inner();
+        let state_goal = self.data.normaliser.state_goal_dim();
 
-        let x = tensor2(batch.state_goal, b, STATE_GOAL_DIM, device);
-        let x_next = tensor2(batch.next_state_goal.clone(), b, STATE_GOAL_DIM, device);
+        let x = tensor2(batch.state_goal, b, state_goal, device);
+        let x_next = tensor2(batch.next_state_goal.clone(), b, state_goal, device);
         let q_both = self.q.forward_on(Tensor::cat(vec![x, x_next], 0), grid);
         let q_now = q_both.clone().narrow(0, 0, b).reshape([b, h, a]);
         let q_next_online = q_both.narrow(0, b, b).inner().reshape([b, h, a]);
@@ -124,17 +125,16 @@ impl Learner for DiscreteLearner {
         let q_next_target = self
             .target
             .forward_on(
-                tensor2(batch.next_state_goal.clone(), b, STATE_GOAL_DIM, &plain),
+                tensor2(batch.next_state_goal.clone(), b, state_goal, &plain),
                 grid,
             )
             .reshape([b, h, a]);
         let next_value = match &self.behaviour {
             None => q_next_target.max_dim(2),
             Some((model, _)) => {
-                let logits = model.valid().forward_on(
-                    tensor2(batch.next_state_goal, b, STATE_GOAL_DIM, &plain),
-                    grid,
-                );
+                let logits = model
+                    .valid()
+                    .forward_on(tensor2(batch.next_state_goal, b, state_goal, &plain), grid);
                 let p = softmax(logits, 1);
                 let ratio = p.clone().div(p.max_dim(1));
                 let excluded = ratio
@@ -158,7 +158,7 @@ impl Learner for DiscreteLearner {
             None => q_loss,
             Some((model, _)) => {
                 let logits = model.forward_on(
-                    tensor2(batch.behaviour_state_goal, b, STATE_GOAL_DIM, device),
+                    tensor2(batch.behaviour_state_goal, b, state_goal, device),
                     grid,
                 );
                 let targets =

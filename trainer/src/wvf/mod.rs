@@ -17,7 +17,6 @@ use crate::training::{self, Learner, RunReport, RunSpec};
 use crate::{Result, TrainerError};
 use microvalue_model::checkpoint::DatasetInfo;
 use microvalue_model::dataset::Dataset;
-use microvalue_model::widths::fixed;
 use microvalue_model::wvf::{Algo, CbcqConfig, Head};
 
 pub mod continuous;
@@ -153,12 +152,7 @@ pub fn train(dataset: &Dataset, config: &WvfConfig, mut run: RunSpec) -> Result<
         algo: config.algo,
         heads: data.heads.clone(),
         normaliser: data.normaliser.clone(),
-        action_table: dataset
-            .meta
-            .action_table
-            .iter()
-            .map(|row| fixed(row))
-            .collect(),
+        action_table: dataset.meta.action_table.clone(),
         goal_set,
         rewards: data.rewards,
         bcq_tau: (config.algo == Algo::Bcq).then_some(config.bcq_tau),

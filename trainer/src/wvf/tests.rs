@@ -1,6 +1,7 @@
 //! End-to-end tests of the WVF learners on the kinematic point world.
 use std::path::PathBuf;
 
+use microvalue_model::widths::fixed;
 use microvalue_runtime::task::TaskExpr;
 
 use super::synthetic;
@@ -46,8 +47,9 @@ fn reach_success_in_the_point_world(algo: Algo) -> f32 {
     };
     train(&data, &config, spec(dir.clone(), 3000)).unwrap();
     let mut policy = WvfPolicy::load(&dir, 0).unwrap();
-    let success =
-        synthetic::reach_success(200, 99, |obs, goal| policy.act_goal(obs, goal).unwrap());
+    let success = synthetic::reach_success(200, 99, |obs, goal| {
+        fixed(&policy.act_goal(obs, goal).unwrap())
+    });
     std::fs::remove_dir_all(&dir).unwrap();
     success
 }
@@ -90,7 +92,7 @@ fn regions_heads_compose_into_new_tasks_without_retraining() {
         .map(|(text, accepted)| {
             let task: TaskExpr = text.parse().unwrap();
             let success = synthetic::regions_success(100, 7, accepted, |obs| {
-                policy.act_task(obs, &task).unwrap()
+                fixed(&policy.act_task(obs, &task).unwrap())
             });
             (*text, success)
         })

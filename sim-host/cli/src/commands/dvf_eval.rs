@@ -14,7 +14,7 @@ use super::RewardArg;
 use crate::policies::dvf::DvfCheckpointPolicy;
 use microvalue_sim::env::EnvConfig;
 use microvalue_sim::evaluate::{evaluate, EvalReport};
-use microvalue_sim::policy::{action_table, TaskSpec};
+use microvalue_sim::policy::TaskSpec;
 use microvalue_sim::scenario::Scenario;
 
 /// Evaluate the DVF controller.
@@ -99,18 +99,17 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<Vec<EvalReport>> {
         (Scenario::Regions(regions.clone()), tasks)
     };
     let mut results = Vec::new();
+    let acting = ActingConfig {
+        sampler: sampler.clone(),
+        samples,
+        behaviour_goals,
+        exploration: args.exploration,
+        seed: 0,
+    };
+    let table = model.action_table.clone();
+    let policy = DvfCheckpointPolicy::new(model, acting, table, args.reward.into())?;
     for (name, task) in &tasks {
-        let make = || {
-            let acting = ActingConfig {
-                sampler: sampler.clone(),
-                samples,
-                behaviour_goals,
-                exploration: args.exploration,
-                seed: 0,
-            };
-            DvfCheckpointPolicy::new(model.clone(), acting, action_table(), args.reward.into())
-                .expect("the default action table is not empty")
-        };
+        let make = || policy.clone();
         let outcomes = evaluate(
             &EnvConfig::default(),
             &scenario,

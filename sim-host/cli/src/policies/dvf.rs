@@ -12,17 +12,18 @@
 use microvalue_model::dvf::condition::CONTEXT_STATES;
 use microvalue_model::dvf::model::{choose_action, ActingConfig, DvfModel};
 use microvalue_model::dvf::reward::{behaviour_goals, Reward};
-use microvalue_model::widths::{ACTION_DIM, OBS_DIM};
+use microvalue_model::widths::OBS_DIM;
 
 use microvalue_runtime::control::DvfReward;
-use microvalue_sim::env::{Action, Observation};
+use microvalue_sim::env::{panda_action, Action, Observation};
 use microvalue_sim::policy::{Policy, TaskSpec};
 
 /// A trained DVF choosing actions from a discrete table.
+#[derive(Clone)]
 pub struct DvfCheckpointPolicy {
     model: DvfModel,
     acting: ActingConfig,
-    actions: Vec<[f32; ACTION_DIM]>,
+    actions: Vec<Vec<f32>>,
     reward: DvfReward,
     history: Vec<[f32; OBS_DIM]>,
     step: u64,
@@ -33,13 +34,16 @@ impl DvfCheckpointPolicy {
     pub fn new(
         model: DvfModel,
         acting: ActingConfig,
-        actions: Vec<[f32; ACTION_DIM]>,
+        actions: Vec<Vec<f32>>,
         reward: DvfReward,
     ) -> anyhow::Result<Self> {
         anyhow::ensure!(
             !actions.is_empty(),
             "the DVF controller needs a non-empty action table"
         );
+        for action in &actions {
+            panda_action(action).map_err(anyhow::Error::msg)?;
+        }
         Ok(DvfCheckpointPolicy {
             model,
             acting,
@@ -51,10 +55,11 @@ impl DvfCheckpointPolicy {
     }
 
     fn reward_for(&self, obs: &Observation, task: &TaskSpec) -> Reward {
-        let goal = obs.desired_goal;
+        let goal = obs.desired_goal.to_vec();
+        let radius = self.model.normaliser.success_distance;
         match (task, self.reward) {
             (TaskSpec::Reach, DvfReward::Dense) => Reward::GoalDistance { goal },
-            (TaskSpec::Reach, DvfReward::Sparse) => Reward::GoalReached { goal, radius: 0.05 },
+            (TaskSpec::Reach, DvfReward::Sparse) => Reward::GoalReached { goal, radius },
             (TaskSpec::Regions { regions, task }, DvfReward::Dense) => {
                 Reward::nearest_region_of_task(task, regions)
             }
@@ -79,13 +84,13 @@ impl Policy for DvfCheckpointPolicy {
         }
         self.history.push(obs.observation);
         let reward = self.reward_for(obs, task);
-        let goals: Vec<Option<[f32; 3]>> = match task {
+        let goals: Vec<Option<Vec<f32>>> = match task {
             _ if !self.model.uses_goal => vec![None],
-            TaskSpec::Reach => vec![Some(obs.desired_goal)],
+            TaskSpec::Reach => vec![Some(obs.desired_goal.to_vec())],
             TaskSpec::Regions { regions, task } => behaviour_goals(
                 task,
                 regions,
-                obs.achieved_goal,
+                &obs.achieved_goal,
                 self.acting.behaviour_goals,
             )
             .into_iter()
@@ -98,7 +103,7 @@ impl Policy for DvfCheckpointPolicy {
                 &self.model,
                 &self.acting,
                 &self.history,
-                goal,
+                goal.as_deref(),
                 &self.actions,
                 &reward,
                 self.step,
@@ -115,6 +120,8 @@ impl Policy for DvfCheckpointPolicy {
         // The history was just pushed and the table is non-empty (checked in `new`), so
         // `choose_action` cannot fail and a task has at least one region; staying put is the
         // safe answer if either ever did not hold.
-        best.map_or([0.0; ACTION_DIM], |(i, _)| self.actions[i])
+        // Every entry is a Panda action (checked in `new`).
+        best.and_then(|(i, _)| panda_action(&self.actions[i]).ok())
+            .unwrap_or([0.0; 3])
     }
 }

@@ -4,7 +4,7 @@ use std::path::Path;
 use microvalue_model::wvf::WvfPolicy;
 use microvalue_runtime::task::TaskExpr;
 
-use microvalue_sim::env::{Action, EnvConfig, Observation, ReachEnv};
+use microvalue_sim::env::{panda_action, Action, EnvConfig, Observation, ReachEnv};
 use microvalue_sim::evaluate::{evaluate, EpisodeOutcome};
 use microvalue_sim::policy::{Policy, TaskSpec};
 use microvalue_sim::scenario::Scenario;
@@ -57,10 +57,11 @@ impl WvfCheckpointPolicy {
     }
 
     fn choose(&mut self, obs: &Observation, task: &TaskSpec) -> microvalue_model::Result<Action> {
-        match task {
+        let action = match task {
             TaskSpec::Reach => self.policy.act_goal(&obs.observation, &obs.desired_goal),
             TaskSpec::Regions { task, .. } => self.policy.act_task(&obs.observation, task),
-        }
+        }?;
+        panda_action(&action).map_err(microvalue_model::ModelError::BadConfig)
     }
 }
 

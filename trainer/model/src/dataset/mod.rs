@@ -206,6 +206,21 @@ impl DatasetMeta {
         )
     }
 
+    /// Where the achieved goal lies in an observation, for `user` (a learner whose networks
+    /// read the goal against the observation); an error naming `user` for data whose goal
+    /// is not a selection of the observation.
+    pub fn goal_indices(&self, user: &str) -> Result<Vec<usize>> {
+        let indices = self.goal_in_observation.as_ref().ok_or_else(|| {
+            ModelError::BadDataset(format!(
+                "{user} need the achieved goal inside the observation, and this dataset ({}) \
+                 does not say where it is (goal_in_observation; `microvalue import \
+                 --goal-in-observation`)",
+                self.scenario
+            ))
+        })?;
+        Ok(indices.iter().map(|&i| usize::from(i)).collect())
+    }
+
     /// Refuses data whose widths differ from `(observation, goal, action)`, naming `user`
     /// (the learner or model that needs them) in the error.
     pub fn require_widths(&self, user: &str, widths: (usize, usize, usize)) -> Result<()> {

@@ -1,37 +1,35 @@
 //! The DVF's condition `c = (s, a, last L = 4 states, behaviour goal, goal flag)` and the
-//! normaliser that maps states and positions to network units.
+//! normaliser that maps states and goal-space points to network units.
 use serde::{Deserialize, Serialize};
 
 use crate::dataset::Dataset;
-use crate::widths::{fixed, ACTION_DIM, GOAL_DIM, OBS_DIM, WIDTHS};
 use crate::ModelError;
 
 /// Number of past states in the condition's context (the method's L = 4).
 pub const CONTEXT_STATES: usize = 4;
-/// Where the behaviour's goal starts in the condition (after `s`, `a` and the context).
-pub const GOAL_AT: usize = OBS_DIM + ACTION_DIM + CONTEXT_STATES * OBS_DIM;
-/// Where the goal flag is in the condition: 1 when the goal is given, 0 when it is hidden.
-pub const GOAL_FLAG_AT: usize = GOAL_AT + GOAL_DIM;
-/// Width of the condition (see [`Normaliser::condition`] for its layout).
-pub const COND_DIM: usize = GOAL_FLAG_AT + 1;
-/// Margin in metres added around the data's positions to get the workspace bounds.
+/// Margin (goal-space units) added around the data's goals to get the workspace bounds.
 const BOUNDS_MARGIN: f32 = 0.05;
 
-/// Maps states and future positions to the network's units.
+/// Maps states and future goal-space points to the network's units, and lays out the
+/// condition.
 ///
-/// Positions are mapped to `[-1, 1]` by the workspace bounds (the goal range and every position
-/// in the data, plus a margin of 5 cm); observations are standardised by the data's mean and
-/// standard deviation.
+/// Goal-space points are mapped to `[-1, 1]` by the workspace bounds (the goal range and
+/// every achieved goal in the data, plus a margin of 0.05); observations are standardised by
+/// the data's mean and standard deviation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Normaliser {
-    /// Lower workspace corner (world frame, metres).
-    pub low: [f32; GOAL_DIM],
-    /// Upper workspace corner (world frame, metres).
-    pub high: [f32; GOAL_DIM],
+    /// Lower workspace corner (goal space).
+    pub low: Vec<f32>,
+    /// Upper workspace corner (goal space).
+    pub high: Vec<f32>,
     /// Mean of the data's observations.
-    pub obs_mean: [f32; OBS_DIM],
+    pub obs_mean: Vec<f32>,
     /// Standard deviation of the data's observations (at least 1e-3).
-    pub obs_std: [f32; OBS_DIM],
+    pub obs_std: Vec<f32>,
+    /// Width of a continuous action (the condition's action part).
+    pub action_dim: usize,
+    /// Where the achieved goal lies in an observation.
+    pub goal_in_observation: Vec<usize>,
     /// The data's success distance: the radius of a reached goal (goal-space units).
     pub success_distance: f32,
 }
@@ -39,23 +37,31 @@ pub struct Normaliser {
 impl Normaliser {
     /// The normaliser of `dataset`.
     pub fn fit(dataset: &Dataset) -> crate::Result<Self> {
-        dataset.meta.require_widths("the DVF", WIDTHS)?;
-        let (low, high) = &dataset.meta.goal_range;
-        let (mut low, mut high): ([f32; GOAL_DIM], [f32; GOAL_DIM]) = (fixed(low), fixed(high));
-        let mut sum = [0f64; OBS_DIM];
-        let mut sum_sq = [0f64; OBS_DIM];
+        let meta = &dataset.meta;
+        let goal_in_observation = meta.goal_indices("the DVF")?;
+        let (obs_dim, goal_dim) = (meta.observation_dim(), meta.goal_dim());
+        // The sampler draws its noise as the runtime does, in points of at most this width.
+        if goal_dim > microvalue_runtime::MAX_POINT_DIM {
+            return Err(ModelError::BadDataset(format!(
+                "the DVF samples goals of at most {} numbers; this dataset's have {goal_dim}",
+                microvalue_runtime::MAX_POINT_DIM
+            )));
+        }
+        let (mut low, mut high) = meta.goal_range.clone();
+        let mut sum = vec![0f64; obs_dim];
+        let mut sum_sq = vec![0f64; obs_dim];
         let mut count = 0usize;
-        let mut include = |p: &[f32]| {
-            for i in 0..GOAL_DIM {
-                low[i] = low[i].min(p[i]);
-                high[i] = high[i].max(p[i]);
+        let mut include = |p: &mut dyn Iterator<Item = f32>| {
+            for (i, v) in p.enumerate().take(goal_dim) {
+                low[i] = low[i].min(v);
+                high[i] = high[i].max(v);
             }
         };
         for episode in &dataset.episodes {
             for step in &episode.steps {
-                include(&step.observation[..GOAL_DIM]);
-                include(&step.achieved_goal);
-                for i in 0..OBS_DIM {
+                include(&mut goal_in_observation.iter().map(|&i| step.observation[i]));
+                include(&mut step.achieved_goal.iter().copied());
+                for i in 0..obs_dim {
                     let v = f64::from(step.observation[i]);
                     sum[i] += v;
                     sum_sq[i] += v * v;
@@ -66,15 +72,15 @@ impl Normaliser {
         if count == 0 {
             return Err(ModelError::BadDataset("it has no transitions".into()));
         }
-        let mut obs_mean = [0f32; OBS_DIM];
-        let mut obs_std = [0f32; OBS_DIM];
-        for i in 0..OBS_DIM {
+        let mut obs_mean = vec![0f32; obs_dim];
+        let mut obs_std = vec![0f32; obs_dim];
+        for i in 0..obs_dim {
             let mean = sum[i] / count as f64;
             obs_mean[i] = mean as f32;
             obs_std[i] =
                 ((sum_sq[i] / count as f64 - mean * mean).max(0.0).sqrt() as f32).max(1e-3);
         }
-        for i in 0..GOAL_DIM {
+        for i in 0..goal_dim {
             low[i] -= BOUNDS_MARGIN;
             high[i] += BOUNDS_MARGIN;
         }
@@ -83,39 +89,81 @@ impl Normaliser {
             high,
             obs_mean,
             obs_std,
-            success_distance: dataset.meta.success_distance,
+            action_dim: meta.action_dim(),
+            goal_in_observation,
+            success_distance: meta.success_distance,
         })
     }
 
-    /// A world position in network units, `[-1, 1]` inside the bounds.
-    pub fn position_to_unit(&self, p: [f32; GOAL_DIM]) -> [f32; GOAL_DIM] {
-        std::array::from_fn(|i| 2.0 * (p[i] - self.low[i]) / (self.high[i] - self.low[i]) - 1.0)
+    /// Width of an observation.
+    pub fn observation_dim(&self) -> usize {
+        self.obs_mean.len()
     }
 
-    /// A position in network units back in the world frame.
-    pub fn position_from_unit(&self, u: [f32; GOAL_DIM]) -> [f32; GOAL_DIM] {
-        std::array::from_fn(|i| self.low[i] + (u[i] + 1.0) * 0.5 * (self.high[i] - self.low[i]))
+    /// Width of a goal-space point.
+    pub fn goal_dim(&self) -> usize {
+        self.low.len()
+    }
+
+    /// Where the behaviour's goal starts in the condition (after `s`, `a` and the context).
+    pub fn goal_at(&self) -> usize {
+        self.observation_dim() * (CONTEXT_STATES + 1) + self.action_dim
+    }
+
+    /// Where the goal flag is in the condition: 1 when the goal is given, 0 when it is hidden.
+    pub fn goal_flag_at(&self) -> usize {
+        self.goal_at() + self.goal_dim()
+    }
+
+    /// Width of the condition (see [`Normaliser::condition`] for its layout).
+    pub fn condition_dim(&self) -> usize {
+        self.goal_flag_at() + 1
+    }
+
+    /// The achieved goal inside observation `o`.
+    pub fn achieved_goal(&self, o: &[f32]) -> Vec<f32> {
+        self.goal_in_observation.iter().map(|&i| o[i]).collect()
+    }
+
+    /// A goal-space point in network units, `[-1, 1]` inside the bounds.
+    pub fn position_to_unit(&self, p: &[f32]) -> Vec<f32> {
+        p.iter()
+            .zip(self.low.iter().zip(&self.high))
+            .map(|(p, (l, h))| 2.0 * (p - l) / (h - l) - 1.0)
+            .collect()
+    }
+
+    /// A point in network units back in goal space.
+    pub fn position_from_unit(&self, u: &[f32]) -> Vec<f32> {
+        u.iter()
+            .zip(self.low.iter().zip(&self.high))
+            .map(|(u, (l, h))| l + (u + 1.0) * 0.5 * (h - l))
+            .collect()
     }
 
     /// A standardised observation.
-    pub fn observation(&self, o: &[f32; OBS_DIM]) -> [f32; OBS_DIM] {
-        std::array::from_fn(|i| (o[i] - self.obs_mean[i]) / self.obs_std[i])
+    pub fn observation(&self, o: &[f32]) -> Vec<f32> {
+        o.iter()
+            .zip(self.obs_mean.iter().zip(&self.obs_std))
+            .map(|(o, (m, s))| (o - m) / s)
+            .collect()
     }
 
     /// The condition `c` of taking `action` after the observations `history` (oldest first,
-    /// the current state last) under a behaviour heading for `goal` (world frame; `None`: not
+    /// the current state last) under a behaviour heading for `goal` (goal space; `None`: not
     /// known). A history shorter than `L + 1` states is padded with its oldest state, as at the
     /// start of an episode.
     ///
-    /// # Layout (37 numbers; every feature is an affine map of a raw input)
+    /// # Layout (every feature is an affine map of a raw input; the Panda's widths, O = 6,
+    /// A = 3, G = 3, give 37 numbers)
     ///
     /// | index | feature |
     /// |---|---|
-    /// | 0..6 | `s_t` standardised (`(o - obs_mean) / obs_std`) |
-    /// | 6..9 | the action `a`, raw |
-    /// | 9..33 | `s_{t-1}, .., s_{t-4}` standardised, 6 each, newest first |
-    /// | 33..36 ([`GOAL_AT`]) | the behaviour's goal in network units ([`position_to_unit`](Self::position_to_unit)), 0 when hidden |
-    /// | 36 ([`GOAL_FLAG_AT`]) | 1 when the goal is given, 0 when hidden |
+    /// | 0..O | `s_t` standardised (`(o - obs_mean) / obs_std`) |
+    /// | O..O+A | the action `a`, raw |
+    /// | O+A..5O+A | `s_{t-1}, .., s_{t-4}` standardised, O each, newest first |
+    /// | [`goal_at`](Self::goal_at), G of them | the behaviour's goal in network units ([`position_to_unit`](Self::position_to_unit)), 0 when hidden |
+    /// | [`goal_flag_at`](Self::goal_flag_at) | 1 when the goal is given, 0 when hidden |
     ///
     /// The goal is the observation's desired goal: the reach goal, or the centre of the region
     /// the data's behaviour was sent to. Without it the model knows the direction of travel
@@ -125,30 +173,31 @@ impl Normaliser {
     ///
     /// # Panics
     /// If `history` is empty.
-    pub fn condition(
+    pub fn condition<O: AsRef<[f32]>>(
         &self,
-        history: &[[f32; OBS_DIM]],
-        action: &[f32; ACTION_DIM],
-        goal: Option<[f32; GOAL_DIM]>,
-    ) -> [f32; COND_DIM] {
+        history: &[O],
+        action: &[f32],
+        goal: Option<&[f32]>,
+    ) -> Vec<f32> {
         let current = history.len() - 1;
-        let mut c = [0f32; COND_DIM];
-        c[..OBS_DIM].copy_from_slice(&self.observation(&history[current]));
-        c[OBS_DIM..OBS_DIM + ACTION_DIM].copy_from_slice(action);
+        let mut c = Vec::with_capacity(self.condition_dim());
+        c.extend(self.observation(history[current].as_ref()));
+        c.extend_from_slice(action);
         for back in 1..=CONTEXT_STATES {
-            let state = &history[current.saturating_sub(back)];
-            let at = OBS_DIM + ACTION_DIM + (back - 1) * OBS_DIM;
-            c[at..at + OBS_DIM].copy_from_slice(&self.observation(state));
+            c.extend(self.observation(history[current.saturating_sub(back)].as_ref()));
         }
-        if let Some(goal) = goal {
-            c[GOAL_AT..GOAL_FLAG_AT].copy_from_slice(&self.position_to_unit(goal));
-            c[GOAL_FLAG_AT] = 1.0;
+        match goal {
+            Some(goal) => {
+                c.extend(self.position_to_unit(goal));
+                c.push(1.0);
+            }
+            None => c.extend(std::iter::repeat_n(0.0, self.goal_dim() + 1)),
         }
         c
     }
-}
 
-/// Hides the goal of condition `c` (the layout of [`Normaliser::condition`] with `None`).
-pub fn hide_goal(c: &mut [f32]) {
-    c[GOAL_AT..=GOAL_FLAG_AT].fill(0.0);
+    /// Hides the goal of condition `c` (the layout of [`Normaliser::condition`] with `None`).
+    pub fn hide_goal(&self, c: &mut [f32]) {
+        c[self.goal_at()..=self.goal_flag_at()].fill(0.0);
+    }
 }

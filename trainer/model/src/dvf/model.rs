@@ -13,7 +13,6 @@ use crate::dvf::networks::{
 use crate::dvf::reward::Reward;
 use crate::dvf::sampler::{Prediction, Sampler};
 use crate::dvf::schedule::CosineSchedule;
-use crate::widths::{ACTION_DIM, GOAL_DIM, OBS_DIM};
 use crate::ModelError;
 
 /// The trained occupancy model and reward model, with what is needed to use them.
@@ -34,6 +33,8 @@ pub struct DvfModel {
     pub denoiser: DenseDenoiser,
     /// The reward model `r_psi(x, g)`.
     pub reward: DenseRewardModel,
+    /// The data's discrete action table, which the controller chooses from.
+    pub action_table: Vec<Vec<f32>>,
 }
 
 /// What a DVF checkpoint's manifest holds beside the weights (its `model` field).
@@ -45,6 +46,7 @@ struct ModelInfo {
     uses_goal: bool,
     prediction: Prediction,
     shape: DenoiserShape,
+    action_table: Vec<Vec<f32>>,
 }
 
 impl DvfModel {
@@ -97,6 +99,7 @@ impl DvfModel {
             uses_goal: self.uses_goal,
             prediction: self.prediction,
             shape: self.denoiser.shape,
+            action_table: self.action_table.clone(),
         })
         .expect("a model description always encodes")
     }
@@ -155,6 +158,7 @@ impl DvfModel {
             prediction: info.prediction,
             denoiser,
             reward,
+            action_table: info.action_table,
         })
     }
 
@@ -178,18 +182,18 @@ impl DvfModel {
         Sampler::Ancestral(self.schedule())
     }
 
-    /// `n` world-frame samples of the discounted occupancy of taking `action` after the
+    /// `n` goal-space samples of the discounted occupancy of taking `action` after the
     /// observations `history` (oldest first, current last), the behaviour heading for `goal`
     /// (`None`: the goal-marginal occupancy).
-    pub fn sample_futures(
+    pub fn sample_futures<O: AsRef<[f32]>>(
         &self,
         sampler: &Sampler,
-        history: &[[f32; OBS_DIM]],
-        action: &[f32; ACTION_DIM],
-        goal: Option<[f32; GOAL_DIM]>,
+        history: &[O],
+        action: &[f32],
+        goal: Option<&[f32]>,
         n: usize,
         seed: u64,
-    ) -> crate::Result<Vec<[f32; GOAL_DIM]>> {
+    ) -> crate::Result<Vec<Vec<f32>>> {
         if history.is_empty() {
             return Err(ModelError::BadInput(
                 "the observation history is empty".into(),
@@ -200,23 +204,23 @@ impl DvfModel {
         Ok(sampler
             .sample(&self.denoiser, self.prediction, &c, n, seed)
             .into_iter()
-            .map(|u| self.normaliser.position_from_unit(u))
+            .map(|u| self.normaliser.position_from_unit(&u))
             .collect())
     }
 
     /// `Q(s, a) = 1 / (1 - gamma) * mean r(x)` over `futures`.
-    pub fn q_from_futures(&self, futures: &[[f32; GOAL_DIM]], reward: &Reward) -> f32 {
-        let learned = |x, goal| self.learned_reward(x, goal);
-        let mean = futures.iter().map(|&x| reward.at(x, &learned)).sum::<f32>()
+    pub fn q_from_futures(&self, futures: &[Vec<f32>], reward: &Reward) -> f32 {
+        let learned = |x: &[f32], goal: &[f32]| self.learned_reward(x, goal);
+        let mean = futures.iter().map(|x| reward.at(x, &learned)).sum::<f32>()
             / futures.len().max(1) as f32;
         mean / (1.0 - self.gamma)
     }
 
-    /// The learned reward model's `r(x)` for reaching `goal`, world-frame positions.
-    pub fn learned_reward(&self, x: [f32; GOAL_DIM], goal: [f32; GOAL_DIM]) -> f32 {
+    /// The learned reward model's `r(x)` for reaching `goal`, both goal-space points.
+    pub fn learned_reward(&self, x: &[f32], goal: &[f32]) -> f32 {
         let n = &self.normaliser;
         self.reward
-            .reward(n.position_to_unit(x), n.position_to_unit(goal))
+            .reward(&n.position_to_unit(x), &n.position_to_unit(goal))
     }
 }
 
@@ -227,7 +231,7 @@ pub struct ActingConfig {
     pub sampler: Sampler,
     /// Samples per action (N, default 8).
     pub samples: usize,
-    /// Regions tasks: how many of the task's regions, the nearest to the tool, are behaviour
+    /// Regions tasks: how many of the task's regions, the nearest to the achieved goal, are behaviour
     /// goals (`reward::behaviour_goals`; default 1).
     pub behaviour_goals: usize,
     /// Weight of the exploration bonus `||x - phi(s)||` (0: off).
@@ -239,19 +243,19 @@ pub struct ActingConfig {
 /// The arg-max over `actions` of `Q(s, a)` (plus the exploration bonus) for `reward`, with the
 /// Q of every action, the occupancy that of the behaviour heading for `goal` (`None`: hidden).
 /// Ties go to the first action.
-pub fn choose_action(
+pub fn choose_action<O: AsRef<[f32]>>(
     model: &DvfModel,
     acting: &ActingConfig,
-    history: &[[f32; OBS_DIM]],
-    goal: Option<[f32; GOAL_DIM]>,
-    actions: &[[f32; ACTION_DIM]],
+    history: &[O],
+    goal: Option<&[f32]>,
+    actions: &[Vec<f32>],
     reward: &Reward,
     step: u64,
 ) -> crate::Result<(usize, Vec<f32>)> {
     let current = history
         .last()
         .ok_or_else(|| ModelError::BadInput("the observation history is empty".into()))?;
-    let here = [current[0], current[1], current[2]];
+    let here = model.normaliser.achieved_goal(current.as_ref());
     let mut scores = Vec::with_capacity(actions.len());
     for action in actions {
         // The same noise for every action (common random numbers) makes the comparison fairer.

@@ -3,17 +3,13 @@
 use serde::{Deserialize, Serialize};
 
 use crate::dense::DenseLayer;
-use crate::dvf::condition::COND_DIM;
 use crate::dvf::dense::{self, Norm};
-use crate::widths::GOAL_DIM;
-
-/// Input width of the reward model: a position and a goal.
-pub const REWARD_INPUT: usize = 2 * GOAL_DIM;
 
 /// LayerNorm epsilon (burn's default), the same in training and in the f32 twin.
 pub const NORM_EPSILON: f32 = 1e-5;
 
-/// Sizes of the denoiser.
+/// Sizes of the denoiser's hidden layers; its input and output widths come from the data
+/// ([`DenoiserWidths`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct DenoiserShape {
     /// Hidden width.
@@ -34,13 +30,23 @@ impl Default for DenoiserShape {
     }
 }
 
+/// The data's widths a denoiser reads and writes: a goal-space point (`x_t` and the
+/// prediction) and the condition.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DenoiserWidths {
+    /// Width of a goal-space point.
+    pub goal: usize,
+    /// Width of the condition.
+    pub condition: usize,
+}
+
 impl DenoiserShape {
     /// Multiply-accumulates of one denoiser pass once the condition and timestep projections
     /// are cached: `W_x x_t`, the residual blocks and the output layer.
-    pub fn macs_per_pass(&self) -> usize {
-        GOAL_DIM * self.hidden
+    pub fn macs_per_pass(&self, widths: DenoiserWidths) -> usize {
+        widths.goal * self.hidden
             + self.blocks * 2 * self.hidden * self.hidden
-            + self.hidden * GOAL_DIM
+            + self.hidden * widths.goal
     }
 
     /// Mish evaluations of one pass (two per block, one before the output).
@@ -49,16 +55,20 @@ impl DenoiserShape {
     }
 
     /// Multiply-accumulates of the cached condition projection (once per `(s, a)`).
-    pub fn macs_per_condition(&self) -> usize {
-        COND_DIM * self.hidden
+    pub fn macs_per_condition(&self, widths: DenoiserWidths) -> usize {
+        widths.condition * self.hidden
     }
 
     /// Multiply-accumulates of one DVF control step with the projections cached:
     /// `actions x samples x steps` passes, one condition projection per action and one
     /// timestep projection per sampler step.
-    pub fn macs_per_control_step(&self, actions: usize, samples: usize, steps: usize) -> usize {
-        actions * samples * steps * self.macs_per_pass()
-            + actions * self.macs_per_condition()
+    pub fn macs_per_control_step(
+        &self,
+        widths: DenoiserWidths,
+        (actions, samples, steps): (usize, usize, usize),
+    ) -> usize {
+        actions * samples * steps * self.macs_per_pass(widths)
+            + actions * self.macs_per_condition(widths)
             + steps * self.time_embedding * self.hidden
     }
 
@@ -73,14 +83,14 @@ impl DenoiserShape {
     }
 
     /// Number of parameters.
-    pub fn parameters(&self) -> usize {
+    pub fn parameters(&self, widths: DenoiserWidths) -> usize {
         let h = self.hidden;
-        (GOAL_DIM + 1) * h
+        (widths.goal + 1) * h
             + self.time_embedding * h
-            + COND_DIM * h
+            + widths.condition * h
             + self.blocks * (2 * h + 2 * (h * h + h))
             + 2 * h
-            + (h + 1) * GOAL_DIM
+            + (h + 1) * widths.goal
     }
 }
 
@@ -103,8 +113,8 @@ pub struct DenseRewardModel {
 
 impl DenseRewardModel {
     /// `r_psi(x, g)`, both in network units.
-    pub fn reward(&self, x: [f32; GOAL_DIM], goal: [f32; GOAL_DIM]) -> f32 {
-        let mut h: Vec<f32> = x.iter().chain(&goal).copied().collect();
+    pub fn reward(&self, x: &[f32], goal: &[f32]) -> f32 {
+        let mut h: Vec<f32> = x.iter().chain(goal).copied().collect();
         let last = self.layers.len() - 1;
         for (i, layer) in self.layers.iter().enumerate() {
             h = layer.apply(&h);
@@ -147,8 +157,21 @@ pub struct DenseDenoiser {
 }
 
 impl DenseDenoiser {
+    /// Width of the goal-space points it denoises.
+    pub fn goal_dim(&self) -> usize {
+        self.out.bias.len()
+    }
+
+    /// The widths it reads and writes.
+    pub fn widths(&self) -> DenoiserWidths {
+        DenoiserWidths {
+            goal: self.goal_dim(),
+            condition: self.c_in.inputs,
+        }
+    }
+
     /// The condition part of the first layer, `W_c c + b` (computed once per `(s, a)`).
-    pub fn condition_projection(&self, c: &[f32; COND_DIM]) -> Vec<f32> {
+    pub fn condition_projection(&self, c: &[f32]) -> Vec<f32> {
         let mut h = self.x_in.bias.clone();
         self.c_in.accumulate(c, &mut h);
         h
@@ -163,14 +186,9 @@ impl DenseDenoiser {
     }
 
     /// Predicted noise at `x_t` from the two cached projections.
-    pub fn predict_noise(
-        &self,
-        x_t: [f32; GOAL_DIM],
-        t_proj: &[f32],
-        c_proj: &[f32],
-    ) -> [f32; GOAL_DIM] {
+    pub fn predict_noise(&self, x_t: &[f32], t_proj: &[f32], c_proj: &[f32]) -> Vec<f32> {
         let mut h: Vec<f32> = t_proj.iter().zip(c_proj).map(|(a, b)| a + b).collect();
-        self.x_in.accumulate(&x_t, &mut h);
+        self.x_in.accumulate(x_t, &mut h);
         let mut scratch = vec![0.0; self.shape.hidden];
         for block in &self.blocks {
             scratch.copy_from_slice(&h);
@@ -184,8 +202,7 @@ impl DenseDenoiser {
         }
         self.out_norm.apply(&mut h);
         h.iter_mut().for_each(|v| *v = dense::mish(*v));
-        let e = self.out.apply(&h);
-        [e[0], e[1], e[2]]
+        self.out.apply(&h)
     }
 }
 

@@ -3,21 +3,20 @@
 use microvalue_runtime::task::TaskExpr;
 
 use crate::dataset::Region;
-use crate::widths::{fixed, GOAL_DIM};
 
-/// A reward on a reached position in the world frame.
+/// A reward on a reached point of goal space.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Reward {
     /// Dense reach reward `-||x - g||` (metres).
     GoalDistance {
         /// The goal.
-        goal: [f32; GOAL_DIM],
+        goal: Vec<f32>,
     },
     /// Sparse reach reward: 0 within `radius` of the goal, -1 elsewhere.
     GoalReached {
         /// The goal.
-        goal: [f32; GOAL_DIM],
-        /// Success distance (0.05 m).
+        goal: Vec<f32>,
+        /// Success distance (the data's; 0.05 m for the Panda).
         radius: f32,
     },
     /// Indicator of the task's region set: 1 inside any region of the set, 0 elsewhere.
@@ -39,7 +38,7 @@ pub enum Reward {
     /// The learned reward model `r_psi(x, g)` for goal `g`.
     Learned {
         /// The goal the reward model is asked about.
-        goal: [f32; GOAL_DIM],
+        goal: Vec<f32>,
     },
 }
 
@@ -65,16 +64,18 @@ pub fn task_regions(task: &TaskExpr, regions: &[Region]) -> Vec<Region> {
 pub fn behaviour_goals(
     task: &TaskExpr,
     regions: &[Region],
-    position: [f32; GOAL_DIM],
+    position: &[f32],
     count: usize,
-) -> Vec<[f32; GOAL_DIM]> {
+) -> Vec<Vec<f32>> {
     let squared = |c: &[f32]| {
-        let [d0, d1, d2] = [0, 1, 2].map(|k| c[k] - position[k]);
-        d0 * d0 + d1 * d1 + d2 * d2
+        c.iter()
+            .zip(position)
+            .map(|(c, p)| (c - p) * (c - p))
+            .fold(0.0, |sum, v| sum + v)
     };
-    let mut members: Vec<(f32, [f32; GOAL_DIM])> = task_regions(task, regions)
+    let mut members: Vec<(f32, Vec<f32>)> = task_regions(task, regions)
         .iter()
-        .map(|r| (squared(&r.centre), fixed(&r.centre)))
+        .map(|r| (squared(&r.centre), r.centre.clone()))
         .collect();
     members.sort_by(|a, b| a.0.total_cmp(&b.0));
     members.into_iter().take(count).map(|(_, c)| c).collect()
@@ -104,24 +105,20 @@ impl Reward {
         }
     }
 
-    /// `r(x)` for a world-frame position; `learned(x, goal)` is the learned reward model's
+    /// `r(x)` for a goal-space point; `learned(x, goal)` is the learned reward model's
     /// value (`DvfModel::learned_reward`), asked only by [`Reward::Learned`].
-    pub fn at(
-        &self,
-        x: [f32; GOAL_DIM],
-        learned: &dyn Fn([f32; GOAL_DIM], [f32; GOAL_DIM]) -> f32,
-    ) -> f32 {
+    pub fn at(&self, x: &[f32], learned: &dyn Fn(&[f32], &[f32]) -> f32) -> f32 {
         match self {
-            Reward::GoalDistance { goal } => -distance(&x, goal),
+            Reward::GoalDistance { goal } => -distance(x, goal),
             Reward::GoalReached { goal, radius } => {
-                if distance(&x, goal) < *radius {
+                if distance(x, goal) < *radius {
                     0.0
                 } else {
                     -1.0
                 }
             }
             Reward::InRegions { regions } => {
-                if regions.iter().any(|r| distance(&x, &r.centre) < r.radius) {
+                if regions.iter().any(|r| distance(x, &r.centre) < r.radius) {
                     1.0
                 } else {
                     0.0
@@ -129,9 +126,9 @@ impl Reward {
             }
             Reward::NearestRegion { regions } => -regions
                 .iter()
-                .map(|r| distance(&x, &r.centre))
+                .map(|r| distance(x, &r.centre))
                 .fold(f32::INFINITY, f32::min),
-            Reward::Learned { goal } => learned(x, *goal),
+            Reward::Learned { goal } => learned(x, goal),
         }
     }
 }

@@ -10,10 +10,8 @@ use serde::{Deserialize, Serialize};
 use microvalue_runtime::control::NoiseRng;
 use microvalue_runtime::Point;
 
-use crate::dvf::condition::COND_DIM;
 use crate::dvf::networks::DenseDenoiser;
 use crate::dvf::schedule::{CosineSchedule, DdimSchedule};
-use crate::widths::{fixed, GOAL_DIM};
 
 /// What the denoiser's output `o` is trained to predict, at noise level `abar` of
 /// `x_t = sqrt(abar) x_0 + sqrt(1 - abar) eps`.
@@ -39,18 +37,16 @@ impl Prediction {
 
     /// `(x0_hat, eps_hat)` from output `o` at `x_t` and level `abar`, with `x0_hat` clipped to
     /// the unit box.
-    pub fn split(
-        self,
-        x: [f32; GOAL_DIM],
-        o: [f32; GOAL_DIM],
-        abar: f32,
-    ) -> ([f32; GOAL_DIM], [f32; GOAL_DIM]) {
+    pub fn split(self, x: &[f32], o: &[f32], abar: f32) -> (Vec<f32>, Vec<f32>) {
         let (a, s) = (abar.sqrt(), (1.0 - abar).sqrt());
         match self {
-            Prediction::Noise => (predict_clean(x, o, abar), o),
+            Prediction::Noise => (predict_clean(x, o, abar), o.to_vec()),
             Prediction::Velocity => (
-                std::array::from_fn(|i| (a * x[i] - s * o[i]).clamp(-1.0, 1.0)),
-                std::array::from_fn(|i| s * x[i] + a * o[i]),
+                x.iter()
+                    .zip(o)
+                    .map(|(x, o)| (a * x - s * o).clamp(-1.0, 1.0))
+                    .collect(),
+                x.iter().zip(o).map(|(x, o)| s * x + a * o).collect(),
             ),
         }
     }
@@ -88,11 +84,12 @@ impl Sampler {
         &self,
         model: &DenseDenoiser,
         prediction: Prediction,
-        c: &[f32; COND_DIM],
+        c: &[f32],
         n: usize,
         seed: u64,
-    ) -> Vec<[f32; GOAL_DIM]> {
+    ) -> Vec<Vec<f32>> {
         let c_proj = model.condition_projection(c);
+        let dim = model.goal_dim();
         match self {
             Sampler::Ddim(ddim) => {
                 let t_proj: Vec<Vec<f32>> = ddim
@@ -100,13 +97,13 @@ impl Sampler {
                     .iter()
                     .map(|s| model.timestep_projection(s.timestep))
                     .collect();
-                initial_noise(seed, n)
+                initial_noise(seed, n, dim)
                     .into_iter()
                     .map(|mut x| {
                         for (step, tp) in ddim.steps().iter().zip(&t_proj) {
-                            let o = model.predict_noise(x, tp, &c_proj);
-                            let (x0, e) = prediction.split(x, o, step.abar);
-                            x = ddim_step(x0, e, step.abar_prev);
+                            let o = model.predict_noise(&x, tp, &c_proj);
+                            let (x0, e) = prediction.split(&x, &o, step.abar);
+                            x = ddim_step(&x0, &e, step.abar_prev);
                         }
                         x
                     })
@@ -117,13 +114,13 @@ impl Sampler {
                     .map(|t| model.timestep_projection(t))
                     .collect();
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                initial_noise(seed, n)
+                initial_noise(seed, n, dim)
                     .into_iter()
                     .map(|mut x| {
                         for t in (0..schedule.steps()).rev() {
-                            let o = model.predict_noise(x, &t_proj[t], &c_proj);
-                            let (x0, _) = prediction.split(x, o, schedule.abar(t) as f32);
-                            x = ancestral_step(schedule, t, x, x0, &mut rng);
+                            let o = model.predict_noise(&x, &t_proj[t], &c_proj);
+                            let (x0, _) = prediction.split(&x, &o, schedule.abar(t) as f32);
+                            x = ancestral_step(schedule, t, &x, x0, &mut rng);
                         }
                         x
                     })
@@ -137,30 +134,31 @@ impl Sampler {
 /// (`NoiseRng::fill_latin_hypercube`), so that trainer and runtime sample the same futures
 /// from the same seed. Each point is a standard normal draw, so a value stays an unbiased mean;
 /// stratifying each component shrinks its error (`docs/method.md#initial-noise`).
-fn initial_noise(seed: u64, n: usize) -> Vec<[f32; GOAL_DIM]> {
-    let zero = Point::zeros(GOAL_DIM).expect("the goal width fits a runtime point");
+fn initial_noise(seed: u64, n: usize, dim: usize) -> Vec<Vec<f32>> {
+    // The trainer checks goal widths against the runtime's capacity before training.
+    let zero =
+        Point::zeros(dim).unwrap_or_else(|| panic!("a {dim}-D goal exceeds a runtime point"));
     let mut points = vec![zero; n];
     NoiseRng::new(seed).fill_latin_hypercube(&mut points);
-    points.iter().map(|p| fixed(p)).collect()
-}
-
-fn gaussian(rng: &mut ChaCha8Rng) -> [f32; GOAL_DIM] {
-    std::array::from_fn(|_| StandardNormal.sample(rng))
+    points.iter().map(|p| p.to_vec()).collect()
 }
 
 /// The clean-data estimate `clip((x_t - sqrt(1 - abar) e) / sqrt(abar), -1, 1)`; the clip
 /// matters at the first step, where `abar(99) ~ 2e-7` amplifies any error in `e`.
-pub fn predict_clean(x: [f32; GOAL_DIM], e: [f32; GOAL_DIM], abar: f32) -> [f32; GOAL_DIM] {
+pub fn predict_clean(x: &[f32], e: &[f32], abar: f32) -> Vec<f32> {
     let (a, s) = (abar.sqrt(), (1.0 - abar).sqrt());
-    std::array::from_fn(|i| ((x[i] - s * e[i]) / a).clamp(-1.0, 1.0))
+    x.iter()
+        .zip(e)
+        .map(|(x, e)| ((x - s * e) / a).clamp(-1.0, 1.0))
+        .collect()
 }
 
 /// One DDIM (eta = 0) step to level `abar_prev` from the estimates `x0_hat` and `e` at the
 /// current level: `x_prev = sqrt(abar_prev) x0_hat + sqrt(1 - abar_prev) e` (just `x0_hat` when
 /// `abar_prev = 1`).
-pub fn ddim_step(x0: [f32; GOAL_DIM], e: [f32; GOAL_DIM], abar_prev: f32) -> [f32; GOAL_DIM] {
+pub fn ddim_step(x0: &[f32], e: &[f32], abar_prev: f32) -> Vec<f32> {
     let (a, s) = (abar_prev.sqrt(), (1.0 - abar_prev).max(0.0).sqrt());
-    std::array::from_fn(|i| a * x0[i] + s * e[i])
+    x0.iter().zip(e).map(|(x0, e)| a * x0 + s * e).collect()
 }
 
 /// One ancestral step `t -> t - 1`: a draw from the posterior `q(x_{t-1} | x_t, x0_hat)`
@@ -169,10 +167,10 @@ pub fn ddim_step(x0: [f32; GOAL_DIM], e: [f32; GOAL_DIM], abar_prev: f32) -> [f3
 fn ancestral_step(
     schedule: &CosineSchedule,
     t: usize,
-    x: [f32; GOAL_DIM],
-    x0: [f32; GOAL_DIM],
+    x: &[f32],
+    x0: Vec<f32>,
     rng: &mut ChaCha8Rng,
-) -> [f32; GOAL_DIM] {
+) -> Vec<f32> {
     let abar = schedule.abar(t);
     if t == 0 {
         return x0;
@@ -182,8 +180,13 @@ fn ancestral_step(
     let c0 = (abar_prev.sqrt() * beta / (1.0 - abar)) as f32;
     let ct = ((1.0 - beta).sqrt() * (1.0 - abar_prev) / (1.0 - abar)) as f32;
     let sigma = (beta * (1.0 - abar_prev) / (1.0 - abar)).sqrt() as f32;
-    let noise = gaussian(rng);
-    std::array::from_fn(|i| c0 * x0[i] + ct * x[i] + sigma * noise[i])
+    x0.iter()
+        .zip(x)
+        .map(|(x0, x)| {
+            let noise: f32 = StandardNormal.sample(rng);
+            c0 * x0 + ct * x + sigma * noise
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -197,7 +200,7 @@ mod tests {
         for (abar, abar_prev) in [(0.01f32, 0.5f32), (0.5, 1.0), (0.9, 0.99)] {
             let x_t: [f32; 3] =
                 std::array::from_fn(|i| abar.sqrt() * x0[i] + (1.0 - abar).sqrt() * eps[i]);
-            let x_prev = ddim_step(predict_clean(x_t, eps, abar), eps, abar_prev);
+            let x_prev = ddim_step(&predict_clean(&x_t, &eps, abar), &eps, abar_prev);
             for i in 0..3 {
                 let want = abar_prev.sqrt() * x0[i] + (1.0 - abar_prev).sqrt() * eps[i];
                 assert!(
@@ -216,8 +219,8 @@ mod tests {
             let x_t: [f32; 3] =
                 std::array::from_fn(|i| abar.sqrt() * x0[i] + (1.0 - abar).sqrt() * eps[i]);
             for p in [Prediction::Noise, Prediction::Velocity] {
-                let o = std::array::from_fn(|i| p.target(x0[i], eps[i], abar));
-                let (x0_hat, e_hat) = p.split(x_t, o, abar);
+                let o: [f32; 3] = std::array::from_fn(|i| p.target(x0[i], eps[i], abar));
+                let (x0_hat, e_hat) = p.split(&x_t, &o, abar);
                 for i in 0..3 {
                     assert!((e_hat[i] - eps[i]).abs() < 1e-5, "{p:?} abar {abar}");
                     // The noise parametrisation loses x0 in f32 at abar ~ 2e-7 (the clip's reason).
@@ -232,7 +235,7 @@ mod tests {
     #[test]
     fn the_first_step_clips_the_badly_conditioned_estimate() {
         // abar ~ 2e-7: an error of 0.01 in e is amplified ~ 2000x; the clip keeps x0_hat in the box.
-        let x0 = predict_clean([0.5, -0.5, 0.0], [0.49, -0.49, 0.0], 2.4e-7);
+        let x0 = predict_clean(&[0.5, -0.5, 0.0], &[0.49, -0.49, 0.0], 2.4e-7);
         assert_eq!(x0, [1.0, -1.0, 0.0]);
     }
 }

@@ -3,11 +3,6 @@
 use serde::{Deserialize, Serialize};
 
 use crate::dataset::Dataset;
-use crate::widths::{GOAL_DIM, OBS_DIM};
-
-/// Width of a WVF state-goal input: normalised observation, normalised goal, and their
-/// difference in position (which lets one network generalise across goals).
-pub const STATE_GOAL_DIM: usize = OBS_DIM + 2 * GOAL_DIM;
 
 /// One head of a WVF network: the task whose terminal rewards it learns.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -62,7 +57,7 @@ impl Rewards {
     /// The constants for `dataset` at discount `gamma`.
     pub fn for_dataset(dataset: &Dataset, gamma: f32) -> Self {
         let (lo, hi) = &dataset.meta.goal_range;
-        let diagonal = (0..GOAL_DIM)
+        let diagonal = (0..lo.len().min(hi.len()))
             .map(|i| (hi[i] - lo[i]).powi(2))
             .sum::<f32>()
             .sqrt();
@@ -105,22 +100,28 @@ impl Rewards {
     }
 }
 
-/// Per-dimension affine normalisation of observations (goals use the position part).
+/// Per-dimension affine normalisation of observations; a goal is normalised as the
+/// observation values that hold the achieved goal (`goal_in_observation`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Normaliser {
     /// Mean of each observation dimension.
-    pub mean: [f32; OBS_DIM],
+    pub mean: Vec<f32>,
     /// Standard deviation of each observation dimension (at least 1e-3).
-    pub std: [f32; OBS_DIM],
+    pub std: Vec<f32>,
+    /// Where the achieved goal lies in an observation: goal component `d` is observation value
+    /// `goal_in_observation[d]`.
+    pub goal_in_observation: Vec<usize>,
 }
 
 impl Normaliser {
-    /// The per-dimension mean and standard deviation (at least 1e-3) of `observations`.
-    pub fn fit(observations: &[[f32; OBS_DIM]]) -> Self {
+    /// The per-dimension mean and standard deviation (at least 1e-3) of `observations`, whose
+    /// achieved goal is at `goal_in_observation`.
+    pub fn fit(observations: &[Vec<f32>], goal_in_observation: Vec<usize>) -> Self {
         let n = observations.len().max(1) as f64;
-        let mut mean = [0.0f32; OBS_DIM];
-        let mut std = [0.0f32; OBS_DIM];
-        for d in 0..OBS_DIM {
+        let width = observations.first().map_or(0, Vec::len);
+        let mut mean = vec![0.0f32; width];
+        let mut std = vec![0.0f32; width];
+        for d in 0..width {
             let m = observations.iter().map(|o| o[d] as f64).sum::<f64>() / n;
             let v = observations
                 .iter()
@@ -130,26 +131,49 @@ impl Normaliser {
             mean[d] = m as f32;
             std[d] = (v.sqrt() as f32).max(1e-3);
         }
-        Normaliser { mean, std }
+        Normaliser {
+            mean,
+            std,
+            goal_in_observation,
+        }
+    }
+
+    /// Width of an observation.
+    pub fn observation_dim(&self) -> usize {
+        self.mean.len()
+    }
+
+    /// Width of a goal.
+    pub fn goal_dim(&self) -> usize {
+        self.goal_in_observation.len()
+    }
+
+    /// Width of a state-goal input: normalised observation, normalised goal, and their
+    /// difference at the achieved goal (which lets one network generalise across goals).
+    pub fn state_goal_dim(&self) -> usize {
+        self.observation_dim() + 2 * self.goal_dim()
     }
 
     /// Normalised observation.
-    pub fn observation(&self, obs: &[f32; OBS_DIM]) -> [f32; OBS_DIM] {
-        std::array::from_fn(|d| (obs[d] - self.mean[d]) / self.std[d])
+    pub fn observation(&self, obs: &[f32]) -> Vec<f32> {
+        obs.iter()
+            .zip(self.mean.iter().zip(&self.std))
+            .map(|(o, (m, s))| (o - m) / s)
+            .collect()
     }
 
     /// Appends the network input of state `obs` and goal `goal` to `out`.
-    pub fn push_state_goal(
-        &self,
-        obs: &[f32; OBS_DIM],
-        goal: &[f32; GOAL_DIM],
-        out: &mut Vec<f32>,
-    ) {
+    pub fn push_state_goal(&self, obs: &[f32], goal: &[f32], out: &mut Vec<f32>) {
         let o = self.observation(obs);
-        let g: [f32; GOAL_DIM] = std::array::from_fn(|d| (goal[d] - self.mean[d]) / self.std[d]);
+        let at = &self.goal_in_observation;
+        let g: Vec<f32> = goal
+            .iter()
+            .zip(at)
+            .map(|(v, &i)| (v - self.mean[i]) / self.std[i])
+            .collect();
         out.extend_from_slice(&o);
         out.extend_from_slice(&g);
-        out.extend((0..GOAL_DIM).map(|d| g[d] - o[d]));
+        out.extend(g.iter().zip(at).map(|(g, &i)| g - o[i]));
     }
 }
 
@@ -163,10 +187,12 @@ pub fn distance(a: &[f32], b: &[f32]) -> f32 {
 }
 
 /// Index of the point nearest the mean of `points` (0 when empty).
-fn medoid(points: &[[f32; GOAL_DIM]]) -> usize {
+fn medoid(points: &[Vec<f32>]) -> usize {
     let n = points.len().max(1) as f32;
-    let mean: [f32; GOAL_DIM] =
-        std::array::from_fn(|d| points.iter().map(|p| p[d]).sum::<f32>() / n);
+    let width = points.first().map_or(0, Vec::len);
+    let mean: Vec<f32> = (0..width)
+        .map(|d| points.iter().map(|p| p[d]).sum::<f32>() / n)
+        .collect();
     (0..points.len())
         .min_by(|&a, &b| distance(&points[a], &mean).total_cmp(&distance(&points[b], &mean)))
         .unwrap_or(0)
@@ -174,8 +200,8 @@ fn medoid(points: &[[f32; GOAL_DIM]]) -> usize {
 
 /// Up to `k` of `points`, each the farthest from those chosen before, starting with the
 /// medoid (deterministic).
-pub fn farthest_points(points: &[[f32; GOAL_DIM]], k: usize) -> Vec<[f32; GOAL_DIM]> {
-    let mut chosen: Vec<[f32; GOAL_DIM]> = Vec::new();
+pub fn farthest_points(points: &[Vec<f32>], k: usize) -> Vec<Vec<f32>> {
+    let mut chosen: Vec<Vec<f32>> = Vec::new();
     let mut nearest = vec![f32::INFINITY; points.len()];
     while chosen.len() < k.min(points.len()) {
         let next = if chosen.is_empty() {
@@ -185,7 +211,7 @@ pub fn farthest_points(points: &[[f32; GOAL_DIM]], k: usize) -> Vec<[f32; GOAL_D
                 .max_by(|&a, &b| nearest[a].total_cmp(&nearest[b]))
                 .unwrap_or(0)
         };
-        let p = points[next];
+        let p = points[next].clone();
         for (d, q) in nearest.iter_mut().zip(points) {
             *d = d.min(distance(&p, q));
         }

@@ -15,7 +15,6 @@ use super::{Algo, CbcqConfig};
 use crate::checkpoint::Checkpoint;
 use crate::dataset::Region;
 use crate::dense::DenseNetwork;
-use crate::widths::{ACTION_DIM, GOAL_DIM, OBS_DIM};
 use crate::{ModelError, Result};
 
 /// What acting needs beside the weights; stored in the checkpoint manifest's `model` field.
@@ -28,9 +27,9 @@ pub struct ModelInfo {
     /// Observation normalisation.
     pub normaliser: Normaliser,
     /// The discrete action table (the `q` network's outputs follow it).
-    pub action_table: Vec<[f32; ACTION_DIM]>,
+    pub action_table: Vec<Vec<f32>>,
     /// The acting goal set G (regions scenario; empty for reach, whose goal comes with the task).
-    pub goal_set: Vec<[f32; GOAL_DIM]>,
+    pub goal_set: Vec<Vec<f32>>,
     /// Reward constants the model was trained with.
     pub rewards: Rewards,
     /// Discrete BCQ threshold, used at acting time too.
@@ -130,21 +129,17 @@ impl WvfPolicy {
 
     /// The action for reaching `goal` from observation `obs` (single-goal reach: the goal set
     /// is `{goal}`).
-    pub fn act_goal(
-        &mut self,
-        obs: &[f32; OBS_DIM],
-        goal: &[f32; GOAL_DIM],
-    ) -> Result<[f32; ACTION_DIM]> {
+    pub fn act_goal(&mut self, obs: &[f32], goal: &[f32]) -> Result<Vec<f32>> {
         let reach = self.info.heads.iter().position(|&h| h == Head::Reach);
         let score = |v: &HeadValues| -> std::result::Result<Vec<f32>, ComposeError> {
             Ok(v.row(reach.unwrap_or(0)).to_vec())
         };
-        self.act_with(obs, &[*goal], &score)
+        self.act_with(obs, &[goal.to_vec()], &score)
     }
 
     /// The action for the composed task `task`: the arg-max over actions of the max over
     /// the model's goal set of the composed values.
-    pub fn act_task(&mut self, obs: &[f32; OBS_DIM], task: &TaskExpr) -> Result<[f32; ACTION_DIM]> {
+    pub fn act_task(&mut self, obs: &[f32], task: &TaskExpr) -> Result<Vec<f32>> {
         let goals = self.info.goal_set.clone();
         if goals.is_empty() {
             return Err(ModelError::BadConfig(
@@ -157,13 +152,24 @@ impl WvfPolicy {
 
     fn act_with(
         &mut self,
-        obs: &[f32; OBS_DIM],
-        goals: &[[f32; GOAL_DIM]],
+        obs: &[f32],
+        goals: &[Vec<f32>],
         score: &dyn Fn(&HeadValues) -> std::result::Result<Vec<f32>, ComposeError>,
-    ) -> Result<[f32; ACTION_DIM]> {
+    ) -> Result<Vec<f32>> {
         let compose_err = |e: ComposeError| ModelError::BadConfig(e.to_string());
         let heads = &self.info.heads;
         let norm = &self.info.normaliser;
+        let width = |what: &str, expected: usize, found: usize| {
+            ModelError::BadConfig(format!(
+                "the {what} has {found} numbers; this model takes {expected}"
+            ))
+        };
+        if obs.len() != norm.observation_dim() {
+            return Err(width("observation", norm.observation_dim(), obs.len()));
+        }
+        if let Some(goal) = goals.iter().find(|g| g.len() != norm.goal_dim()) {
+            return Err(width("goal", norm.goal_dim(), goal.len()));
+        }
         match &mut self.networks {
             Networks::Discrete { q, behaviour } => {
                 let actions = self.info.action_table.len();
@@ -189,7 +195,7 @@ impl WvfPolicy {
                     best.iter_mut().zip(task).for_each(|(b, v)| *b = b.max(v));
                 }
                 let a = argmax(&best);
-                Ok(self.info.action_table[a])
+                Ok(self.info.action_table[a].clone())
             }
             Networks::Continuous {
                 critic,
@@ -199,21 +205,22 @@ impl WvfPolicy {
                 rng,
             } => {
                 let o = norm.observation(obs);
-                let mut best = (f32::NEG_INFINITY, [0.0; ACTION_DIM]);
+                let action_dim = self.info.action_table.first().map_or(0, Vec::len);
+                let mut best = (f32::NEG_INFINITY, vec![0.0; action_dim]);
                 let mut input = Vec::new();
                 for goal in goals {
                     let mut state_goal = Vec::new();
                     norm.push_state_goal(obs, goal, &mut state_goal);
                     for _ in 0..config.candidates {
-                        let candidate = decode(decoder, &o, config, rng);
+                        let candidate = decode(decoder, &o, action_dim, config, rng);
                         input.clear();
                         input.extend_from_slice(&state_goal);
                         input.extend_from_slice(&candidate);
                         let perturbations = actor.forward(&input);
-                        for p in perturbations.chunks_exact(ACTION_DIM) {
-                            let action: [f32; ACTION_DIM] = std::array::from_fn(|d| {
-                                (candidate[d] + config.phi * p[d].tanh()).clamp(-1.0, 1.0)
-                            });
+                        for p in perturbations.chunks_exact(action_dim) {
+                            let action: Vec<f32> = (0..action_dim)
+                                .map(|d| (candidate[d] + config.phi * p[d].tanh()).clamp(-1.0, 1.0))
+                                .collect();
                             input.truncate(state_goal.len());
                             input.extend_from_slice(&action);
                             let values = critic.forward(&input);
@@ -234,17 +241,18 @@ impl WvfPolicy {
 /// A generator sample: the decoder at a latent drawn from N(0, 1) clipped to the configured box.
 fn decode(
     decoder: &DenseNetwork,
-    obs: &[f32; OBS_DIM],
+    obs: &[f32],
+    action_dim: usize,
     config: &CbcqConfig,
     rng: &mut impl Rng,
-) -> [f32; ACTION_DIM] {
+) -> Vec<f32> {
     let mut input = obs.to_vec();
     input.extend((0..config.latent).map(|_| {
         let z: f32 = rng.sample(StandardNormal);
         z.clamp(-config.latent_clip, config.latent_clip)
     }));
     let out = decoder.forward(&input);
-    std::array::from_fn(|d| out[d].tanh())
+    out.iter().take(action_dim).map(|v| v.tanh()).collect()
 }
 
 fn argmax(values: &[f32]) -> usize {

@@ -21,7 +21,7 @@ use anyhow::ensure;
 use microvalue_model::dvf::model::DvfModel;
 use microvalue_model::dvf::reward::Reward;
 use microvalue_model::dvf::sampler::Sampler;
-use microvalue_model::widths::{ACTION_DIM, GOAL_DIM, OBS_DIM};
+use microvalue_model::widths::{fixed, ACTION_DIM, GOAL_DIM, OBS_DIM};
 use microvalue_trainer::dvf::data::geometric_offset;
 
 use super::metrics::{energy_distance, relative_rmse, spearman};
@@ -67,7 +67,7 @@ impl Rollout {
         self.weights(f64::from(gamma))
             .iter()
             .zip(&self.positions)
-            .map(|(w, &x)| w * f64::from(reward.at(x, &|x, goal| model.learned_reward(x, goal))))
+            .map(|(w, x)| w * f64::from(reward.at(x, &|x, goal| model.learned_reward(x, goal))))
             .sum()
     }
 
@@ -98,6 +98,11 @@ pub struct Probe {
     pub rewards: Vec<Reward>,
     /// The rollouts from the restored state.
     pub rollouts: Vec<Rollout>,
+}
+
+/// Goal-space points of the Panda's width (the measurement runs on Panda data only).
+pub fn panda_points(points: Vec<Vec<f32>>) -> Vec<[f32; GOAL_DIM]> {
+    points.iter().map(|p| fixed(p)).collect()
 }
 
 /// Occupancy quality of one sampler.
@@ -211,14 +216,14 @@ pub fn measure(
     for sampler in samplers {
         let mut ed = 0.0;
         for (i, probe) in probes.iter().enumerate() {
-            let samples = model.sample_futures(
+            let samples = panda_points(model.sample_futures(
                 sampler,
                 &probe.history,
                 &probe.action,
-                probe.goal,
+                probe.goal.as_ref().map(|g| &g[..]),
                 occupancy_samples,
                 i as u64,
-            )?;
+            )?);
             ed += energy_distance(&samples, &empirical[i]);
         }
         measurement.quality.push(QualityRow {
@@ -238,7 +243,7 @@ pub fn measure(
                         sampler,
                         &probe.history,
                         &probe.action,
-                        probe.goal,
+                        probe.goal.as_ref().map(|g| &g[..]),
                         n,
                         seed,
                     )?)
@@ -261,7 +266,10 @@ pub fn measure(
                 &truth,
                 |i, seed| {
                     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                    Ok(draw(&probes[i].rollouts, n, model.gamma, &mut rng))
+                    Ok(draw(&probes[i].rollouts, n, model.gamma, &mut rng)
+                        .iter()
+                        .map(|x| x.to_vec())
+                        .collect())
                 },
             )?;
             measurement.accuracy.extend(rows);
@@ -324,7 +332,7 @@ fn accuracy(
     (n, repeats): (usize, usize),
     probes: &[Probe],
     truth: &[Vec<f64>],
-    mut draw: impl FnMut(usize, u64) -> anyhow::Result<Vec<[f32; GOAL_DIM]>>,
+    mut draw: impl FnMut(usize, u64) -> anyhow::Result<Vec<Vec<f32>>>,
 ) -> anyhow::Result<Vec<AccuracyRow>> {
     let rewards = truth.len();
     // Per reward, the Spearman correlation and relative RMSE of each repeat, and the sum of
@@ -421,7 +429,10 @@ mod tests {
             terminated: true,
         };
         let model = untrained_model();
-        let reward = Reward::GoalReached { goal, radius: 0.05 };
+        let reward = Reward::GoalReached {
+            goal: goal.to_vec(),
+            radius: 0.05,
+        };
         let q = rollout.mean_reward(0.95, &reward, &model) / (1.0 - f64::from(0.95f32));
         assert!((q - (-1.0 - f64::from(0.95f32))).abs() < 1e-9, "{q}");
     }
@@ -433,7 +444,9 @@ mod tests {
             history: vec![[start[0], start[1], start[2], 0.0, 0.0, 0.0]],
             action: [-1.0, 0.0, 0.0],
             goal: Some(goal),
-            rewards: vec![Reward::GoalDistance { goal }],
+            rewards: vec![Reward::GoalDistance {
+                goal: goal.to_vec(),
+            }],
             rollouts: vec![Rollout {
                 positions,
                 terminated: true,

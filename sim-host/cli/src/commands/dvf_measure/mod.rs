@@ -21,7 +21,7 @@ use microvalue_model::dvf::condition::CONTEXT_STATES;
 use microvalue_model::dvf::model::DvfModel;
 use microvalue_model::dvf::reward::Reward;
 use microvalue_model::dvf::sampler::Sampler;
-use microvalue_model::widths::{GOAL_DIM, OBS_DIM, WIDTHS};
+use microvalue_model::widths::{fixed, GOAL_DIM, OBS_DIM, WIDTHS};
 use plotters::prelude::*;
 use plotters::style::text_anchor::HPos;
 use rand::{Rng, SeedableRng};
@@ -207,10 +207,12 @@ fn probes(dataset: &Dataset, args: &MeasureArgs) -> anyhow::Result<Vec<Probe>> {
                     action: p.actions[a],
                     goal: (!args.hide_goal).then_some(p.goal),
                     rewards: vec![
-                        Reward::GoalDistance { goal: p.goal },
+                        Reward::GoalDistance {
+                            goal: p.goal.to_vec(),
+                        },
                         Reward::GoalReached {
-                            goal: p.goal,
-                            radius: 0.05,
+                            goal: p.goal.to_vec(),
+                            radius: dataset.meta.success_distance,
                         },
                     ],
                     rollouts,
@@ -370,20 +372,20 @@ fn plot_futures(
     let step = (probes.len() / 4).max(1);
     let mut shown = Vec::new();
     for (col, (index, probe)) in probes.iter().enumerate().step_by(step).take(4).enumerate() {
-        let samples = model.sample_futures(
+        let samples = accuracy::panda_points(model.sample_futures(
             sampler,
             &probe.history,
             &probe.action,
-            probe.goal,
+            probe.goal.as_ref().map(|g| &g[..]),
             FUTURES,
             col as u64,
-        )?;
+        )?);
         let truth: Vec<[f32; 3]> = (0..FUTURES)
             .map(|i| probe.rollouts[i % probe.rollouts.len()].sample(model.gamma, &mut rng))
             .collect();
         let here = probe.history[probe.history.len() - 1];
         let goal = match &probe.rewards[0] {
-            Reward::GoalDistance { goal } => *goal,
+            Reward::GoalDistance { goal } => fixed(goal),
             _ => [here[0], here[1], here[2]],
         };
         shown.push((index, samples, truth, [here[0], here[1], here[2]], goal));
