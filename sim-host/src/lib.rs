@@ -4,6 +4,7 @@
 //! * [`arm`]: the rapier3d multibody built from the same table, with joint servos;
 //! * [`scenario`]: single-goal reach and multi-goal region layouts;
 //! * [`env`](mod@env): the gym-like environment (`reset`, `step`, state save / restore);
+//! * [`planar`]: a second task of other widths, a puck reaching goals in the plane;
 //! * [`policy`]: the `Policy` interface the evaluator drives and the behaviour policies;
 //! * [`collect`]: datasets from behaviour policies, parallel and thread-count independent;
 //! * [`evaluate`]: success rates with confidence intervals.
@@ -18,5 +19,6 @@ pub mod collect;
 pub mod env;
 pub mod evaluate;
 pub mod panda;
+pub mod planar;
 pub mod policy;
 pub mod scenario;

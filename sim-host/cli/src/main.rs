@@ -21,6 +21,10 @@ enum Command {
     Convert(commands::convert::ConvertArgs),
     /// Evaluate a controller in the Panda simulation: success rate, return, length.
     Eval(commands::eval::EvalArgs),
+    /// The planar puck task (observation 4, goal 2, 9 actions): collect its data, evaluate a
+    /// blob trained on it in process or as firmware in qemu.
+    #[command(subcommand)]
+    Planar(commands::planar::Planar),
     /// The main job: collect, train, evaluate every controller, write a report.
     Demo(commands::demo::DemoArgs),
     /// Train a model offline from a dataset.
@@ -41,8 +45,8 @@ enum Command {
     Inspect(commands::inspect::InspectArgs),
     /// Act with a model blob: one JSON observation per stdin line, one JSON action per line.
     ///
-    /// Each input line is one request: `{"observation": [x, y, z, vx, vy, vz], "goal": [gx,
-    /// gy, gz]}` for reach, or `{"observation": [...], "task": "A|B"}` for a region expression
+    /// Each input line is one request, of the blob's widths (`inspect` shows them):
+    /// `{"observation": [x, y, z, vx, vy, vz], "goal": [gx, gy, gz]}` for a Panda reach, or `{"observation": [...], "task": "A|B"}` for a region expression
     /// (`A`, `A|B`, `A&!C`, `{A,B}&{B,C}`), with an optional `"seed"` (a DVF's sampler noise;
     /// default: the step number since the last reset) and `"reset": true` (start a new episode
     /// first: a DVF remembers its last observations). Each answer is one line, `{"index": 9,
@@ -101,6 +105,7 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Import(args) => commands::import::run(&args),
         Command::Convert(args) => commands::convert::run(&args),
         Command::Eval(args) => commands::eval::run(&args),
+        Command::Planar(command) => commands::planar::run(&command),
         Command::Demo(args) => commands::demo::run(&args),
         Command::Train(Train::Wvf(args)) => commands::train_wvf::run(&args),
         Command::Train(Train::Dvf(args)) => commands::train_dvf::run(&args),

@@ -13,6 +13,7 @@ pub mod eval;
 pub mod export;
 pub mod import;
 pub mod inspect;
+pub mod planar;
 pub mod sweep;
 pub mod train_dvf;
 pub mod train_wvf;

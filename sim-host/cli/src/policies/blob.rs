@@ -88,6 +88,35 @@ impl Policy for BlobPolicy<'_> {
     }
 }
 
+/// `work` over episodes `0..episodes` split into one contiguous range per core, each on a
+/// thread of its own, the results in episode order; the first error of any range.
+pub fn in_chunks<T: Send>(
+    episodes: u64,
+    work: impl Fn(std::ops::Range<u64>) -> anyhow::Result<Vec<T>> + Sync,
+) -> anyhow::Result<Vec<T>> {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get() as u64);
+    let chunk = episodes.div_ceil(threads.max(1)).max(1);
+    let work = &work;
+    let results = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..episodes)
+            .step_by(chunk as usize)
+            .map(|start| scope.spawn(move || work(start..(start + chunk).min(episodes))))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .map_err(|_| anyhow::anyhow!("an evaluation thread panicked"))
+            })
+            .collect::<Vec<_>>()
+    });
+    let mut all = Vec::new();
+    for result in results {
+        all.extend(result??);
+    }
+    Ok(all)
+}
+
 /// Evaluates `blob` for `episodes` episodes from `seeds`, split over the available
 /// cores, each thread with its own runtime controller; episode `i` depends on
 /// `(seeds, i)` only, so the outcomes do not depend on the thread count. Fails if the
@@ -102,44 +131,20 @@ pub fn evaluate_blob(
     seeds: EvalSeeds,
 ) -> anyhow::Result<Vec<EpisodeOutcome>> {
     let model = Model::from_bytes(blob)?;
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get() as u64);
-    let chunk = episodes.div_ceil(threads.max(1)).max(1);
     let env_task = match task {
         TaskSpec::Reach => None,
         TaskSpec::Regions { task, .. } => Some((**task).clone()),
     };
-    let results = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..episodes)
-            .step_by(chunk as usize)
-            .map(|start| {
-                let (model, env_task) = (&model, env_task.clone());
-                scope.spawn(move || {
-                    with_controller(model, reward, |inner| {
-                        let mut env = ReachEnv::new(config.clone(), scenario.clone());
-                        env.set_task(env_task);
-                        let mut controller =
-                            BlobPolicy::new(inner).with_controller_seed(seeds.controller);
-                        let outcomes: Vec<EpisodeOutcome> = (start..(start + chunk).min(episodes))
-                            .map(|i| {
-                                run_episode(&mut env, &mut controller, task, seeds.episodes, i)
-                            })
-                            .collect();
-                        Ok((outcomes, controller.first_error))
-                    })
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| {
-                h.join()
-                    .map_err(|_| anyhow::anyhow!("an evaluation thread panicked"))
-            })
-            .collect::<Vec<_>>()
-    });
-    let mut outcomes = Vec::new();
-    for result in results {
-        let (part, error) = result??;
+    in_chunks(episodes, |range| {
+        let (outcomes, error) = with_controller(&model, reward, |inner| {
+            let mut env = ReachEnv::new(config.clone(), scenario.clone());
+            env.set_task(env_task.clone());
+            let mut controller = BlobPolicy::new(inner).with_controller_seed(seeds.controller);
+            let outcomes: Vec<EpisodeOutcome> = range
+                .map(|i| run_episode(&mut env, &mut controller, task, seeds.episodes, i))
+                .collect();
+            Ok((outcomes, controller.first_error))
+        })?;
         if let Some(error) = error {
             let objective = match task {
                 TaskSpec::Reach => "the episodes' goals".to_string(),
@@ -147,9 +152,8 @@ pub fn evaluate_blob(
             };
             anyhow::bail!("the runtime controller failed on {objective}: {error}");
         }
-        outcomes.extend(part);
-    }
-    Ok(outcomes)
+        Ok(outcomes)
+    })
 }
 
 #[cfg(test)]

@@ -1,0 +1,160 @@
+//! The planar puck task through the command line at its own widths (observation 4, goal 2,
+//! 2-D actions from a table of 9): collect, write the .npz, import it back, train WVF discrete
+//! BCQ, export w8a8, evaluate in process and as firmware in qemu, which act alike; `inspect`
+//! and `act` speak the blob's widths.
+mod common;
+
+use std::io::Write as _;
+use std::process::{Command, Stdio};
+
+use common::{microvalue, path, temp};
+
+fn ok(args: &[&str]) -> String {
+    let run = microvalue(args);
+    assert!(run.status.success(), "{args:?}: {run:?}");
+    String::from_utf8(run.stdout).unwrap()
+}
+
+fn eval_json(blob: &str, episodes: &str, pil: bool) -> serde_json::Value {
+    let mut args = vec![
+        "planar",
+        "eval",
+        "--model",
+        blob,
+        "--episodes",
+        episodes,
+        "--json",
+    ];
+    if pil {
+        args.push("--pil");
+    }
+    serde_json::from_str(ok(&args).trim()).unwrap()
+}
+
+#[test]
+fn planar_data_trains_exports_and_acts_at_its_own_widths_in_process_and_in_qemu() {
+    let file = |name| temp("planar", name);
+    let (collected, npz, data, checkpoint, blob) = (
+        file("c.mvd"),
+        file("p.npz"),
+        file("p.mvd"),
+        file("wvf"),
+        file("w8a8.mvb"),
+    );
+    let said = ok(&[
+        "planar",
+        "collect",
+        "--episodes",
+        "300",
+        "--seed",
+        "0",
+        "--out",
+        path(&collected),
+        "--npz",
+        path(&npz),
+    ]);
+    assert!(said.starts_with("300 episodes"), "{said}");
+    let said = ok(&[
+        "import",
+        "npz",
+        path(&npz),
+        "--out",
+        path(&data),
+        "--success-distance",
+        "0.05",
+        "--goal-in-observation",
+        "0,1",
+    ]);
+    assert!(
+        said.contains("observation 4 numbers, goal 2, action 2"),
+        "{said}"
+    );
+    ok(&[
+        "train",
+        "wvf",
+        "--algo",
+        "bcq",
+        "--data",
+        path(&data),
+        "--out",
+        path(&checkpoint),
+        "--steps",
+        "2000",
+        "--batch",
+        "128",
+        "--quiet",
+    ]);
+    ok(&[
+        "export",
+        "--checkpoint",
+        path(&checkpoint),
+        "--mode",
+        "w8a8",
+        "--calibration",
+        path(&data),
+        "--out",
+        path(&blob),
+    ]);
+    let said = ok(&["inspect", path(&blob)]);
+    assert!(said.contains("observation 4, action 2, goal 2"), "{said}");
+    assert!(
+        said.contains("achieved goal: observation values [0, 1]"),
+        "{said}"
+    );
+
+    // The noisy behaviour reaches every goal within 60 actions; the learned controller reaches
+    // them in fewer. 100 episodes at the true rate of 100% (in the measurement) leave no failure
+    // with probability 1; 90% gives room for a worse seed.
+    let host = eval_json(path(&blob), "100", false);
+    let rate = host["success_rate"].as_f64().unwrap();
+    assert!(rate >= 0.9, "{host}");
+    // The firmware computes the host's integer arithmetic bit for bit: the same episodes go
+    // the same way.
+    let (host, device) = (
+        eval_json(path(&blob), "8", false),
+        eval_json(path(&blob), "8", true),
+    );
+    for key in ["successes", "mean_length"] {
+        assert_eq!(host[key], device[key], "{key}: {host} vs {device}");
+    }
+    assert!(
+        device["mean_instructions"].as_f64().unwrap() > 0.0,
+        "{device}"
+    );
+
+    // `act` takes the blob's widths and names both on a request of the Panda's.
+    let mut act = Command::new(env!("CARGO_BIN_EXE_microvalue"))
+        .args(["act", "--model", path(&blob)])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    act.stdin
+        .take()
+        .unwrap()
+        .write_all(
+            b"{\"observation\": [0.1, 0.0, 0.0, 0.0], \"goal\": [0.3, 0.0]}\n\
+              {\"observation\": [0.1, 0.0, 0.0, 0.0], \"goal\": [0.3, 0.0, 0.1]}\n",
+        )
+        .unwrap();
+    let out = act.wait_with_output().unwrap();
+    let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    // Towards +x: the table's entry (1, 0).
+    assert_eq!(
+        lines[0]["action"],
+        serde_json::json!([1.0, 0.0]),
+        "{lines:?}"
+    );
+    assert_eq!(
+        lines[1]["error"], "the goal has 3 numbers, the model needs 2",
+        "{lines:?}"
+    );
+    for f in [collected, npz, data, blob] {
+        std::fs::remove_file(f).unwrap();
+    }
+    std::fs::remove_dir_all(checkpoint).unwrap();
+}
