@@ -15,7 +15,7 @@
 //!   0) on the serial firmware `ELF` serving `BLOB` in qemu and prints
 //!   `steps mean max` of the instructions each step took.
 use microvalue_cli::pil::firmware::start_serial;
-use microvalue_cli::pil::link::{Link, LinkSettings};
+use microvalue_cli::pil::link::{Link, LinkSettings, Transport};
 use microvalue_cli::pil::policy::{evaluate_in_turn, PilPolicy};
 use microvalue_model::dvf::networks::DenoiserShape;
 use microvalue_runtime::wire::Server;
@@ -108,7 +108,9 @@ fn steps(elf: &str, blob: &str, task: &str, episodes: u64) -> Result<()> {
         task: Box::new(task.parse()?),
     };
     let transport = start_serial(elf.as_ref(), blob.as_ref())?;
-    let mut pil = PilPolicy::new(Link::new(Box::new(transport), LinkSettings::default()));
+    let link: Link<Box<dyn Transport + Send>> =
+        Link::new(Box::new(transport), LinkSettings::default());
+    let mut pil = PilPolicy::new(link, microvalue_runtime::control::DvfReward::Dense);
     let config = EnvConfig::default();
     evaluate_in_turn(&mut pil, &config, &scenario, &spec, episodes, 1);
     let record = pil.record();

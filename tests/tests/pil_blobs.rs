@@ -10,9 +10,11 @@ use microvalue_cli::pil::firmware::{
 };
 use microvalue_cli::pil::link::Link;
 use microvalue_cli::pil::policy::InProcessPolicy;
-use microvalue_runtime::wire::{Request, Response, Target, SERIAL_REWARD};
+use microvalue_model::dvf::networks::DenoiserShape;
+use microvalue_runtime::control::DvfReward;
+use microvalue_runtime::wire::{Request, Response, Target};
 use microvalue_runtime::Error;
-use microvalue_tests::controller_blobs::{Mode, WvfTwin};
+use microvalue_tests::controller_blobs::{dvf_blob, random_dvf, DvfActing, Mode, WvfTwin};
 use microvalue_tests::pil::{
     blob_file, reacher_blob, reacher_blob_file, serial_firmware, serve, test_settings,
 };
@@ -52,7 +54,7 @@ fn one_firmware_build_serves_two_blobs_at_once_each_with_its_own_controller() {
         .iter()
         .map(|(file, bytes)| {
             let link = Link::new(serve(file), test_settings());
-            let host = InProcessPolicy::new(bytes.clone(), SERIAL_REWARD).unwrap();
+            let host = InProcessPolicy::new(bytes.clone(), DvfReward::Dense).unwrap();
             (link, host)
         })
         .collect();
@@ -73,6 +75,41 @@ fn one_firmware_build_serves_two_blobs_at_once_each_with_its_own_controller() {
     // A reach head and region heads answer at least one of the two
     // differently: each firmware runs the blob it was given.
     assert_ne!(answers[0], answers[1]);
+}
+
+#[test]
+fn the_firmware_values_a_dvfs_futures_with_each_requests_reward_as_the_host_does() {
+    let shape = DenoiserShape {
+        hidden: 16,
+        blocks: 1,
+        time_embedding: 8,
+    };
+    let acting = DvfActing {
+        steps: 2,
+        samples: 2,
+        behaviour_goals: 1,
+        explore: 0.0,
+    };
+    // The blob carries its learned reward network.
+    let bytes = dvf_blob(&random_dvf(7, shape, 16), acting, Mode::W8A8);
+    let file = blob_file("blobs-dvf-rewards", &bytes);
+    let mut link = Link::new(serve(&file), test_settings());
+    let observation = [0.1, -0.2, 0.3, 0.0, 0.0, 0.0];
+    let goal = Target::goal(&[0.05, -0.1, 0.2]).unwrap();
+    for reward in [DvfReward::Dense, DvfReward::Sparse, DvfReward::Learned] {
+        let request = Request::new(0, 3, &observation, goal.clone())
+            .unwrap()
+            .valuing(reward)
+            .starting_episode();
+        let mut host = InProcessPolicy::new(bytes.clone(), reward).unwrap();
+        let device = decision(&link.exchange(&request).unwrap());
+        assert!(device.starts_with("Ok 0 "), "{reward:?}: {device}");
+        assert_eq!(
+            device,
+            decision(&host.exchange(request.clone())),
+            "{reward:?}"
+        );
+    }
 }
 
 #[test]

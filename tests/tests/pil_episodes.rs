@@ -11,7 +11,7 @@ use microvalue_cli::pil::link::Link;
 use microvalue_cli::pil::policy::{InProcessPolicy, PilPolicy};
 use microvalue_cli::policies::blob::{evaluate_blob, BlobPolicy, EvalSeeds};
 use microvalue_export::acting::with_controller;
-use microvalue_runtime::wire::SERIAL_REWARD;
+use microvalue_runtime::control::DvfReward;
 use microvalue_runtime::Model;
 use microvalue_sim::collect::play_episode;
 use microvalue_sim::env::{EnvConfig, ReachEnv};
@@ -69,18 +69,21 @@ fn assert_identical(
     episodes: u64,
 ) -> (Played, Vec<u32>) {
     let transport = serve(file);
-    let mut pil = PilPolicy::new(Link::new(Box::new(transport), test_settings()));
+    let mut pil = PilPolicy::new(
+        Link::new(Box::new(transport), test_settings()),
+        DvfReward::Dense,
+    );
     let device = play(&mut pil, scenario, task, episodes);
     let record = pil.record();
     assert_eq!(record.error, None);
     let steps: usize = device.0.iter().map(Vec::len).sum();
     assert_eq!(record.instructions.len(), steps);
 
-    let mut host = InProcessPolicy::new(blob.to_vec(), SERIAL_REWARD).unwrap();
+    let mut host = InProcessPolicy::new(blob.to_vec(), DvfReward::Dense).unwrap();
     assert_eq!(play(&mut host, scenario, task, episodes), device);
 
     let model = Model::from_bytes(blob).unwrap();
-    let direct = with_controller(&model, SERIAL_REWARD, |inner| {
+    let direct = with_controller(&model, DvfReward::Dense, |inner| {
         let mut controller = BlobPolicy::new(inner);
         let played = play(&mut controller, scenario, task, episodes);
         assert_eq!(controller.first_error, None);
@@ -96,7 +99,7 @@ fn assert_identical(
     };
     let outcomes = evaluate_blob(
         blob,
-        SERIAL_REWARD,
+        DvfReward::Dense,
         &config,
         scenario,
         task,

@@ -27,6 +27,15 @@ impl<'m, 'a, 's> BlobController<'m, 'a, 's> {
         }
     }
 
+    /// Values a DVF's futures with `reward` from now on ([`DvfController::set_reward`]); a
+    /// WVF has no reward to set and accepts any.
+    pub fn set_reward(&mut self, reward: DvfReward) -> Result<()> {
+        match self {
+            Self::Wvf(_) => Ok(()),
+            Self::Dvf(dvf) => dvf.set_reward(reward),
+        }
+    }
+
     /// The action after `history`, the episode's observations oldest first (`observation_dim`
     /// values each), for a caller that keeps the history itself: a WVF acts on the last
     /// observation, a DVF on as many as its context needs. The controller's own history is

@@ -30,10 +30,11 @@ const HISTORY: usize = (MAX_CONTEXT + 1) * MAX_OBSERVATION_DIM;
 const CONDITION: usize = HISTORY + MAX_ACTION_DIM + MAX_GOAL_DIM + 1;
 
 /// Which reward values a sampled future `x` (a point of goal space).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum DvfReward {
     /// Goal: `-||x - g||`. Task: minus the distance to the nearest centre of
     /// the task's regions.
+    #[default]
     Dense,
     /// Goal: 0 within the blob's `success_distance` of `g`, else -1. Task: 1
     /// inside a region of the task's set, else 0.
@@ -155,6 +156,17 @@ impl<'m, 'a, 's> DvfController<'m, 'a, 's> {
     /// for the benchmark).
     pub fn set_reuse(&mut self, reuse: bool) {
         self.reuse = reuse;
+    }
+
+    /// Values futures with `reward` from now on; the blob's learned reward
+    /// without a reward network is refused ([`Error::UnsupportedObjective`])
+    /// and leaves the reward as it was.
+    pub fn set_reward(&mut self, reward: DvfReward) -> Result<()> {
+        if reward == DvfReward::Learned && self.networks.reward.is_none() {
+            return Err(Error::UnsupportedObjective);
+        }
+        self.reward = reward;
+        Ok(())
     }
 
     /// Sets the weight of the exploration bonus `mean ||x - position||`

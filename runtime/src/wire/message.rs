@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use super::frame::{decode_exact, encode, unwrap_frame, WireError};
 use super::{MAX_OBSERVATION, MAX_TASK};
+use crate::control::DvfReward;
 use crate::format::{MAX_ACTION_DIM, MAX_GOAL_DIM};
 
 /// What the controller is asked to achieve in this step.
@@ -42,10 +43,12 @@ pub struct Request<'a> {
     /// Whether this step starts an episode: the controller forgets the
     /// observations of earlier steps (a DVF's history) before acting.
     pub reset: bool,
+    /// What a DVF values its sampled futures with (a WVF ignores it).
+    pub reward: DvfReward,
 }
 
 impl<'a> Request<'a> {
-    /// A request within an episode (`reset` false); fails with
+    /// A request within an episode (`reset` false, the dense reward); fails with
     /// [`WireError::TooLong`] for more than [`MAX_OBSERVATION`] observation
     /// values.
     pub fn new(
@@ -60,7 +63,13 @@ impl<'a> Request<'a> {
             observation: Vec::from_slice(observation).map_err(|_| WireError::TooLong)?,
             target,
             reset: false,
+            reward: DvfReward::Dense,
         })
+    }
+
+    /// The same request, valuing a DVF's futures with `reward`.
+    pub fn valuing(self, reward: DvfReward) -> Self {
+        Request { reward, ..self }
     }
 
     /// The same request, marked as the first step of an episode.

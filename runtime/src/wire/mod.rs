@@ -25,7 +25,7 @@ pub use message::{
     decode_request, decode_response, encode_request, encode_response, Request, Response, Status,
     Target,
 };
-pub use server::{bad_request, runtime_failure, Server, StepFailure, SERIAL_REWARD};
+pub use server::{bad_request, runtime_failure, Server, StepFailure};
 
 /// The protocol version this module speaks; a frame of another version is
 /// rejected with [`WireError::UnsupportedVersion`].
@@ -43,6 +43,7 @@ pub const DELIMITER: u8 = 0;
 mod tests {
     use super::frame::{cobs_decode, cobs_encode};
     use super::*;
+    use crate::control::DvfReward;
     use crate::crc32;
     use heapless::Vec;
     use proptest::prelude::*;
@@ -54,6 +55,7 @@ mod tests {
             observation: Vec::from_slice(&[0.5, -1.0, 0.0, 2.0, 0.25, -0.125]).unwrap(),
             target,
             reset: true,
+            reward: DvfReward::Learned,
         }
     }
 
@@ -73,7 +75,7 @@ mod tests {
         let frame = frame_of(&request(Target::Task("A|!B")));
         assert_eq!(
             hex(&frame),
-            "0d0307888e98a8c0e0808101060101023f010380bf01010101010102400103803e01010dbe0104417c214201a1a1c9b100"
+            "0d0307888e98a8c0e0808101060101023f010380bf01010101010102400103803e01010ebe0104417c214201027ed46c9d00"
         );
         let mut body = frame[..frame.len() - 1].to_vec();
         assert_eq!(
@@ -201,8 +203,13 @@ mod tests {
             seed in any::<u64>(),
             observation in proptest::collection::vec(-1e3f32..1e3, 0..=MAX_OBSERVATION),
             task in "[A-H|&!() ]{0,40}",
-            goal in proptest::array::uniform3(-2.0f32..2.0),
+            goal in proptest::collection::vec(-2.0f32..2.0, 1..=8),
             use_goal in any::<bool>(),
+            reward in prop_oneof![
+                Just(DvfReward::Dense),
+                Just(DvfReward::Sparse),
+                Just(DvfReward::Learned)
+            ],
         ) {
             let target = if use_goal { Target::goal(&goal).unwrap() } else { Target::Task(&task) };
             let request = Request {
@@ -211,6 +218,7 @@ mod tests {
                 observation: Vec::from_slice(&observation).unwrap(),
                 target,
                 reset: use_goal,
+                reward,
             };
             let frame = frame_of(&request);
             prop_assert!(!frame[..frame.len() - 1].contains(&0));

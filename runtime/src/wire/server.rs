@@ -6,9 +6,6 @@ use crate::control::{required_scratch, Action, BlobController, Controller, DvfRe
 use crate::task::TaskExpr;
 use heapless::Vec;
 
-/// How the serial firmware's DVF values futures (`microvalue eval`'s default).
-pub const SERIAL_REWARD: DvfReward = DvfReward::Dense;
-
 /// Why a step could not run, as carried in a failure [`Response`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct StepFailure {
@@ -93,13 +90,14 @@ pub struct Server<'m, 'a, 's> {
 
 impl<'m, 'a, 's> Server<'m, 'a, 's> {
     /// A server acting with `model`'s controller in `scratch` (at least
-    /// [`Server::required_scratch`] bytes; a DVF values futures with
-    /// `reward`). A blob it cannot act with (no controller section, too
-    /// little scratch) is reported in every response.
-    pub fn new(model: &'m crate::Model<'a>, scratch: &'s mut [u8], reward: DvfReward) -> Self {
+    /// [`Server::required_scratch`] bytes); a DVF values futures with each
+    /// request's reward. A blob it cannot act with (no controller section,
+    /// too little scratch) is reported in every response.
+    pub fn new(model: &'m crate::Model<'a>, scratch: &'s mut [u8]) -> Self {
         Server {
             model,
-            active: BlobController::new(model, scratch, reward).map_err(StepFailure::from),
+            active: BlobController::new(model, scratch, DvfReward::Dense)
+                .map_err(StepFailure::from),
             last: None,
         }
     }
@@ -161,6 +159,7 @@ impl<'m, 'a, 's> Server<'m, 'a, 's> {
     /// One control step of the controller.
     fn step(&mut self, request: &Request<'_>) -> Result<Action, StepFailure> {
         let controller = self.active.as_mut().map_err(|failure| *failure)?;
+        controller.set_reward(request.reward)?;
         if request.reset {
             controller.reset();
         }

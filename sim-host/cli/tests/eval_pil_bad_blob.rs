@@ -1,6 +1,6 @@
 //! `microvalue eval --pil` checks a blob on the host, with the runtime's error, before it
 //! builds the firmware: a damaged blob fails at once, not after a firmware build and a boot in
-//! which the firmware refuses it; so is a --reward the firmware does not value with.
+//! which the firmware refuses it.
 use std::process::Command;
 
 use microvalue_export::samples::{dataset, wvf_source};
@@ -41,29 +41,4 @@ fn a_truncated_blob_is_refused_on_the_host_before_any_firmware_build() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("not a valid model blob"), "{stderr}");
     assert!(!stderr.contains("serial link"), "{stderr}");
-}
-
-#[test]
-fn a_reward_the_serial_firmware_does_not_use_is_refused_before_any_firmware_build() {
-    let output = Command::new(env!("CARGO_BIN_EXE_microvalue"))
-        .args([
-            "eval",
-            "--pil",
-            "--reward",
-            "learned",
-            "--scenario",
-            "reach",
-            "--episodes",
-            "1",
-            "--model",
-            "no-such.mvb",
-        ])
-        .output()
-        .unwrap();
-    assert!(!output.status.success());
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(
-        stderr.contains("--pil values futures with the dense reward"),
-        "{stderr}"
-    );
 }

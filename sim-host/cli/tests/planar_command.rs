@@ -1,7 +1,8 @@
 //! The planar puck task through the command line at its own widths (observation 4, goal 2,
 //! 2-D actions from a table of 9): collect, write the .npz, import it back, train WVF discrete
-//! BCQ, export w8a8, evaluate in process and as firmware in qemu, which act alike; `inspect`
-//! and `act` speak the blob's widths.
+//! BCQ and the DVF, export w8a8, evaluate in process and as firmware in qemu, which act alike;
+//! `inspect` and `act` speak the blob's widths. (Success of fully trained models:
+//! `bash sim-host/measure-planar.sh`.)
 mod common;
 
 use std::io::Write as _;
@@ -153,8 +154,75 @@ fn planar_data_trains_exports_and_acts_at_its_own_widths_in_process_and_in_qemu(
         lines[1]["error"], "the goal has 3 numbers, the model needs 2",
         "{lines:?}"
     );
-    for f in [collected, npz, data, blob] {
-        std::fs::remove_file(f).unwrap();
+
+    // The DVF at the same widths, briefly trained: its 2-D futures, 9 actions and learned
+    // reward run the same on the device as on the host.
+    let (dvf, dvf_blob) = (file("dvf"), file("dvf.mvb"));
+    ok(&[
+        "train",
+        "dvf",
+        "--data",
+        path(&data),
+        "--out",
+        path(&dvf),
+        "--steps",
+        "200",
+        "--batch",
+        "32",
+        "--hidden",
+        "16",
+        "--quiet",
+    ]);
+    ok(&[
+        "export",
+        "--checkpoint",
+        path(&dvf),
+        "--mode",
+        "w8a8",
+        "--calibration",
+        path(&data),
+        "--samples",
+        "2",
+        "--sampler-steps",
+        "2",
+        "--learned-reward",
+        "--out",
+        path(&dvf_blob),
+    ]);
+    let said = ok(&["inspect", path(&dvf_blob)]);
+    assert!(said.contains("observation 4, action 2, goal 2"), "{said}");
+    for reward in ["dense", "learned"] {
+        let args = |pil: bool| {
+            let mut args = vec![
+                "planar",
+                "eval",
+                "--model",
+                path(&dvf_blob),
+                "--episodes",
+                "2",
+                "--json",
+                "--reward",
+                reward,
+            ];
+            if pil {
+                args.push("--pil");
+            }
+            serde_json::from_str::<serde_json::Value>(ok(&args).trim()).unwrap()
+        };
+        let (host, device) = (args(false), args(true));
+        for key in ["successes", "mean_length"] {
+            assert_eq!(host[key], device[key], "{reward} {key}: {host} vs {device}");
+        }
     }
-    std::fs::remove_dir_all(checkpoint).unwrap();
+    let golden = |blob: &std::path::Path| format!("{}.golden.json", blob.display()).into();
+    let goldens: [std::path::PathBuf; 2] = [golden(&blob), golden(&dvf_blob)];
+    for f in [collected, npz, data, blob, dvf_blob]
+        .into_iter()
+        .chain(goldens)
+    {
+        std::fs::remove_file(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+    }
+    for dir in [checkpoint, dvf] {
+        std::fs::remove_dir_all(dir).unwrap();
+    }
 }

@@ -23,7 +23,7 @@ use cortex_m_semihosting::{debug, heprintln};
 use microvalue_firmware::uart::Uart;
 use microvalue_firmware::{blob, Ticks, INSTRUCTIONS_PER_TICK};
 use microvalue_runtime::wire::{
-    encode_response, FrameReader, Response, Server, Status, DELIMITER, MAX_FRAME, SERIAL_REWARD,
+    encode_response, FrameReader, Response, Server, Status, DELIMITER, MAX_FRAME,
 };
 use microvalue_runtime::Model;
 
@@ -55,7 +55,7 @@ fn serve() {
             return;
         }
     };
-    let mut server = Server::new(&model, scratch, SERIAL_REWARD);
+    let mut server = Server::new(&model, scratch);
     let mut uart = Uart::enable();
     uart.write_all(&[DELIMITER]);
     let mut reader = FrameReader::new();

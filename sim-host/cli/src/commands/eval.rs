@@ -8,6 +8,7 @@ use crate::policies::blob::{evaluate_blob, EvalSeeds};
 use crate::policies::wvf::WvfCheckpointPolicy;
 use anyhow::{bail, Context};
 use clap::Args;
+use microvalue_runtime::control::DvfReward;
 use microvalue_runtime::task::TaskExpr;
 use microvalue_sim::env::EnvConfig;
 use microvalue_sim::evaluate::{evaluate, EvalReport};
@@ -30,8 +31,7 @@ pub struct EvalArgs {
     /// Evaluate a model blob (`microvalue export --out BLOB`) with the runtime's controller.
     #[arg(long, conflicts_with_all = ["controller", "checkpoint"])]
     model: Option<PathBuf>,
-    /// DVF blobs: the reward futures are valued with (in process; the serial firmware of
-    /// --pil values with the dense reward).
+    /// DVF blobs: the reward futures are valued with (in process, and over the --pil link).
     #[arg(long, value_enum, default_value_t = super::RewardArg::Dense)]
     reward: super::RewardArg,
     /// Processor in the loop: run the --model blob as Cortex-M4 firmware in qemu over
@@ -99,11 +99,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     let mut pil_summary = None;
     let (name, outcomes) = match (&args.model, &args.checkpoint) {
         (Some(blob), _) if args.pil => {
-            // The serial firmware's controller is built with the runtime's SERIAL_REWARD.
-            if args.reward != super::RewardArg::Dense {
-                bail!("--pil values futures with the dense reward, as the serial firmware does; --reward applies in process");
-            }
-            let mut pil = pil_controller(blob)?;
+            let mut pil = pil_controller(blob, args.reward.into())?;
             let outcomes = evaluate_in_turn(
                 &mut pil,
                 &config,
@@ -179,15 +175,15 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The serial firmware serving `blob`, in qemu, as a controller.
-fn pil_controller(blob: &Path) -> anyhow::Result<PilPolicy> {
+/// The serial firmware serving `blob`, in qemu, as a controller asking a DVF for `reward`.
+fn pil_controller(blob: &Path, reward: DvfReward) -> anyhow::Result<PilPolicy> {
     check_blob(blob)?;
     let elf = build_serial_firmware()?;
     let transport = start_serial(&elf, blob)?;
-    Ok(PilPolicy::new(Link::new(
-        Box::new(transport),
-        LinkSettings::default(),
-    )))
+    Ok(PilPolicy::new(
+        Link::new(Box::new(transport), LinkSettings::default()),
+        reward,
+    ))
 }
 
 /// Instructions per step on the device and the link's recoveries.

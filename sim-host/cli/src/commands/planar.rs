@@ -62,8 +62,7 @@ pub struct EvalArgs {
     /// collection's default never uses.
     #[arg(long, default_value_t = 1_000_003)]
     seed: u64,
-    /// DVF blobs: the reward futures are valued with (in process; the serial firmware
-    /// values with the dense reward).
+    /// DVF blobs: the reward futures are valued with (in process and over the link).
     #[arg(long, value_enum, default_value_t = RewardArg::Dense)]
     reward: RewardArg,
     /// Processor in the loop: run the blob as Cortex-M4 firmware in qemu over the serial
@@ -136,6 +135,7 @@ impl PlanarController for InProcess<'_> {
 /// The serial firmware in qemu acting in the planar task.
 struct OverTheLink {
     link: Link<Box<dyn Transport + Send>>,
+    reward: DvfReward,
     seed: u64,
     instructions: Vec<u32>,
 }
@@ -153,7 +153,9 @@ impl PlanarController for OverTheLink {
     ) -> Result<Vec<f32>, String> {
         let seed = step_seed(self.seed, u64::from(step));
         let target = Target::goal(&goal).map_err(|e| e.to_string())?;
-        let mut request = Request::new(0, seed, observation, target).map_err(|e| e.to_string())?;
+        let mut request = Request::new(0, seed, observation, target)
+            .map_err(|e| e.to_string())?
+            .valuing(self.reward);
         if step == 0 {
             request = request.starting_episode();
         }
@@ -192,14 +194,12 @@ fn eval(args: &EvalArgs) -> anyhow::Result<()> {
         .map_err(|e| anyhow::anyhow!("{}: not a valid model blob: {e}", args.model.display()))?;
     check_widths(&args.model, &model)?;
     let (controller, outcomes, instructions) = if args.pil {
-        if args.reward != RewardArg::Dense {
-            bail!("--pil values futures with the dense reward, as the serial firmware does; --reward applies in process");
-        }
         check_blob(&args.model)?;
         let elf = build_serial_firmware()?;
         let transport: Box<dyn Transport + Send> = Box::new(start_serial(&elf, &args.model)?);
         let mut device = OverTheLink {
             link: Link::new(transport, LinkSettings::default()),
+            reward: args.reward.into(),
             seed: 0,
             instructions: Vec::new(),
         };

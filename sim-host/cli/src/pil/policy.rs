@@ -35,13 +35,15 @@ fn task_text(task: &TaskSpec) -> String {
 struct Steps {
     episode_seed: u64,
     step: u64,
+    reward: DvfReward,
 }
 
 impl Steps {
-    fn starting(episode_seed: u64) -> Self {
+    fn starting(self, episode_seed: u64) -> Self {
         Steps {
             episode_seed,
             step: 0,
+            ..self
         }
     }
 
@@ -58,8 +60,9 @@ impl Steps {
             TaskSpec::Reach => Target::Goal(obs.desired_goal.into()),
             TaskSpec::Regions { .. } => Target::Task(text),
         };
-        let request =
-            Request::new(0, seed, &obs.observation, target).expect("6 values fit the wire's 16");
+        let request = Request::new(0, seed, &obs.observation, target)
+            .expect("6 values fit the wire's 16")
+            .valuing(self.reward);
         self.step += 1;
         if self.step == 1 {
             request.starting_episode()
@@ -86,12 +89,15 @@ pub struct PilPolicy {
 }
 
 impl PilPolicy {
-    /// A controller over `link`.
-    pub fn new(link: Link<Box<dyn Transport + Send>>) -> Self {
+    /// A controller over `link` whose requests ask a DVF to value futures with `reward`.
+    pub fn new(link: Link<Box<dyn Transport + Send>>, reward: DvfReward) -> Self {
         PilPolicy {
             link,
             record: PilRecord::default(),
-            steps: Steps::default(),
+            steps: Steps {
+                reward,
+                ..Steps::default()
+            },
         }
     }
 
@@ -108,7 +114,7 @@ impl PilPolicy {
 
 impl Policy for PilPolicy {
     fn reset(&mut self, seed: u64) {
-        self.steps = Steps::starting(seed);
+        self.steps = self.steps.starting(seed);
     }
 
     fn act(&mut self, obs: &Observation, task: &TaskSpec) -> Action {
@@ -158,18 +164,21 @@ pub struct InProcessPolicy {
 }
 
 impl InProcessPolicy {
-    /// A controller for `blob` (a DVF values futures with `reward`; the
-    /// firmware uses [`microvalue_runtime::wire::SERIAL_REWARD`]); fails if the blob does not load.
+    /// A controller for `blob` whose requests ask a DVF to value futures with `reward`;
+    /// fails if the blob does not load.
     pub fn new(blob: Vec<u8>, reward: DvfReward) -> Result<Self, microvalue_runtime::Error> {
         Model::from_bytes(&blob)?;
         let (requests, inbox) = mpsc::channel::<Vec<u8>>();
         let (outbox, responses) = mpsc::channel();
-        std::thread::spawn(move || serve(&blob, reward, inbox, outbox));
+        std::thread::spawn(move || serve(&blob, inbox, outbox));
         Ok(InProcessPolicy {
             requests,
             responses,
             sequence: 0,
-            steps: Steps::default(),
+            steps: Steps {
+                reward,
+                ..Steps::default()
+            },
         })
     }
 
@@ -197,18 +206,13 @@ impl InProcessPolicy {
 /// The server loop of an [`InProcessPolicy`]'s thread: one response
 /// frame (without its delimiter) per request frame, until the controller
 /// is dropped.
-fn serve(
-    blob: &[u8],
-    reward: DvfReward,
-    requests: mpsc::Receiver<Vec<u8>>,
-    responses: mpsc::Sender<Vec<u8>>,
-) {
+fn serve(blob: &[u8], requests: mpsc::Receiver<Vec<u8>>, responses: mpsc::Sender<Vec<u8>>) {
     // The blob loaded in `new`.
     let Ok(model) = Model::from_bytes(blob) else {
         return;
     };
     let mut scratch = vec![0u8; Server::required_scratch(&model).unwrap_or(0)];
-    let mut server = Server::new(&model, &mut scratch, reward);
+    let mut server = Server::new(&model, &mut scratch);
     let mut out = [0u8; MAX_FRAME];
     for mut frame in requests {
         let answer = server
@@ -222,7 +226,7 @@ fn serve(
 
 impl Policy for InProcessPolicy {
     fn reset(&mut self, seed: u64) {
-        self.steps = Steps::starting(seed);
+        self.steps = self.steps.starting(seed);
     }
 
     fn act(&mut self, obs: &Observation, task: &TaskSpec) -> Action {

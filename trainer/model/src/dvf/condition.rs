@@ -7,15 +7,13 @@ use crate::ModelError;
 
 /// Number of past states in the condition's context (the method's L = 4).
 pub const CONTEXT_STATES: usize = 4;
-/// Margin (goal-space units) added around the data's goals to get the workspace bounds.
-const BOUNDS_MARGIN: f32 = 0.05;
 
 /// Maps states and future goal-space points to the network's units, and lays out the
 /// condition.
 ///
 /// Goal-space points are mapped to `[-1, 1]` by the workspace bounds (the goal range and
-/// every achieved goal in the data, plus a margin of 0.05); observations are standardised by
-/// the data's mean and standard deviation.
+/// every achieved goal in the data, widened by the success distance, 5 cm for the Panda);
+/// observations are standardised by the data's mean and standard deviation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Normaliser {
     /// Lower workspace corner (goal space).
@@ -80,9 +78,12 @@ impl Normaliser {
             obs_std[i] =
                 ((sum_sq[i] / count as f64 - mean * mean).max(0.0).sqrt() as f32).max(1e-3);
         }
+        // A margin of one success distance: a sampled future may end that far outside the
+        // data's goals and still count as reaching one.
+        let margin = meta.success_distance;
         for i in 0..goal_dim {
-            low[i] -= BOUNDS_MARGIN;
-            high[i] += BOUNDS_MARGIN;
+            low[i] -= margin;
+            high[i] += margin;
         }
         Ok(Normaliser {
             low,
