@@ -394,6 +394,11 @@ pub unsafe extern "C" fn mv_act(
             core::slice::from_raw_parts_mut(scratch, scratch_len),
         )
     };
+    // A blob without a controller cannot act; refused before the goal is read, so that no
+    // goal slice is formed over a width the blob does not use.
+    if matches!(model.model.controller(), ControllerDesc::None) {
+        return MvStatus::from(&Error::ControllerMismatch);
+    }
     let parsed;
     let goal_dim = usize::from(model.model.metadata().goal_dim);
     let objective = match (goal.is_null(), task.is_null()) {

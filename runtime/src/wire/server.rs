@@ -21,7 +21,7 @@ pub mod bad_request {
     pub const TASK_SYNTAX: u16 = 1;
     /// The task names a region the blob does not have.
     pub const UNKNOWN_REGION: u16 = 2;
-    /// The observation does not have the blob's `observation_dim` values.
+    /// The observation or the goal does not have the blob's width.
     pub const OBSERVATION_LENGTH: u16 = 3;
     /// The blob has no controller section to act with.
     pub const NO_CONTROLLER: u16 = 4;
@@ -159,10 +159,10 @@ impl<'m, 'a, 's> Server<'m, 'a, 's> {
     /// One control step of the controller.
     fn step(&mut self, request: &Request<'_>) -> Result<Action, StepFailure> {
         let controller = self.active.as_mut().map_err(|failure| *failure)?;
-        controller.set_reward(request.reward)?;
         if request.reset {
             controller.reset();
         }
+        controller.set_reward(request.reward)?;
         match &request.target {
             Target::Goal(goal) => {
                 Ok(controller.act(&request.observation, Objective::Goal(goal), request.seed)?)

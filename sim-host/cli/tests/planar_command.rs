@@ -123,6 +123,23 @@ fn planar_data_trains_exports_and_acts_at_its_own_widths_in_process_and_in_qemu(
         "{device}"
     );
 
+    // The Panda simulation refuses it up front, naming both shapes.
+    let refused = microvalue(&[
+        "eval",
+        "--scenario",
+        "reach",
+        "--episodes",
+        "1",
+        "--model",
+        path(&blob),
+    ]);
+    assert!(!refused.status.success());
+    let said = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        said.contains("observations of 4, goals of 2 and actions of 2 numbers; the Panda simulation has 6, 3 and 3"),
+        "{said}"
+    );
+
     // `act` takes the blob's widths and names both on a request of the Panda's.
     let mut act = Command::new(env!("CARGO_BIN_EXE_microvalue"))
         .args(["act", "--model", path(&blob)])

@@ -4,12 +4,13 @@ use std::path::{Path, PathBuf};
 use crate::pil::firmware::{build_serial_firmware, check_blob, start_serial};
 use crate::pil::link::{Link, LinkSettings, LinkStats};
 use crate::pil::policy::{evaluate_in_turn, PilPolicy};
-use crate::policies::blob::{evaluate_blob, EvalSeeds};
+use crate::policies::blob::{evaluate_blob, require_panda_widths, EvalSeeds};
 use crate::policies::wvf::WvfCheckpointPolicy;
 use anyhow::{bail, Context};
 use clap::Args;
 use microvalue_runtime::control::DvfReward;
 use microvalue_runtime::task::TaskExpr;
+use microvalue_runtime::Model;
 use microvalue_sim::env::EnvConfig;
 use microvalue_sim::evaluate::{evaluate, EvalReport};
 use microvalue_sim::policy::{BehaviourKind, TaskSpec};
@@ -178,6 +179,9 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
 /// The serial firmware serving `blob`, in qemu, as a controller asking a DVF for `reward`.
 fn pil_controller(blob: &Path, reward: DvfReward) -> anyhow::Result<PilPolicy> {
     check_blob(blob)?;
+    let bytes = super::read_blob(blob)?;
+    require_panda_widths(&Model::from_bytes(&bytes)?)
+        .with_context(|| blob.display().to_string())?;
     let elf = build_serial_firmware()?;
     let transport = start_serial(&elf, blob)?;
     Ok(PilPolicy::new(

@@ -88,6 +88,22 @@ impl Policy for BlobPolicy<'_> {
     }
 }
 
+/// Refuses a blob of other widths than the Panda simulation's (observation 6, goal 3,
+/// action 3), naming both.
+pub fn require_panda_widths(model: &Model<'_>) -> anyhow::Result<()> {
+    let meta = model.metadata();
+    let found = (meta.observation_dim, meta.goal_dim, meta.action_dim);
+    anyhow::ensure!(
+        found == (6, 3, 3),
+        "the model takes observations of {}, goals of {} and actions of {} numbers; the Panda \
+         simulation has 6, 3 and 3",
+        found.0,
+        found.1,
+        found.2
+    );
+    Ok(())
+}
+
 /// `work` over episodes `0..episodes` split into one contiguous range per core, each on a
 /// thread of its own, the results in episode order; the first error of any range.
 pub fn in_chunks<T: Send>(
@@ -131,6 +147,7 @@ pub fn evaluate_blob(
     seeds: EvalSeeds,
 ) -> anyhow::Result<Vec<EpisodeOutcome>> {
     let model = Model::from_bytes(blob)?;
+    require_panda_widths(&model)?;
     let env_task = match task {
         TaskSpec::Reach => None,
         TaskSpec::Regions { task, .. } => Some((**task).clone()),

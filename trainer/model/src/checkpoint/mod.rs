@@ -23,7 +23,7 @@ use crate::dense::{DenseLayer, DenseNetwork};
 use crate::{ModelError, Result};
 
 /// Current checkpoint format version.
-pub const CHECKPOINT_VERSION: u32 = 1;
+pub const CHECKPOINT_VERSION: u32 = 2;
 /// Name of the manifest inside a checkpoint directory.
 pub const MANIFEST_FILE: &str = "manifest.json";
 
