@@ -157,21 +157,12 @@ impl Widths {
 
     /// Refuses a dataset of other widths than the model's.
     fn check(&self, dataset: &Dataset) -> Result<()> {
-        let meta = &dataset.meta;
-        let found = (meta.observation_dim(), meta.goal_dim(), meta.action_dim());
-        let model = (
+        let widths = (
             self.observation,
             self.goal_in_observation.len(),
             self.action,
         );
-        if found == model {
-            return Ok(());
-        }
-        Err(ExportError::BadOption(format!(
-            "the model takes observations of {} numbers, goals of {} and actions of {}; the \
-             dataset ({}) has {}, {} and {}",
-            model.0, model.1, model.2, meta.scenario, found.0, found.1, found.2
-        )))
+        Ok(dataset.meta.require_widths("the model", widths)?)
     }
 
     /// The blob's metadata for a model of these widths.

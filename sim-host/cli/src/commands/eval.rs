@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use crate::pil::firmware::{build_serial_firmware, check_blob, start_serial};
 use crate::pil::link::{Link, LinkSettings, LinkStats};
 use crate::pil::policy::{evaluate_in_turn, PilPolicy};
-use crate::policies::blob::{evaluate_blob, require_panda_widths, EvalSeeds};
+use crate::policies::blob::{evaluate_blob, require_widths, EvalSeeds, PANDA_WIDTHS};
 use crate::policies::wvf::WvfCheckpointPolicy;
 use anyhow::{bail, Context};
 use clap::Args;
@@ -180,8 +180,12 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
 fn pil_controller(blob: &Path, reward: DvfReward) -> anyhow::Result<PilPolicy> {
     check_blob(blob)?;
     let bytes = super::read_blob(blob)?;
-    require_panda_widths(&Model::from_bytes(&bytes)?)
-        .with_context(|| blob.display().to_string())?;
+    require_widths(
+        &Model::from_bytes(&bytes)?,
+        "Panda simulation",
+        PANDA_WIDTHS,
+    )
+    .with_context(|| blob.display().to_string())?;
     let elf = build_serial_firmware()?;
     let transport = start_serial(&elf, blob)?;
     Ok(PilPolicy::new(

@@ -4,7 +4,7 @@
 //! `microvalue import npz` reads back); `eval` runs a blob trained on such data in it, in
 //! process or as Cortex-M4 firmware in qemu over the serial link.
 use std::ops::Range;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{bail, Context as _};
 use clap::{Args, Subcommand};
@@ -18,7 +18,7 @@ use microvalue_sim::planar::{self, PlanarController, PlanarEnv};
 use super::RewardArg;
 use crate::pil::firmware::{build_serial_firmware, check_blob, start_serial};
 use crate::pil::link::{Link, LinkSettings, Transport};
-use crate::policies::blob::{in_chunks, step_seed};
+use crate::policies::blob::{in_chunks, require_widths, step_seed};
 
 /// The planar task's subcommands.
 #[derive(Subcommand, Debug)]
@@ -171,28 +171,12 @@ impl PlanarController for OverTheLink {
     }
 }
 
-/// Refuses a blob of other widths than the planar task's.
-fn check_widths(path: &Path, model: &Model<'_>) -> anyhow::Result<()> {
-    let meta = model.metadata();
-    let found = (meta.observation_dim, meta.goal_dim, meta.action_dim);
-    if found != (4, 2, 2) {
-        bail!(
-            "{}: the model takes observations of {}, goals of {} and actions of {} numbers; the \
-             planar task has 4, 2 and 2",
-            path.display(),
-            found.0,
-            found.1,
-            found.2
-        );
-    }
-    Ok(())
-}
-
 fn eval(args: &EvalArgs) -> anyhow::Result<()> {
     let blob = super::read_blob(&args.model)?;
     let model = Model::from_bytes(&blob)
         .map_err(|e| anyhow::anyhow!("{}: not a valid model blob: {e}", args.model.display()))?;
-    check_widths(&args.model, &model)?;
+    require_widths(&model, "planar task", (4, 2, 2))
+        .with_context(|| args.model.display().to_string())?;
     let (controller, outcomes, instructions) = if args.pil {
         check_blob(&args.model)?;
         let elf = build_serial_firmware()?;

@@ -88,18 +88,28 @@ impl Policy for BlobPolicy<'_> {
     }
 }
 
-/// Refuses a blob of other widths than the Panda simulation's (observation 6, goal 3,
-/// action 3), naming both.
-pub fn require_panda_widths(model: &Model<'_>) -> anyhow::Result<()> {
+/// The Panda simulation's widths: observation, goal, action.
+pub const PANDA_WIDTHS: (u16, u16, u16) = (6, 3, 3);
+
+/// Refuses a blob whose (observation, goal, action) widths are not those of `task`'s
+/// `widths`, naming both.
+pub fn require_widths(
+    model: &Model<'_>,
+    task: &str,
+    widths: (u16, u16, u16),
+) -> anyhow::Result<()> {
     let meta = model.metadata();
     let found = (meta.observation_dim, meta.goal_dim, meta.action_dim);
     anyhow::ensure!(
-        found == (6, 3, 3),
-        "the model takes observations of {}, goals of {} and actions of {} numbers; the Panda \
-         simulation has 6, 3 and 3",
+        found == widths,
+        "the model takes observations of {}, goals of {} and actions of {} numbers; the {task} \
+         has {}, {} and {}",
         found.0,
         found.1,
-        found.2
+        found.2,
+        widths.0,
+        widths.1,
+        widths.2
     );
     Ok(())
 }
@@ -147,7 +157,7 @@ pub fn evaluate_blob(
     seeds: EvalSeeds,
 ) -> anyhow::Result<Vec<EpisodeOutcome>> {
     let model = Model::from_bytes(blob)?;
-    require_panda_widths(&model)?;
+    require_widths(&model, "Panda simulation", PANDA_WIDTHS)?;
     let env_task = match task {
         TaskSpec::Reach => None,
         TaskSpec::Regions { task, .. } => Some((**task).clone()),
