@@ -6,9 +6,7 @@ use std::path::PathBuf;
 
 use anyhow::Context as _;
 use clap::{Args, Subcommand};
-use microvalue_model::import::minari::{self, MinariGoals};
-use microvalue_model::import::npz::{self, NpzGoals};
-use microvalue_model::import::{self, ActionTable, ImportOptions};
+use microvalue_model::import::{self, ActionTable, ImportRequest, LogFormat};
 
 /// Options of `microvalue import`.
 #[derive(Args, Debug, Clone)]
@@ -105,84 +103,30 @@ fn parse_box(text: &str) -> Result<(Vec<f32>, Vec<f32>), String> {
     }
 }
 
-/// What the input's own metadata says; options given on the command line win.
-#[derive(Default)]
-struct FromFile {
-    scenario: Option<String>,
-    behaviour: Option<String>,
-    goal_range: Option<(Vec<f32>, Vec<f32>)>,
-    action_bounds: Option<(Vec<f32>, Vec<f32>)>,
-}
-
 /// Runs `microvalue import`.
 pub fn run(args: &ImportArgs) -> anyhow::Result<()> {
-    let importing = |log: &LogArgs| format!("importing {}", log.input.display());
-    match &args.format {
-        ImportFormat::Npz(log_args) => {
-            let goals = NpzGoals {
-                achieved_in_observation: log_args.achieved_in_observation.clone(),
-                desired_in_observation: log_args.desired_in_observation.clone(),
-            };
-            let log = npz::read(&log_args.input, &goals).with_context(|| importing(log_args))?;
-            write(&log, log_args, FromFile::default())
-        }
-        ImportFormat::Minari(log_args) => {
-            let goals = MinariGoals {
-                achieved_in_observation: log_args.achieved_in_observation.clone(),
-                desired_in_observation: log_args.desired_in_observation.clone(),
-            };
-            let (log, metadata) =
-                minari::read(&log_args.input, &goals).with_context(|| importing(log_args))?;
-            // Bounds that are infinite or empty (an unbounded space) count as not given.
-            let goal_range = metadata
-                .goal_bounds
-                .filter(|range| import::check_bounds("metadata.json", range, log.goal_dim).is_ok());
-            let from_file = FromFile {
-                scenario: metadata.dataset_id,
-                behaviour: metadata.algorithm,
-                goal_range,
-                action_bounds: metadata.action_bounds.filter(|range| {
-                    import::check_bounds("metadata.json", range, log.action_dim).is_ok()
-                }),
-            };
-            write(&log, log_args, from_file)
-        }
-    }
-}
-
-/// Builds, checks and writes the dataset of `log`, then prints what was read.
-fn write(log: &import::Logged, args: &LogArgs, from_file: FromFile) -> anyhow::Result<()> {
-    let importing = || format!("importing {}", args.input.display());
-    let stem = || {
-        args.input
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "imported".into())
+    let (format, log) = match &args.format {
+        ImportFormat::Npz(log) => (LogFormat::Npz, log),
+        ImportFormat::Minari(log) => (LogFormat::Minari, log),
     };
-    let options = ImportOptions {
-        scenario: args
-            .scenario
-            .clone()
-            .or(from_file.scenario)
-            .unwrap_or_else(stem),
-        behaviour: args
-            .behaviour
-            .clone()
-            .or(from_file.behaviour)
-            .unwrap_or_else(|| "logged".into()),
-        action_table: ActionTable::parse(&args.action_table).with_context(importing)?,
-        action_bounds: from_file.action_bounds,
-        success_distance: args.success_distance,
-        goal_range: args.goal_range.clone().or(from_file.goal_range),
-        goal_step: args.goal_step,
-        goal_in_observation: args.goal_in_observation.clone(),
+    let importing = || format!("importing {}", log.input.display());
+    let request = ImportRequest {
+        action_table: ActionTable::parse(&log.action_table).with_context(importing)?,
+        goal_range: log.goal_range.clone(),
+        goal_step: log.goal_step,
+        goal_in_observation: log.goal_in_observation.clone(),
+        achieved_in_observation: log.achieved_in_observation.clone(),
+        desired_in_observation: log.desired_in_observation.clone(),
+        scenario: log.scenario.clone(),
+        behaviour: log.behaviour.clone(),
+        ..ImportRequest::new(format, &log.input, log.success_distance)
     };
-    let (dataset, summary) = import::build(log, &options).with_context(importing)?;
+    let (dataset, summary) = import::import(&request).with_context(importing)?;
     dataset
-        .write(&args.out)
-        .with_context(|| format!("writing {}", args.out.display()))?;
-    println!("read {}", args.input.display());
+        .write(&log.out)
+        .with_context(|| format!("writing {}", log.out.display()))?;
+    println!("read {}", log.input.display());
     println!("{summary}");
-    println!("wrote {}", args.out.display());
+    println!("wrote {}", log.out.display());
     Ok(())
 }

@@ -15,6 +15,8 @@ use crate::{ModelError, Result};
 pub(crate) mod npz;
 mod v1;
 
+pub use npz::Columns;
+
 /// Current dataset format version.
 pub const FORMAT_VERSION: u32 = 2;
 

@@ -2,21 +2,50 @@
 use super::Dataset;
 use crate::{ModelError, Result};
 
+/// The dataset's transitions as flat row-major columns, one row per transition in episode
+/// order: the arrays of the `.npz` archive (`FORMAT.md`) and of the Python package's views.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Columns {
+    /// Transitions.
+    pub rows: usize,
+    /// s_t, `rows x observation width`.
+    pub observations: Vec<f32>,
+    /// s_{t+1} (an episode's last row: its final observation).
+    pub next_observations: Vec<f32>,
+    /// The executed continuous a_t.
+    pub actions: Vec<f32>,
+    /// The action table's entry nearest to a_t.
+    pub action_indices: Vec<u16>,
+    /// r_t.
+    pub rewards: Vec<f32>,
+    /// 1 on the last row of an episode that ended terminated.
+    pub terminals: Vec<u8>,
+    /// 1 on the last row of an episode cut by the time limit.
+    pub timeouts: Vec<u8>,
+    /// phi(s_{t+1}).
+    pub achieved_goals: Vec<f32>,
+    /// The episode's desired goal.
+    pub desired_goals: Vec<f32>,
+}
+
 impl Dataset {
-    /// The `.npz` archive of [`Dataset::write_npz`], in memory.
-    pub fn to_npz(&self) -> Result<Vec<u8>> {
+    /// Every transition as [`Columns`].
+    pub fn columns(&self) -> Columns {
         let n = self.transitions();
         let meta = &self.meta;
         let (obs, goal, action) = (meta.observation_dim(), meta.goal_dim(), meta.action_dim());
-        let mut observations = Vec::with_capacity(n * obs);
-        let mut next_observations = Vec::with_capacity(n * obs);
-        let mut actions = Vec::with_capacity(n * action);
-        let mut action_indices = Vec::with_capacity(n);
-        let mut rewards = Vec::with_capacity(n);
-        let mut terminals = Vec::with_capacity(n);
-        let mut timeouts = Vec::with_capacity(n);
-        let mut achieved_goals = Vec::with_capacity(n * goal);
-        let mut desired_goals = Vec::with_capacity(n * goal);
+        let mut c = Columns {
+            rows: n,
+            observations: Vec::with_capacity(n * obs),
+            next_observations: Vec::with_capacity(n * obs),
+            actions: Vec::with_capacity(n * action),
+            action_indices: Vec::with_capacity(n),
+            rewards: Vec::with_capacity(n),
+            terminals: Vec::with_capacity(n),
+            timeouts: Vec::with_capacity(n),
+            achieved_goals: Vec::with_capacity(n * goal),
+            desired_goals: Vec::with_capacity(n * goal),
+        };
         for episode in &self.episodes {
             for (t, step) in episode.steps.iter().enumerate() {
                 let last = t + 1 == episode.steps.len();
@@ -24,17 +53,36 @@ impl Dataset {
                     Some(next) => &next.observation,
                     None => &episode.final_observation,
                 };
-                observations.extend_from_slice(&step.observation);
-                next_observations.extend_from_slice(next);
-                actions.extend_from_slice(&step.action);
-                action_indices.push(step.action_index);
-                rewards.push(step.reward);
-                terminals.push(u8::from(last && episode.terminated));
-                timeouts.push(u8::from(last && episode.truncated));
-                achieved_goals.extend_from_slice(&step.achieved_goal);
-                desired_goals.extend_from_slice(&episode.desired_goal);
+                c.observations.extend_from_slice(&step.observation);
+                c.next_observations.extend_from_slice(next);
+                c.actions.extend_from_slice(&step.action);
+                c.action_indices.push(step.action_index);
+                c.rewards.push(step.reward);
+                c.terminals.push(u8::from(last && episode.terminated));
+                c.timeouts.push(u8::from(last && episode.truncated));
+                c.achieved_goals.extend_from_slice(&step.achieved_goal);
+                c.desired_goals.extend_from_slice(&episode.desired_goal);
             }
         }
+        c
+    }
+
+    /// The `.npz` archive of [`Dataset::write_npz`], in memory.
+    pub fn to_npz(&self) -> Result<Vec<u8>> {
+        let meta = &self.meta;
+        let (obs, goal, action) = (meta.observation_dim(), meta.goal_dim(), meta.action_dim());
+        let Columns {
+            rows: n,
+            observations,
+            next_observations,
+            actions,
+            action_indices,
+            rewards,
+            terminals,
+            timeouts,
+            achieved_goals,
+            desired_goals,
+        } = self.columns();
         let f32_bytes = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
         let members = [
             npy("observations", "<f4", &[n, obs], f32_bytes(&observations)),

@@ -9,6 +9,9 @@ use crate::{ModelError, Result};
 pub mod minari;
 pub mod npy;
 pub mod npz;
+mod request;
+
+pub use request::{import, ImportRequest, LogFormat};
 
 /// An error about the array or option `key`.
 pub(crate) fn bad(key: &str, problem: impl Into<String>) -> ModelError {
