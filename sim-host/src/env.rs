@@ -319,8 +319,14 @@ impl ReachEnv {
         }
     }
 
-    /// Regions whose entry counts as success.
-    fn accepted_regions(&self) -> RegionSet {
+    /// The task set by [`Self::set_task`].
+    pub fn task(&self) -> Option<&TaskExpr> {
+        self.task.as_ref()
+    }
+
+    /// Regions whose entry counts as success now: the task's, else the episode's target
+    /// region (none in reach).
+    pub fn accepted_regions(&self) -> RegionSet {
         let count = self.scenario.region_list().len();
         match (&self.task, self.state.goal_region) {
             (Some(task), _) => task.regions(count),

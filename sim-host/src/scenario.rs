@@ -1,6 +1,6 @@
 //! Scenarios: single-goal reach and multi-goal region layouts (`docs/method.md`).
 use microvalue_model::dataset::Region;
-use microvalue_runtime::task::MAX_REGIONS;
+use microvalue_runtime::task::{TaskExpr, MAX_REGIONS};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -106,6 +106,32 @@ impl Scenario {
             Self::Reach => &[],
             Self::Regions(regions) => regions,
         }
+    }
+
+    /// Why `task` cannot be this scenario's task, if it cannot: reach has no regions, and a
+    /// task over regions must name only the scenario's and accept at least one of them.
+    pub fn check_task(&self, task: &TaskExpr) -> Result<(), String> {
+        let count = self.region_list().len();
+        let name = self.name();
+        if count == 0 {
+            return Err(format!(
+                "task {task}: scenario {name} has one goal per episode and no regions"
+            ));
+        }
+        let last = char::from(b'A' + count as u8 - 1);
+        let unknown = task.mentioned().bits() >> count;
+        if unknown != 0 {
+            let first = char::from(b'A' + (count as u32 + unknown.trailing_zeros()) as u8);
+            return Err(format!(
+                "task {task} names region {first}, but scenario {name} has regions A-{last}"
+            ));
+        }
+        if task.regions(count).is_empty() {
+            return Err(format!(
+                "task {task} accepts none of scenario {name}'s regions A-{last}"
+            ));
+        }
+        Ok(())
     }
 
     /// Index of the region containing `point`, if any.

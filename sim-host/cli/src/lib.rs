@@ -1,6 +1,7 @@
 //! The `microvalue` command line and what only it needs: every subcommand, the trained models
 //! as simulation policies, processor in the loop, and plots.
 //!
+//! * [`cli`]: the command line itself, for the binary and the Python package;
 //! * [`child`]: child processes that die with their parent;
 //! * [`commands`]: one module per subcommand (`collect`, `import`, `convert`, `train wvf`,
 //!   `train dvf`, `export`, `inspect`, `act`, `eval`, `dvf eval`, `dvf measure`, `sweep`,
@@ -15,6 +16,7 @@
 #![deny(missing_docs)]
 
 pub mod child;
+pub mod cli;
 pub mod commands;
 pub mod pil;
 pub mod plot;

@@ -74,16 +74,7 @@ fn task_spec(scenario: &Scenario, task: Option<&TaskExpr>) -> anyhow::Result<Tas
             char::from(b'A' + regions.len() as u8 - 1)
         ),
         (Scenario::Regions(regions), Some(task)) => {
-            let unknown = task.mentioned().bits() >> regions.len();
-            if unknown != 0 {
-                let first =
-                    char::from(b'A' + (regions.len() as u32 + unknown.trailing_zeros()) as u8);
-                bail!(
-                    "task {task} names region {first}, but scenario {} has regions A-{}",
-                    scenario.name(),
-                    char::from(b'A' + regions.len() as u8 - 1)
-                );
-            }
+            scenario.check_task(task).map_err(anyhow::Error::msg)?;
             Ok(TaskSpec::Regions {
                 regions: regions.clone(),
                 task: Box::new(task.clone()),

@@ -1,5 +1,6 @@
 //! The demo's unit of work: one run of a `microvalue` subcommand with a known output,
 //! skipped when an earlier demo run already finished it (so a killed demo resumes).
+use std::ffi::OsString;
 use std::fs;
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
@@ -59,18 +60,21 @@ impl Job {
     }
 }
 
-/// Runs jobs in order with the `microvalue` executable `exe`, keeping a marker per finished job
-/// under `markers`.
+/// Runs jobs in order with the command line `program` that runs `microvalue` (its executable,
+/// or an interpreter and its arguments), keeping a marker per finished job under `markers`.
 pub struct Runner {
-    exe: PathBuf,
+    program: Vec<OsString>,
     markers: PathBuf,
 }
 
 impl Runner {
-    /// A runner whose markers live in `markers` (created).
-    pub fn new(exe: PathBuf, markers: PathBuf) -> anyhow::Result<Self> {
+    /// A runner whose markers live in `markers` (created); `program` is not empty.
+    pub fn new(program: Vec<OsString>, markers: PathBuf) -> anyhow::Result<Self> {
+        if program.is_empty() {
+            bail!("no program to run the jobs with");
+        }
         fs::create_dir_all(&markers).with_context(|| format!("creating {}", markers.display()))?;
-        Ok(Runner { exe, markers })
+        Ok(Runner { program, markers })
     }
 
     fn marker(&self, job: &Job) -> PathBuf {
@@ -95,7 +99,8 @@ impl Runner {
         }
         eprintln!("[{position}/{total}] {}: {}", job.name, job.command_line());
         let start = Instant::now();
-        let mut command = Command::new(&self.exe);
+        let mut command = Command::new(&self.program[0]);
+        command.args(&self.program[1..]);
         crate::child::dies_with_parent(&mut command);
         command.args(&job.args).stdin(Stdio::null());
         let output = match &job.stdout_to {
@@ -106,7 +111,7 @@ impl Runner {
                 stderr: Vec::new(),
             }),
         }
-        .with_context(|| format!("starting {}", self.exe.display()))?;
+        .with_context(|| format!("starting {}", self.program[0].to_string_lossy()))?;
         if !output.status.success() {
             bail!(
                 "job {} failed ({}): {}",

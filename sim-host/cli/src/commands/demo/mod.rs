@@ -437,8 +437,9 @@ impl<'a> JobPlan<'a> {
     }
 }
 
-/// Runs `microvalue demo`.
-pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
+/// Runs `microvalue demo`, each step with the command line `program` (the `microvalue`
+/// executable, or what runs it).
+pub fn run(args: &DemoArgs, program: &[std::ffi::OsString]) -> anyhow::Result<()> {
     let plan = Plan::new(args);
     let fewest_steps = plan.wvf_steps.min(plan.dvf_steps);
     if plan.int8_steps > fewest_steps {
@@ -454,12 +455,11 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         // no job's time includes it.
         crate::pil::firmware::build_serial_firmware()?;
     }
-    let exe = std::env::current_exe().context("locating the microvalue executable")?;
     for dir in ["evaluations", "exports", "blobs"] {
         let dir = args.out.join(dir);
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    let runner = Runner::new(exe, args.out.join("jobs"))?;
+    let runner = Runner::new(program.to_vec(), args.out.join("jobs"))?;
     let JobPlan {
         jobs,
         evaluations,
