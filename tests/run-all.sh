@@ -54,17 +54,27 @@ python3 -m venv "$npz_venv"
 "$npz_venv/bin/pip" install -q numpy==2.3.5
 export MICROVALUE_PYTHON="$npz_venv/bin/python"
 
-echo "== Python with Minari for the Minari import check (sim-host/cli/tests/import_minari.rs)"
-minari_venv="$target_dir/minari-venv"
-python3 -m venv "$minari_venv"
-"$minari_venv/bin/pip" install -q -r sim-host/tests/data/minari-requirements.txt
-export MICROVALUE_MINARI_PYTHON="$minari_venv/bin/python"
+echo "== Python for the package's tests and the Minari import check (python/tests/requirements.txt)"
+py_venv="$target_dir/py-venv"
+python3 -m venv "$py_venv"
+"$py_venv/bin/pip" install -q -r python/tests/requirements.txt
+export MICROVALUE_MINARI_PYTHON="$py_venv/bin/python"
 
 echo "== clippy, every crate and target of the workspace"
 cargo clippy --workspace --all-targets -- -D warnings
 
 echo "== workspace tests (the firmware in qemu against the host: tests/tests/firmware_qemu.rs)"
 cargo test --workspace
+
+echo "== Python package: its wheel (maturin), installed in the venv, and its tests (python/tests)"
+# The dev profile optimises the dependencies and the heavy workspace crates (Cargo.toml) and
+# shares the build cache of the steps above.
+rm -rf "$target_dir/wheels"
+"$py_venv/bin/maturin" build --quiet --profile dev --manifest-path python/Cargo.toml \
+  --interpreter "$py_venv/bin/python" --out "$target_dir/wheels"
+"$py_venv/bin/pip" install -q --force-reinstall --no-deps "$target_dir"/wheels/microvalue-*.whl
+"$py_venv/bin/pip" check
+"$py_venv/bin/pytest" -q python/tests
 
 echo "== firmware measurements"
 bash runtime/firmware/measure.sh

@@ -1,0 +1,4 @@
+"""``python -m microvalue``: the command line, as the ``microvalue`` command runs it."""
+from ._cli import main
+
+main()
