@@ -10,7 +10,8 @@ use std::process::Command;
 /// Makes the process `command` starts receive SIGKILL when the calling thread's process dies.
 ///
 /// The kernel sends the signal when the thread that spawned the child exits, so spawn from a
-/// thread that lives as long as the child should: every caller spawns from the main thread.
+/// thread that lives as long as the child should: every caller spawns from the thread that runs
+/// the command (the main thread of the binary; the calling thread of `microvalue.cli`).
 pub fn dies_with_parent(command: &mut Command) -> &mut Command {
     #[cfg(target_os = "linux")]
     {
