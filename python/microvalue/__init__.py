@@ -20,9 +20,7 @@ __all__ = ["Dataset", "MicrovalueError", "Model", "cli", "import_minari", "impor
            "__version__"]
 
 
-def import_npz(path, *, success_distance, out=None, action_table=None, goal_range=None,
-               goal_step=None, goal_in_observation=None, achieved_in_observation=None,
-               desired_in_observation=None, scenario=None, behaviour=None):
+def import_npz(path, *, success_distance, **options):
     """Imports a NumPy ``.npz`` log with D4RL-style keys as a :class:`Dataset`.
 
     The archive holds one row per transition: ``observations``, ``next_observations``,
@@ -53,17 +51,10 @@ def import_npz(path, *, success_distance, out=None, action_table=None, goal_rang
         MicrovalueError: a missing key, a wrong shape, a non-finite number, an option that
             does not fit the data; the message names the array and the row.
     """
-    return import_log("npz", path, success_distance=success_distance, out=out,
-                      action_table=action_table, goal_range=goal_range, goal_step=goal_step,
-                      goal_in_observation=goal_in_observation,
-                      achieved_in_observation=achieved_in_observation,
-                      desired_in_observation=desired_in_observation, scenario=scenario,
-                      behaviour=behaviour)
+    return import_log("npz", path, success_distance=success_distance, **options)
 
 
-def import_minari(path, *, success_distance, out=None, action_table=None, goal_range=None,
-                  goal_step=None, goal_in_observation=None, achieved_in_observation=None,
-                  desired_in_observation=None, scenario=None, behaviour=None):
+def import_minari(path, *, success_distance, **options):
     """Imports a Minari dataset as a :class:`Dataset`.
 
     ``path`` is the dataset's directory (e.g. ``~/.minari/datasets/NAME``), its ``data``
@@ -73,12 +64,7 @@ def import_minari(path, *, success_distance, out=None, action_table=None, goal_r
     dataset id and the algorithm name come from its metadata unless given. The other
     arguments are those of :func:`import_npz`.
     """
-    return import_log("minari", path, success_distance=success_distance, out=out,
-                      action_table=action_table, goal_range=goal_range, goal_step=goal_step,
-                      goal_in_observation=goal_in_observation,
-                      achieved_in_observation=achieved_in_observation,
-                      desired_in_observation=desired_in_observation, scenario=scenario,
-                      behaviour=behaviour)
+    return import_log("minari", path, success_distance=success_distance, **options)
 
 
 def cli(args):

@@ -56,6 +56,8 @@ pub struct Model {
     observation_dim: usize,
     goal_dim: usize,
     action_dim: usize,
+    /// The action table, row after row.
+    action_table: Vec<f32>,
     /// The controller thread; `None` for a blob without a controller section.
     link: Option<Mutex<Link>>,
     /// The process the controller thread runs in: a forked child has no such thread.
@@ -179,6 +181,10 @@ impl Model {
             usize::from(meta.goal_dim),
             usize::from(meta.action_dim),
         );
+        let actions = model.actions();
+        let action_table: Vec<f32> = (0..actions.len())
+            .flat_map(|i| actions.get(i).into_iter().flatten())
+            .collect();
         let has_controller = !matches!(model.controller(), ControllerDesc::None);
         drop(model);
         let link = if has_controller {
@@ -195,6 +201,7 @@ impl Model {
             observation_dim,
             goal_dim,
             action_dim,
+            action_table,
             link,
             process: std::process::id(),
         })
@@ -325,13 +332,8 @@ impl Model {
     /// The action table: one row per entry, `action_dim` columns (float32).
     #[getter]
     fn action_table<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let model = microvalue_runtime::Model::from_bytes(&self.blob).map_err(refused)?;
-        let actions = model.actions();
-        let values: Vec<f32> = (0..actions.len())
-            .flat_map(|i| actions.get(i).into_iter().flatten())
-            .collect();
-        let array = PyArray1::from_vec(py, values);
-        array.reshape([actions.len(), self.action_dim])
+        let rows = self.action_table.len() / self.action_dim.max(1);
+        PyArray1::from_slice(py, &self.action_table).reshape([rows, self.action_dim])
     }
 
     fn __repr__(&self) -> String {

@@ -106,8 +106,8 @@ pub fn main(args: Vec<OsString>, program: Option<Vec<OsString>>) -> u8 {
         }
     };
     let program = match program {
-        Some(program) if !program.is_empty() => program,
-        _ => match std::env::current_exe() {
+        Some(program) => program,
+        None => match std::env::current_exe() {
             Ok(exe) => vec![exe.into_os_string()],
             Err(e) => {
                 eprintln!("Error: locating the microvalue executable: {e}");
