@@ -10,16 +10,18 @@ target_dir="$(realpath -m "${CARGO_TARGET_DIR:-target}")"
 report_disk() { echo "== disk: $(df -h --output=avail . | tail -1 | tr -d ' ') free, target $(du -sh "$target_dir" 2>/dev/null | cut -f1)"; }
 trap report_disk EXIT
 report_disk
+# Each step's header with the minutes and seconds since the start, so a slow step shows.
+step() { printf '== [%d:%02d] %s\n' $((SECONDS / 60)) $((SECONDS % 60)) "$1"; }
 
-echo "== toolchain"
+step "toolchain"
 bash runtime/firmware/install-toolchain.sh
 
-echo "== runtime on bare metal (Cortex-M4F and Cortex-M0), no-panic lints"
+step "runtime on bare metal (Cortex-M4F and Cortex-M0), no-panic lints"
 cargo build -p microvalue-runtime --target thumbv7em-none-eabihf
 cargo build -p microvalue-runtime --target thumbv6m-none-eabi
 cargo clippy -p microvalue-runtime --lib --target thumbv7em-none-eabihf -- -D warnings
 
-echo "== runtime and C ABI with their minimum Rust (rust-version of runtime/Cargo.toml)"
+step "runtime and C ABI with their minimum Rust (rust-version of runtime/Cargo.toml)"
 rust_version() { sed -n 's/^rust-version = "\([0-9.]*\)".*/\1/p' "$1"; }
 msrv=$(rust_version runtime/Cargo.toml)
 [[ $msrv =~ ^[0-9]+\.[0-9]+$ ]] || { echo "runtime/Cargo.toml: no rust-version = \"X.Y\"" >&2; exit 1; }
@@ -36,39 +38,40 @@ rustup run "$msrv" cargo check -p microvalue-runtime -p microvalue-capi \
 rustup run "$msrv" cargo check -p microvalue-runtime --target thumbv6m-none-eabi \
   --target-dir "$target_dir/msrv"
 
-echo "== runtime and C ABI API docs, warnings (broken links) as errors"
+step "runtime and C ABI API docs, warnings (broken links) as errors"
 RUSTDOCFLAGS="-D warnings" cargo doc -p microvalue-runtime -p microvalue-capi --no-deps
 
-echo "== fuzz target compiles (fuzzing itself needs nightly and cargo-fuzz: README)"
+step "fuzz target compiles (fuzzing itself needs nightly and cargo-fuzz: README)"
 cargo check --manifest-path runtime/fuzz/Cargo.toml --target-dir "$target_dir/fuzz-check"
 
-echo "== C ABI static library on bare metal (Cortex-M4F)"
+step "C ABI static library on bare metal (Cortex-M4F)"
 cargo build -p microvalue-capi --release --target thumbv7em-none-eabihf
 
-echo "== firmware (thumbv7em-none-eabihf, qemu mps2-an386)"
+step "firmware (thumbv7em-none-eabihf, qemu mps2-an386)"
 (cd runtime/firmware && cargo build --release --target-dir target)
 
-echo "== Python with NumPy for the .npz check (sim-host/tests/npz_numpy.rs)"
+step "Python with NumPy for the .npz check (sim-host/tests/npz_numpy.rs)"
 npz_venv="$target_dir/npz-venv"
 python3 -m venv "$npz_venv"
 "$npz_venv/bin/pip" install -q numpy==2.3.5
 export MICROVALUE_PYTHON="$npz_venv/bin/python"
 
-echo "== Python for the package's tests and the Minari import check (python/tests/requirements.txt)"
+step "Python for the package's tests and the Minari import check (python/tests/requirements.txt)"
 py_venv="$target_dir/py-venv"
 python3 -m venv "$py_venv"
 "$py_venv/bin/pip" install -q -r python/tests/requirements.txt
 export MICROVALUE_MINARI_PYTHON="$py_venv/bin/python"
 
-echo "== clippy, every crate and target of the workspace"
+step "clippy, every crate and target of the workspace"
 cargo clippy --workspace --all-targets -- -D warnings
 
-echo "== workspace tests (the firmware in qemu against the host: tests/tests/firmware_qemu.rs)"
+step "workspace tests (the firmware in qemu against the host: tests/tests/firmware_qemu.rs)"
 cargo test --workspace
 
-echo "== Python package: its wheel (maturin), installed in the venv, and its tests (python/tests)"
-# The dev profile optimises the dependencies and the heavy workspace crates (Cargo.toml) and
-# shares the build cache of the steps above.
+step "Python package: its wheel (maturin), installed in the venv, and its tests (python/tests)"
+# The dev profile optimises the dependencies and the heavy workspace crates (Cargo.toml);
+# with the features python/Cargo.toml names, the wheel links the test build's compiled
+# dependencies instead of compiling them again.
 rm -rf "$target_dir/wheels"
 "$py_venv/bin/maturin" build --quiet --profile dev --manifest-path python/Cargo.toml \
   --interpreter "$py_venv/bin/python" --out "$target_dir/wheels"
@@ -76,5 +79,5 @@ rm -rf "$target_dir/wheels"
 "$py_venv/bin/pip" check
 "$py_venv/bin/pytest" -q python/tests
 
-echo "== firmware measurements"
+step "firmware measurements"
 bash runtime/firmware/measure.sh
