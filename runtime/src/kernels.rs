@@ -288,10 +288,11 @@ impl W8A8Params {
     fn requantize(&self, acc: i32, multiplier: i32, shift: u8) -> u8 {
         let scaled = multiply_by_quantized_multiplier(acc, multiplier, i32::from(shift as i8));
         let shifted = scaled.saturating_add(i32::from(self.output_zero_point));
-        let clamped = shifted.clamp(
-            i32::from(self.activation_min),
-            i32::from(self.activation_max),
-        );
+        // `max` then `min`, not `clamp`: the same for a validated layer
+        // (min <= max), and no panic path for one that is not.
+        let clamped = shifted
+            .max(i32::from(self.activation_min))
+            .min(i32::from(self.activation_max));
         clamped as i8 as u8
     }
 }
