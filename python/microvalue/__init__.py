@@ -13,6 +13,8 @@
 Every refusal of the runtime or the importers raises :class:`MicrovalueError` (a
 ``ValueError``) with their message; files that cannot be read raise ``OSError``.
 """
+import os
+
 from . import _cli
 from ._microvalue import Dataset, MicrovalueError, Model, __version__, import_log
 
@@ -58,13 +60,27 @@ def import_minari(path, *, success_distance, **options):
     """Imports a Minari dataset as a :class:`Dataset`.
 
     ``path`` is the dataset's directory (e.g. ``~/.minari/datasets/NAME``), its ``data``
-    directory or its ``main_data.hdf5``. Dict observations (``observation``,
-    ``achieved_goal``, ``desired_goal``) are read as they are; flat ones need
-    ``achieved_in_observation`` / ``desired_in_observation``. Goal and action bounds, the
+    directory or its ``main_data.hdf5``, or a dataset id (``"panda/reach-v0"``) where no
+    such path exists: it is then looked up where Minari keeps its datasets
+    (``MINARI_DATASETS_PATH``, by default ``~/.minari/datasets``). Dict observations
+    (``observation``, ``achieved_goal``, ``desired_goal``) are read as they are; flat ones
+    need ``achieved_in_observation`` / ``desired_in_observation``. Goal and action bounds, the
     dataset id and the algorithm name come from its metadata unless given. The other
     arguments are those of :func:`import_npz`.
     """
-    return import_log("minari", path, success_distance=success_distance, **options)
+    return import_log("minari", _minari_path(path), success_distance=success_distance,
+                      **options)
+
+
+def _minari_path(path):
+    """``path`` when it exists, else the directory Minari gives the dataset id ``path``
+    (else ``path`` again, for the importer to refuse by its own name)."""
+    if os.path.exists(path):
+        return path
+    root = (os.environ.get("MINARI_DATASETS_PATH")
+            or os.path.join(os.path.expanduser("~"), ".minari", "datasets"))
+    stored = os.path.join(root, os.fspath(path))
+    return stored if os.path.exists(stored) else path
 
 
 def cli(args):

@@ -86,6 +86,17 @@ def test_minari_datasets_import_with_their_metadata(minari_root, tmp_path):
     assert microvalue.Dataset(tmp_path / "m.mvd").episodes == 40
 
 
+def test_a_minari_dataset_id_is_found_where_minari_keeps_it(minari_root, tmp_path, monkeypatch):
+    by_path = microvalue.import_minari(minari_root / "point" / "reach-v0", success_distance=0.1)
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(minari_root))
+    monkeypatch.chdir(tmp_path)  # no ./point/reach-v0 here: the id is looked up
+    by_id = microvalue.import_minari("point/reach-v0", success_distance=0.1)
+    assert np.array_equal(by_id.observations, by_path.observations)
+    assert by_id.scenario == by_path.scenario
+    with pytest.raises(microvalue.MicrovalueError, match="point/none-v0"):
+        microvalue.import_minari("point/none-v0", success_distance=0.1)
+
+
 def test_a_bad_log_is_refused_with_the_importer_message_and_nothing_written(planar, tmp_path):
     logged = dict(np.load(planar["npz"]))
     logged["observations"] = logged["observations"].copy()
