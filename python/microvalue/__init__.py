@@ -45,6 +45,9 @@ def import_npz(path, *, success_distance, **options):
         goal_in_observation: observation indices of the achieved goal; default: the columns
             equal to it.
         scenario, behaviour: names written into the dataset.
+        split_goal_changes: an episode whose desired goal changes (a continuing task, as
+            D4RL's mazes are logged) becomes one episode per goal, each part but the last
+            marked truncated; default: such an episode is refused.
 
     Returns:
         the checked :class:`Dataset`.

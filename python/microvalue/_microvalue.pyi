@@ -107,6 +107,7 @@ def import_log(
     desired_in_observation: tuple[int, int] | None = None,
     scenario: str | None = None,
     behaviour: str | None = None,
+    split_goal_changes: bool = False,
 ) -> Dataset: ...
 def main(args: Sequence[str], program: Sequence[str] | None = None) -> int:
     """Runs the ``microvalue`` command line in process; returns its exit status."""

@@ -247,7 +247,7 @@ fn columns(range: Option<(usize, usize)>, what: &str) -> PyResult<Option<Range<u
 /// `out` when given; `microvalue.import_npz` and `microvalue.import_minari` document the
 /// options.
 #[pyfunction]
-#[pyo3(signature = (format, path, *, success_distance, out = None, action_table = None, goal_range = None, goal_step = None, goal_in_observation = None, achieved_in_observation = None, desired_in_observation = None, scenario = None, behaviour = None))]
+#[pyo3(signature = (format, path, *, success_distance, out = None, action_table = None, goal_range = None, goal_step = None, goal_in_observation = None, achieved_in_observation = None, desired_in_observation = None, scenario = None, behaviour = None, split_goal_changes = false))]
 #[allow(clippy::too_many_arguments)]
 fn import_log(
     py: Python<'_>,
@@ -263,6 +263,7 @@ fn import_log(
     desired_in_observation: Option<(usize, usize)>,
     scenario: Option<String>,
     behaviour: Option<String>,
+    split_goal_changes: bool,
 ) -> PyResult<Dataset> {
     let format = match format {
         "npz" => LogFormat::Npz,
@@ -286,6 +287,7 @@ fn import_log(
         desired_in_observation: columns(desired_in_observation, "desired_in_observation")?,
         scenario,
         behaviour,
+        split_goal_changes,
         ..defaults
     };
     let (data, _summary) = py.detach(|| import::import(&request)).map_err(model)?;

@@ -61,6 +61,27 @@ def test_every_option_reaches_the_dataset_as_on_the_command_line(planar, tmp_pat
     assert (tmp_path / "py.mvd").read_bytes() == (tmp_path / "cli.mvd").read_bytes()
 
 
+def test_a_continuing_log_is_split_at_its_goal_changes_when_asked(planar, tmp_path):
+    logged = dict(np.load(planar["npz"]))
+    ends = np.flatnonzero(logged["terminals"] | logged["timeouts"])
+    # The first episode turns to the second episode's goal halfway, as a continuing task would.
+    cut = (ends[0] + 1) // 2
+    logged["desired_goals"][cut:ends[0] + 1] = logged["desired_goals"][ends[0] + 1]
+    np.savez(tmp_path / "continuing.npz", **logged)
+    with pytest.raises(microvalue.MicrovalueError, match=f"episode 0: .* changes at step {cut}"):
+        microvalue.import_npz(tmp_path / "continuing.npz", success_distance=0.05)
+    whole = microvalue.import_npz(planar["npz"], success_distance=0.05)
+    split = microvalue.import_npz(tmp_path / "continuing.npz", success_distance=0.05,
+                                  split_goal_changes=True, out=tmp_path / "py.mvd")
+    assert split.episodes == whole.episodes + 1
+    assert np.array_equal(split.episode_lengths[:2], [cut, ends[0] + 1 - cut])
+    assert np.array_equal(split.observations, whole.observations)
+    assert split.timeouts[cut - 1] and not split.terminals[cut - 1]
+    run_cli("import", "npz", tmp_path / "continuing.npz", "--out", tmp_path / "cli.mvd",
+            "--success-distance", 0.05, "--split-goal-changes")
+    assert (tmp_path / "py.mvd").read_bytes() == (tmp_path / "cli.mvd").read_bytes()
+
+
 def test_goals_can_come_from_observation_columns(planar, tmp_path):
     logged = dict(np.load(planar["npz"]))
     achieved, desired = logged.pop("achieved_goals"), logged.pop("desired_goals")

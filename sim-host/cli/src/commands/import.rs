@@ -72,6 +72,11 @@ pub struct LogArgs {
     /// Behaviour name written into the dataset (default: Minari's algorithm name, or `logged`).
     #[arg(long)]
     pub behaviour: Option<String>,
+    /// A logged episode whose desired goal changes (a continuing task, as D4RL's mazes are
+    /// logged) becomes one episode per goal, each cut where the next goal begins and marked
+    /// truncated (default: such an episode is refused).
+    #[arg(long)]
+    pub split_goal_changes: bool,
 }
 
 fn parse_range(text: &str) -> Result<Range<usize>, String> {
@@ -119,6 +124,7 @@ pub fn run(args: &ImportArgs) -> anyhow::Result<()> {
         desired_in_observation: log.desired_in_observation.clone(),
         scenario: log.scenario.clone(),
         behaviour: log.behaviour.clone(),
+        split_goal_changes: log.split_goal_changes,
         ..ImportRequest::new(format, &log.input, log.success_distance)
     };
     let (dataset, summary) = import::import(&request).with_context(importing)?;

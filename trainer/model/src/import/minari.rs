@@ -236,13 +236,6 @@ fn episode(
             g,
         )
     };
-    let desired_goal = desired[..g].to_vec();
-    if let Some(step) = (0..t).position(|i| desired[i * g..(i + 1) * g] != desired_goal[..]) {
-        return Err(bad(
-            &path_of(group, "observations/desired_goal"),
-            format!("the desired goal changes at step {step}"),
-        ));
-    }
     if let Some(step) = (0..t - 1).find(|&i| terminations[i] || truncations[i]) {
         return Err(bad(
             &path_of(group, "terminations"),
@@ -265,7 +258,7 @@ fn episode(
             actions,
             rewards,
             achieved_goals: achieved[g..].to_vec(),
-            desired_goal,
+            desired_goals: desired[..t * g].to_vec(),
             terminated,
             truncated,
         },

@@ -2,6 +2,9 @@
 //! into [`Logged`] episodes, [`build`] maps their actions onto an action table, fills in what
 //! the file leaves out (goal bounds, the goal's place in the observation, the goal step) and
 //! checks every number. `docs/data.md` describes both formats and their errors.
+use std::borrow::Cow;
+use std::ops::Range;
+
 use crate::dataset::{Dataset, DatasetMeta, Dimension, Dimensions, Episode, Step};
 use crate::{ModelError, Result};
 
@@ -53,8 +56,9 @@ pub struct LoggedEpisode {
     pub rewards: Vec<f32>,
     /// phi(s_1) .. phi(s_T), T x G: the goal reached after each action.
     pub achieved_goals: Vec<f32>,
-    /// The episode's desired goal, G.
-    pub desired_goal: Vec<f32>,
+    /// The desired goal at s_0 .. s_{T-1}, T x G (one goal throughout, unless the log is of
+    /// a continuing task: see [`ImportOptions::split_goal_changes`]).
+    pub desired_goals: Vec<f32>,
     /// Ended in an absorbing state.
     pub terminated: bool,
     /// Cut by a time limit or the end of the log.
@@ -189,6 +193,10 @@ pub struct ImportOptions {
     pub goal_step: Option<f32>,
     /// Observation indices of the achieved goal; default: inferred (exact columns).
     pub goal_in_observation: Option<Vec<u16>>,
+    /// A logged episode whose desired goal changes (a continuing task, as D4RL's mazes log)
+    /// becomes one episode per goal, each cut where the next goal begins (truncated: the
+    /// robot went on); otherwise such an episode is refused.
+    pub split_goal_changes: bool,
 }
 
 /// What an import read and decided, for the user to check.
@@ -275,7 +283,7 @@ fn check_logged(log: &Logged) -> Result<()> {
             ("observations", ep.observations.len(), (t + 1) * o),
             ("actions", ep.actions.len(), t * a),
             ("achieved_goals", ep.achieved_goals.len(), t * g),
-            ("desired_goals", ep.desired_goal.len(), g),
+            ("desired_goals", ep.desired_goals.len(), t * g),
         ];
         for (key, found, expected) in sizes {
             if found != expected {
@@ -290,7 +298,7 @@ fn check_logged(log: &Logged) -> Result<()> {
             ("actions", &ep.actions, a),
             ("rewards", &ep.rewards, 1),
             ("achieved_goals", &ep.achieved_goals, g),
-            ("desired_goals", &ep.desired_goal, g),
+            ("desired_goals", &ep.desired_goals, g),
         ];
         for (key, values, width) in arrays {
             if let Some(i) = values.iter().position(|v| !v.is_finite()) {
@@ -312,6 +320,72 @@ fn check_logged(log: &Logged) -> Result<()> {
         }
     }
     Ok(())
+}
+
+impl LoggedEpisode {
+    /// The desired goal of its first step (of every step, once [`one_goal_each`] has run).
+    fn desired_goal(&self, g: usize) -> &[f32] {
+        self.desired_goals.get(..g).unwrap_or_default()
+    }
+
+    /// Steps `steps` as an episode of their own, with the given ending.
+    fn part(&self, log: &Logged, steps: Range<usize>, terminated: bool) -> LoggedEpisode {
+        let (o, g, a) = (log.observation_dim, log.goal_dim, log.action_dim);
+        let Range { start, end } = steps;
+        LoggedEpisode {
+            observations: self.observations[start * o..(end + 1) * o].to_vec(),
+            actions: self.actions[start * a..end * a].to_vec(),
+            rewards: self.rewards[start..end].to_vec(),
+            achieved_goals: self.achieved_goals[start * g..end * g].to_vec(),
+            desired_goals: self.desired_goals[start * g..end * g].to_vec(),
+            terminated,
+            truncated: !terminated,
+        }
+    }
+}
+
+/// The log with one desired goal per episode: as it is when it already has, else with each
+/// episode cut at every change of goal (`split`), else refused at the first change.
+fn one_goal_each(log: &Logged, split: bool) -> Result<Cow<'_, Logged>> {
+    let g = log.goal_dim;
+    let changes = |ep: &LoggedEpisode| -> Vec<usize> {
+        let goals: Vec<&[f32]> = ep.desired_goals.chunks_exact(g).collect();
+        (1..goals.len())
+            .filter(|&t| goals[t] != goals[t - 1])
+            .collect()
+    };
+    let first = log
+        .episodes
+        .iter()
+        .enumerate()
+        .find_map(|(e, ep)| changes(ep).first().map(|&t| (e, t)));
+    let Some((e, t)) = first else {
+        return Ok(Cow::Borrowed(log));
+    };
+    if !split {
+        return Err(bad(
+            "desired_goals",
+            format!(
+                "episode {e}: the desired goal changes at step {t} (a continuing task? \
+                 --split-goal-changes makes each goal's steps an episode of their own)"
+            ),
+        ));
+    }
+    let mut episodes = Vec::with_capacity(log.episodes.len());
+    for ep in &log.episodes {
+        let mut start = 0;
+        for cut in changes(ep) {
+            episodes.push(ep.part(log, start..cut, false));
+            start = cut;
+        }
+        episodes.push(ep.part(log, start..ep.rewards.len(), ep.terminated));
+    }
+    Ok(Cow::Owned(Logged {
+        observation_dim: log.observation_dim,
+        goal_dim: g,
+        action_dim: log.action_dim,
+        episodes,
+    }))
 }
 
 /// Observation columns equal to each goal coordinate at every step (phi(s_{t+1}) against
@@ -402,6 +476,9 @@ pub fn build(log: &Logged, options: &ImportOptions) -> Result<(Dataset, ImportSu
         }
     }
     check_logged(log)?;
+    // The physics estimates read the log as logged: cuts at goal changes would drop steps.
+    let logged = log;
+    let log = &one_goal_each(logged, options.split_goal_changes)?;
     let success_distance = options.success_distance;
     if !(success_distance.is_finite() && success_distance > 0.0) {
         return Err(bad(
@@ -422,7 +499,7 @@ pub fn build(log: &Logged, options: &ImportOptions) -> Result<(Dataset, ImportSu
             }
             Some((idx.clone(), false))
         }
-        None => infer_goal_in_observation(log).map(|idx| (idx, true)),
+        None => infer_goal_in_observation(logged).map(|idx| (idx, true)),
     };
     let goal_range = match &options.goal_range {
         Some(range) => {
@@ -435,7 +512,7 @@ pub fn build(log: &Logged, options: &ImportOptions) -> Result<(Dataset, ImportSu
                 for p in ep
                     .achieved_goals
                     .chunks_exact(g)
-                    .chain([ep.desired_goal.as_slice()])
+                    .chain([ep.desired_goal(g)])
                 {
                     for k in 0..g {
                         lo[k] = lo[k].min(p[k]);
@@ -456,7 +533,7 @@ pub fn build(log: &Logged, options: &ImportOptions) -> Result<(Dataset, ImportSu
     };
     let goal_step = match options.goal_step {
         Some(step) => (step, false),
-        None => (estimate_goal_step(log), true),
+        None => (estimate_goal_step(logged), true),
     };
     if !(goal_step.0.is_finite() && goal_step.0 > 0.0) {
         return Err(bad(
@@ -495,7 +572,7 @@ pub fn build(log: &Logged, options: &ImportOptions) -> Result<(Dataset, ImportSu
             .collect::<Vec<_>>();
         let t = steps.len();
         episodes.push(Episode {
-            desired_goal: ep.desired_goal.clone(),
+            desired_goal: ep.desired_goal(g).to_vec(),
             steps,
             final_observation: ep.observations[t * o..(t + 1) * o].to_vec(),
             final_state: Vec::new(),

@@ -230,14 +230,6 @@ pub fn read(path: &Path, goals: &NpzGoals) -> Result<Logged> {
             continue;
         }
         let e = episodes.len();
-        let desired_goal = desired[start * g..(start + 1) * g].to_vec();
-        if let Some(t) = (start..=row).position(|i| desired[i * g..(i + 1) * g] != desired_goal[..])
-        {
-            return Err(bad(
-                "desired_goals",
-                format!("episode {e}: the desired goal changes at step {t}"),
-            ));
-        }
         // Rows that join two logged episodes without a flag between them would train on a
         // transition that never happened; inside an episode each row starts where the last ended.
         // A number that is not finite is refused later, by name, not reported as a break here.
@@ -266,7 +258,7 @@ pub fn read(path: &Path, goals: &NpzGoals) -> Result<Logged> {
             actions: actions[start * a..(row + 1) * a].to_vec(),
             rewards: rewards[start..=row].to_vec(),
             achieved_goals: achieved[start * g..(row + 1) * g].to_vec(),
-            desired_goal,
+            desired_goals: desired[start * g..(row + 1) * g].to_vec(),
             terminated: terminals[row],
             truncated: timeouts[row] && !terminals[row],
         });
@@ -306,6 +298,7 @@ mod tests {
             goal_range: None,
             goal_step: None,
             goal_in_observation: None,
+            split_goal_changes: false,
         }
     }
 
@@ -457,7 +450,8 @@ mod tests {
         let moving = replace(members(), f32_member("desired_goals", &[2, 3], &desired));
         assert_eq!(
             import_error(&moving),
-            "desired_goals: episode 0: the desired goal changes at step 1"
+            "desired_goals: episode 0: the desired goal changes at step 1 (a continuing task? \
+             --split-goal-changes makes each goal's steps an episode of their own)"
         );
         let joined = replace(
             members(),
@@ -466,6 +460,45 @@ mod tests {
         assert!(import_error(&joined).starts_with(
             "next_observations: episode 0, step 0: row 0 differs from observations row 1"
         ));
+    }
+
+    #[test]
+    fn a_continuing_log_is_split_into_one_episode_per_goal_when_asked() {
+        let mut desired = [0.1f32, 0.0, 0.2, 0.1, 0.0, 0.2];
+        desired[3..].copy_from_slice(&[0.3, 0.0, 0.1]);
+        let moving = replace(members(), f32_member("desired_goals", &[2, 3], &desired));
+        let dir = scratch();
+        let path = dir.join("continuing.npz");
+        std::fs::write(&path, stored_zip(&moving).unwrap()).unwrap();
+        let log = read(&path, &NpzGoals::default()).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        let split = ImportOptions {
+            split_goal_changes: true,
+            ..options()
+        };
+        let (dataset, summary) = build(&log, &split).unwrap();
+        assert_eq!(summary.episodes, 2);
+        let [first, second] = &dataset.episodes[..] else {
+            panic!("{} episodes", dataset.episodes.len())
+        };
+        // Each goal's steps, in log order; the first is cut where the second goal begins, so
+        // it ends truncated in the state the second starts from.
+        assert_eq!(first.desired_goal, desired[..3]);
+        assert_eq!(second.desired_goal, desired[3..]);
+        assert_eq!((first.steps.len(), second.steps.len()), (1, 1));
+        assert!(first.truncated && !first.terminated);
+        assert_eq!(first.final_observation, second.steps[0].observation);
+        let whole = tiny();
+        let logged = &whole.episodes[0];
+        assert_eq!(
+            (second.terminated, second.truncated),
+            (logged.terminated, logged.truncated)
+        );
+        for (step, logged) in first.steps.iter().chain(&second.steps).zip(&logged.steps) {
+            assert_eq!(step.observation, logged.observation);
+            assert_eq!(step.reward, logged.reward);
+            assert_eq!(step.achieved_goal, logged.achieved_goal);
+        }
     }
 
     /// The error of building `log` with `options`.
@@ -483,7 +516,7 @@ mod tests {
         let mut flat = log.clone();
         for ep in &mut flat.episodes {
             for goal in ep.achieved_goals.chunks_exact_mut(3) {
-                goal[2] = ep.desired_goal[2];
+                goal[2] = ep.desired_goals[2];
             }
         }
         // tiny()'s goals never leave y = 0; flattened, nor z = 0.2: both get +-0.05.
@@ -580,6 +613,6 @@ mod tests {
             &log.episodes[0].achieved_goals[..3],
             &tiny().episodes[0].steps[1].observation[..3]
         );
-        assert_eq!(log.episodes[0].desired_goal, vec![0.0; 3]);
+        assert_eq!(log.episodes[0].desired_goals[..3], [0.0; 3]);
     }
 }

@@ -44,6 +44,9 @@ pub struct ImportRequest {
     pub scenario: Option<String>,
     /// Behaviour name (default: Minari's algorithm name, or `logged`).
     pub behaviour: Option<String>,
+    /// An episode whose desired goal changes becomes one episode per goal (default: refused;
+    /// see [`ImportOptions::split_goal_changes`]).
+    pub split_goal_changes: bool,
 }
 
 impl ImportRequest {
@@ -61,6 +64,7 @@ impl ImportRequest {
             desired_in_observation: None,
             scenario: None,
             behaviour: None,
+            split_goal_changes: false,
         }
     }
 }
@@ -101,6 +105,7 @@ pub fn import(request: &ImportRequest) -> Result<(Dataset, ImportSummary)> {
         goal_range: request.goal_range.clone().or(from_file.goal_range),
         goal_step: request.goal_step,
         goal_in_observation: request.goal_in_observation.clone(),
+        split_goal_changes: request.split_goal_changes,
     };
     build(&log, &options)
 }
