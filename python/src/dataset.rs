@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use microvalue_model::dataset::{Columns, Dataset as Data};
 use microvalue_model::import::{self, ActionTable, ImportRequest, LogFormat};
+use microvalue_model::ModelError;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::IntoPyDict as _;
@@ -243,6 +244,38 @@ fn columns(range: Option<(usize, usize)>, what: &str) -> PyResult<Option<Range<u
     }
 }
 
+/// The command line's import options and the keywords that stand for them here.
+const KEYWORDS: [(&str, &str); 10] = [
+    ("--success-distance", "success_distance"),
+    ("--action-table", "action_table"),
+    ("--goal-range", "goal_range"),
+    ("--goal-step", "goal_step"),
+    ("--goal-in-observation", "goal_in_observation"),
+    ("--achieved-in-observation", "achieved_in_observation"),
+    ("--desired-in-observation", "desired_in_observation"),
+    ("--scenario", "scenario"),
+    ("--behaviour", "behaviour"),
+    ("--split-goal-changes", "split_goal_changes=True"),
+];
+
+/// An import error as a Python caller gives the options: keywords, not command-line flags.
+fn in_keywords(e: ModelError) -> ModelError {
+    let rename = |text: &str| {
+        KEYWORDS
+            .iter()
+            .fold(text.to_string(), |text, (flag, keyword)| {
+                text.replace(flag, keyword)
+            })
+    };
+    match e {
+        ModelError::Import { key, problem } => ModelError::Import {
+            key: rename(&key),
+            problem: rename(&problem),
+        },
+        other => other,
+    }
+}
+
 /// Imports the log at `path` in `format` (`"npz"` or `"minari"`) as a `Dataset`, written to
 /// `out` when given; `microvalue.import_npz` and `microvalue.import_minari` document the
 /// options.
@@ -277,7 +310,7 @@ fn import_log(
     let defaults = ImportRequest::new(format, path, success_distance);
     let request = ImportRequest {
         action_table: match action_table {
-            Some(text) => ActionTable::parse(text).map_err(model)?,
+            Some(text) => ActionTable::parse(text).map_err(|e| model(in_keywords(e)))?,
             None => defaults.action_table.clone(),
         },
         goal_range,
@@ -290,7 +323,9 @@ fn import_log(
         split_goal_changes,
         ..defaults
     };
-    let (data, _summary) = py.detach(|| import::import(&request)).map_err(model)?;
+    let (data, _summary) = py
+        .detach(|| import::import(&request))
+        .map_err(|e| model(in_keywords(e)))?;
     if let Some(out) = out {
         py.detach(|| data.write(&out)).map_err(model)?;
     }

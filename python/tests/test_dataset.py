@@ -68,7 +68,8 @@ def test_a_continuing_log_is_split_at_its_goal_changes_when_asked(planar, tmp_pa
     cut = (ends[0] + 1) // 2
     logged["desired_goals"][cut:ends[0] + 1] = logged["desired_goals"][ends[0] + 1]
     np.savez(tmp_path / "continuing.npz", **logged)
-    with pytest.raises(microvalue.MicrovalueError, match=f"episode 0: .* changes at step {cut}"):
+    with pytest.raises(microvalue.MicrovalueError,
+                       match=f"episode 0: .* changes at step {cut} .*split_goal_changes=True"):
         microvalue.import_npz(tmp_path / "continuing.npz", success_distance=0.05)
     whole = microvalue.import_npz(planar["npz"], success_distance=0.05)
     split = microvalue.import_npz(tmp_path / "continuing.npz", success_distance=0.05,
@@ -140,6 +141,13 @@ def test_bad_options_and_missing_files_raise(planar, tmp_path):
         microvalue.import_npz(planar["npz"], success_distance=0.05, action_table="grid:x")
     with pytest.raises(microvalue.MicrovalueError, match="achieved_in_observation"):
         microvalue.import_npz(planar["npz"], success_distance=0.05, achieved_in_observation=(2, 1))
+    # The importer's messages name the keywords a Python caller gave, not command-line flags.
+    with pytest.raises(microvalue.MicrovalueError, match=r"^goal_range: coordinate 0") as error:
+        microvalue.import_npz(planar["npz"], success_distance=0.05, goal_range=([1, 0], [1, 1]))
+    assert "--" not in str(error.value)
+    with pytest.raises(microvalue.MicrovalueError, match="^success_distance: ") as error:
+        microvalue.import_npz(planar["npz"], success_distance=-1.0)
+    assert "--" not in str(error.value)
     with pytest.raises(FileNotFoundError):
         microvalue.Dataset(tmp_path / "missing.mvd")
     with pytest.raises(FileNotFoundError):
