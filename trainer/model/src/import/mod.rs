@@ -204,6 +204,8 @@ pub struct ImportOptions {
 pub struct ImportSummary {
     /// Episodes written.
     pub episodes: usize,
+    /// Episodes as logged: fewer than written when they were cut at goal changes.
+    pub logged_episodes: usize,
     /// Transitions written.
     pub transitions: usize,
     /// Episodes that ended terminated.
@@ -232,6 +234,14 @@ impl std::fmt::Display for ImportSummary {
             "{} episodes ({} terminated), {} transitions; observation {o} numbers, goal {g}, action {a}",
             self.episodes, self.terminated, self.transitions
         )?;
+        if self.logged_episodes != self.episodes {
+            writeln!(
+                f,
+                "{} episodes as logged, cut at {} goal changes",
+                self.logged_episodes,
+                self.episodes - self.logged_episodes
+            )?;
+        }
         let ranges: Vec<String> = self
             .observation_range
             .iter()
@@ -611,6 +621,7 @@ pub fn build(log: &Logged, options: &ImportOptions) -> Result<(Dataset, ImportSu
     let transitions = dataset.transitions();
     let summary = ImportSummary {
         episodes: dataset.episodes.len(),
+        logged_episodes: logged.episodes.len(),
         transitions,
         terminated: dataset.episodes.iter().filter(|e| e.terminated).count(),
         widths: (o, g, a),

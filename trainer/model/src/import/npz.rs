@@ -477,7 +477,10 @@ mod tests {
             ..options()
         };
         let (dataset, summary) = build(&log, &split).unwrap();
-        assert_eq!(summary.episodes, 2);
+        assert_eq!((summary.episodes, summary.logged_episodes), (2, 1));
+        assert!(summary
+            .to_string()
+            .contains("\n1 episodes as logged, cut at 1 goal changes\n"));
         let [first, second] = &dataset.episodes[..] else {
             panic!("{} episodes", dataset.episodes.len())
         };
