@@ -358,17 +358,21 @@ impl LoggedEpisode {
 /// episode cut at every change of goal (`split`), else refused at the first change.
 fn one_goal_each(log: &Logged, split: bool) -> Result<Cow<'_, Logged>> {
     let g = log.goal_dim;
-    let changes = |ep: &LoggedEpisode| -> Vec<usize> {
-        let goals: Vec<&[f32]> = ep.desired_goals.chunks_exact(g).collect();
-        (1..goals.len())
-            .filter(|&t| goals[t] != goals[t - 1])
-            .collect()
-    };
-    let first = log
+    // Per episode, the steps whose goal differs from the step before's.
+    let changes: Vec<Vec<usize>> = log
         .episodes
         .iter()
+        .map(|ep| {
+            let goals: Vec<&[f32]> = ep.desired_goals.chunks_exact(g).collect();
+            (1..goals.len())
+                .filter(|&t| goals[t] != goals[t - 1])
+                .collect()
+        })
+        .collect();
+    let first = changes
+        .iter()
         .enumerate()
-        .find_map(|(e, ep)| changes(ep).first().map(|&t| (e, t)));
+        .find_map(|(e, cuts)| cuts.first().map(|&t| (e, t)));
     let Some((e, t)) = first else {
         return Ok(Cow::Borrowed(log));
     };
@@ -382,9 +386,9 @@ fn one_goal_each(log: &Logged, split: bool) -> Result<Cow<'_, Logged>> {
         ));
     }
     let mut episodes = Vec::with_capacity(log.episodes.len());
-    for ep in &log.episodes {
+    for (ep, cuts) in log.episodes.iter().zip(changes) {
         let mut start = 0;
-        for cut in changes(ep) {
+        for cut in cuts {
             episodes.push(ep.part(log, start..cut, false));
             start = cut;
         }
