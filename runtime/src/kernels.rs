@@ -190,6 +190,7 @@ fn four_f32s(block: &[u8]) -> [f32; 4] {
 }
 
 /// The four i32 values of a 16-byte block.
+#[cfg(not(microvalue_arm_dsp))]
 fn four_i32s(block: &[u8]) -> [i32; 4] {
     let mut values = [0i32; 4];
     for (value, x) in values.iter_mut().zip(i32s(block)) {
@@ -346,6 +347,34 @@ fn tail_w8a8(start: [i32; 4], w: &[u8], x: &[u8], zero: i32) -> [i32; 4] {
     acc
 }
 
+/// The outputs of an integer-only layer that fill whole blocks of four
+/// (`y.len() / 4` blocks, fewer if a slice is short), block after block.
+#[cfg(not(microvalue_arm_dsp))]
+fn blocks_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params: W8A8Params) {
+    let row_len = x.len();
+    let zero_in = i32::from(params.input_zero_point);
+    let channels = layer.bias.chunks_exact(16).zip(
+        layer
+            .multipliers
+            .chunks_exact(16)
+            .zip(layer.shifts.chunks_exact(4)),
+    );
+    let x_split = x
+        .split_at_checked(row_len - row_len % 4)
+        .unwrap_or_default();
+    let blocks = layer.weights.chunks_exact(4 * row_len.max(1)).zip(channels);
+    for (out, (block, (bias, (multipliers, shifts)))) in y.chunks_exact_mut(4).zip(blocks) {
+        let sums = block_w8a8(four_i32s(bias), block, x_split, zero_in);
+        let channels = i32s(multipliers).zip(shifts);
+        for ((out, acc), (multiplier, &shift)) in out.iter_mut().zip(sums).zip(channels) {
+            *out = params.requantize(acc, multiplier, shift);
+        }
+    }
+}
+
+#[cfg(microvalue_arm_dsp)]
+use arm_dsp::blocks_w8a8;
+
 /// Integer-only dense layer, TFLite-Micro's per-channel fully connected
 /// kernel, over weights in block order.
 pub(crate) fn dense_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params: W8A8Params) {
@@ -362,23 +391,7 @@ pub(crate) fn dense_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params:
     ];
     let blocked = outputs_in_blocks(layer.weights.len() / row_len, &per_output);
     let (y_blocks, y_rest) = y.split_at_mut_checked(blocked).unwrap_or_default();
-    let channels = layer.bias.chunks_exact(16).zip(
-        layer
-            .multipliers
-            .chunks_exact(16)
-            .zip(layer.shifts.chunks_exact(4)),
-    );
-    let x_split = x
-        .split_at_checked(row_len - row_len % 4)
-        .unwrap_or_default();
-    let blocks = layer.weights.chunks_exact(4 * row_len).zip(channels);
-    for (out, (block, (bias, (multipliers, shifts)))) in y_blocks.chunks_exact_mut(4).zip(blocks) {
-        let sums = block_w8a8(four_i32s(bias), block, x_split, zero_in);
-        let channels = i32s(multipliers).zip(shifts);
-        for ((out, acc), (multiplier, &shift)) in out.iter_mut().zip(sums).zip(channels) {
-            *out = params.requantize(acc, multiplier, shift);
-        }
-    }
+    blocks_w8a8(x, y_blocks, layer, params);
     let channels = i32s(from_output(layer.bias, blocked, 4)).zip(
         i32s(from_output(layer.multipliers, blocked, 4))
             .zip(from_output(layer.shifts, blocked, 1).iter()),

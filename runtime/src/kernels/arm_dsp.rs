@@ -1,30 +1,46 @@
-//! The integer dense kernel's inner loop on Armv7E-M (Cortex-M4, M7) with the
-//! DSP extension: each word of four int8 values is split by `SXTB16` into two
-//! words of two 16-bit lanes (bytes 0 and 2, then 1 and 3 after `ROR #8`), and
-//! `SMLAD` adds both lane products to an accumulator. Inputs are split once
-//! per group of four columns for the block's four rows, with the zero point
-//! taken off by `SXTAB16`. The integer sums equal the portable loop's: only
-//! their association differs, and wrapping addition is associative.
+//! The integer dense kernels on Armv7E-M (Cortex-M4, M7) with the DSP
+//! extension.
 //!
-//! This is the runtime's only `unsafe` code: one `asm!` block, which reads
-//! through pointers made from slices whose lengths it checks first.
+//! Multiply-accumulate: each word of four int8 values is split by `SXTB16`
+//! into two words of two 16-bit lanes (bytes 0 and 2, then 1 and 3 after
+//! `ROR #8`), and `SMLAD` adds both lane products to an accumulator. Inputs are
+//! split once per group of four columns for the block's four rows, with the
+//! zero point taken off by `SXTAB16`. The integer sums equal the portable
+//! loop's: only their association differs, and wrapping addition is
+//! associative.
+//!
+//! Requantisation ([`blocks_w8a8`]): the portable `W8A8Params::requantize`
+//! instruction for instruction in meaning, with the four outputs of a block
+//! clamped together by `SSUB8` / `SEL` and stored as one word. The loop over
+//! blocks runs inside the asm, so a block costs its multiply-accumulates,
+//! about 19 instructions per output and about 30 of bookkeeping.
+//!
+//! This is the runtime's only `unsafe` code: two `asm!` blocks, which read
+//! and write through pointers made from slices whose lengths are checked
+//! first. Both keep the same registers for the same roles (the macros below
+//! name them): r0 inputs, r1 weights, r2 group count, r3 the zero point's
+//! offset, r4 r5 r8 r9 the four accumulators, r10 r11 split inputs, r12 and
+//! lr scratch.
 #![allow(unsafe_code)]
 
 use core::arch::asm;
+use core::mem::offset_of;
+
+use super::{W8A8Params, W8A8Weights};
 
 /// One group of four columns for the four rows: four inputs split into
-/// `xa = (x0, x2)`, `xb = (x1, x3)` less the zero point, then per row one
-/// weight word split the same way and two dual multiply-accumulates.
+/// `xa = (x0, x2)` (r10), `xb = (x1, x3)` (r11) less the zero point, then per
+/// row one weight word split the same way and two dual multiply-accumulates.
 macro_rules! group {
     () => {
         concat!(
-            "ldr {t0}, [{x}], #4\n",
-            "sxtab16 {xa}, {offset}, {t0}\n",
-            "sxtab16 {xb}, {offset}, {t0}, ror #8\n",
-            row!("{a0}"),
-            row!("{a1}"),
-            row!("{a2}"),
-            row!("{a3}"),
+            "ldr r12, [r0], #4\n",
+            "sxtab16 r10, r3, r12\n",
+            "sxtab16 r11, r3, r12, ror #8\n",
+            row!("r4"),
+            row!("r5"),
+            row!("r8"),
+            row!("r9"),
         )
     };
 }
@@ -33,17 +49,135 @@ macro_rules! group {
 macro_rules! row {
     ($acc:literal) => {
         concat!(
-            "ldr {t0}, [{w}], #4\n",
-            "sxtb16 {t1}, {t0}\n",
-            "sxtb16 {t0}, {t0}, ror #8\n",
+            "ldr r12, [r1], #4\n",
+            "sxtb16 lr, r12\n",
+            "sxtb16 r12, r12, ror #8\n",
             "smlad ",
             $acc,
-            ", {t1}, {xa}, ",
+            ", lr, r10, ",
             $acc,
             "\n",
             "smlad ",
             $acc,
-            ", {t0}, {xb}, ",
+            ", r12, r11, ",
+            $acc,
+            "\n",
+        )
+    };
+}
+
+/// The r2 whole column groups of a block: one group alone when r2 is odd,
+/// then pairs. The groups set no flags, so `beq` still reads `lsrs`'s.
+macro_rules! groups {
+    () => {
+        concat!(
+            "lsrs r2, r2, #1\n",
+            "bcc 3f\n",
+            group!(),
+            "3:\n",
+            "beq 4f\n",
+            "2:\n",
+            group!(),
+            group!(),
+            "subs r2, r2, #1\n",
+            "bne 2b\n",
+            "4:\n",
+        )
+    };
+}
+
+/// The r2 tail columns of one row into `$acc`: weights from r1 onwards,
+/// inputs at r0 (the row's first tail input), r10 the column.
+macro_rules! tail_row {
+    ($acc:literal) => {
+        concat!(
+            "mov r10, #0\n",
+            "6:\n",
+            "ldrsb r12, [r1], #1\n",
+            "ldrsb lr, [r0, r10]\n",
+            "sxtah lr, lr, r3\n",
+            "mla ",
+            $acc,
+            ", r12, lr, ",
+            $acc,
+            "\n",
+            "add r10, r10, #1\n",
+            "cmp r10, r2\n",
+            "bne 6b\n",
+        )
+    };
+}
+
+/// `$acc` requantised to int8, TFLite's `MultiplyByQuantizedMultiplier`
+/// with the output zero point added and saturated to [-128, 127]: the next
+/// multiplier from r0, shift from r1, output zero point in r2; r3 and
+/// r10-r12, lr scratch.
+macro_rules! requantize {
+    ($acc:literal) => {
+        concat!(
+            "ldr r3, [r0], #4\n",
+            "ldrsb r10, [r1], #1\n",
+            // left = clamp(shift, 0, 31); right = left - shift (validated
+            // shifts lie in -31..=30, so right is clamp(-shift, 0, 31)).
+            "usat r11, #5, r10\n",
+            "lsl ",
+            $acc,
+            ", ",
+            $acc,
+            ", r11\n",
+            "sub r10, r11, r10\n",
+            // Doubling high multiply: (p + 2^30) >> 31 of p = acc m, which
+            // is p >> 31 plus bit 30 of p (TST's carry out of LSL #2).
+            // Multipliers are validated non-negative, so the saturating
+            // case acc = m = i32::MIN cannot occur.
+            "smull ",
+            $acc,
+            ", r3, ",
+            $acc,
+            ", r3\n",
+            "lsl r3, r3, #1\n",
+            "tst ",
+            $acc,
+            ", ",
+            $acc,
+            ", lsl #2\n",
+            "adc ",
+            $acc,
+            ", r3, ",
+            $acc,
+            ", lsr #31\n",
+            // Rounding divide by 2^right, ties away from zero: with
+            // t = -1 << right, the remainder is acc & !t and the quotient
+            // goes up when the remainder reaches 2^(right-1) + 1 for a
+            // negative acc, 2^(right-1) otherwise (1 and 1 for right 0).
+            "mvn r11, #0\n",
+            "lsl r11, r11, r10\n",
+            "bic r12, ",
+            $acc,
+            ", r11\n",
+            "lsr lr, ",
+            $acc,
+            ", #31\n",
+            "sub lr, lr, r11, asr #1\n",
+            "asr ",
+            $acc,
+            ", ",
+            $acc,
+            ", r10\n",
+            "cmp r12, lr\n",
+            "adc ",
+            $acc,
+            ", ",
+            $acc,
+            ", #0\n",
+            "qadd ",
+            $acc,
+            ", ",
+            $acc,
+            ", r2\n",
+            "ssat ",
+            $acc,
+            ", #8, ",
             $acc,
             "\n",
         )
@@ -57,8 +191,6 @@ pub(super) fn groups_w8a8(start: [i32; 4], w: &[u8], x: &[u8], zero: i32) -> [i3
     if groups == 0 {
         return start;
     }
-    // `-zero` (in -127..=128) in both 16-bit lanes: SXTAB16 adds it to each input.
-    let offset = (zero.wrapping_neg() as u32 & 0xFFFF).wrapping_mul(0x0001_0001);
     let [mut a0, mut a1, mut a2, mut a3] = start;
     // SAFETY: the loop runs `groups` times, reading 4 bytes of `x` and 16 of
     // `w` per pass, and `groups` is at most `x.len() / 4` and `w.len() / 16`,
@@ -68,33 +200,174 @@ pub(super) fn groups_w8a8(start: [i32; 4], w: &[u8], x: &[u8], zero: i32) -> [i3
     // neither writes memory nor uses the stack.
     unsafe {
         asm!(
-            // n = groups / 2, carry = groups odd: one group alone, then pairs.
-            "lsrs {n}, {n}, #1",
-            "bcc 3f",
-            group!(),
-            "3:",
-            "cmp {n}, #0",
-            "beq 4f",
-            "2:",
-            group!(),
-            group!(),
-            "subs {n}, {n}, #1",
-            "bne 2b",
-            "4:",
-            x = inout(reg) x.as_ptr() => _,
-            w = inout(reg) w.as_ptr() => _,
-            n = inout(reg) groups => _,
-            offset = in(reg) offset,
-            a0 = inout(reg) a0,
-            a1 = inout(reg) a1,
-            a2 = inout(reg) a2,
-            a3 = inout(reg) a3,
-            xa = out(reg) _,
-            xb = out(reg) _,
-            t0 = out(reg) _,
-            t1 = out(reg) _,
+            groups!(),
+            inout("r0") x.as_ptr() => _,
+            inout("r1") w.as_ptr() => _,
+            inout("r2") groups => _,
+            in("r3") zero_offset(zero),
+            inout("r4") a0,
+            inout("r5") a1,
+            inout("r8") a2,
+            inout("r9") a3,
+            out("r10") _,
+            out("r11") _,
+            out("r12") _,
+            out("lr") _,
             options(pure, readonly, nostack),
         );
     }
     [a0, a1, a2, a3]
+}
+
+/// `-zero` (in -127..=128) in both 16-bit lanes: `SXTAB16` adds it to each
+/// input, `SXTAH` to one.
+fn zero_offset(zero: i32) -> u32 {
+    (zero.wrapping_neg() as u32 & 0xFFFF).wrapping_mul(0x0001_0001)
+}
+
+/// What the layer loop reads, and the pointers it advances block by block;
+/// the asm addresses the fields by their offsets.
+#[repr(C)]
+struct Cursor {
+    x: *const u8,
+    groups: usize,
+    offset: u32,
+    tail: usize,
+    weights: *const u8,
+    bias: *const u8,
+    multipliers: *const u8,
+    shifts: *const u8,
+    out: *mut u8,
+    end: *mut u8,
+    output_zero: i32,
+    /// The activation bounds, each in all four bytes (`LDRD` reads both).
+    bounds: [u32; 2],
+    /// r6, which Rust reserves, kept here while the loop holds the cursor in it.
+    saved_r6: u32,
+}
+
+/// The outputs of an integer-only layer that fill whole blocks of four:
+/// `y.len() / 4` blocks (fewer if a slice is short), each its four rows'
+/// sums from the bias, the whole groups and the tail columns, requantised
+/// and written as one word.
+pub(super) fn blocks_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params: W8A8Params) {
+    let row_len = x.len();
+    let blocks = [
+        y.len() / 4,
+        layer.weights.len() / (4 * row_len).max(1),
+        layer.bias.len() / 16,
+        layer.multipliers.len() / 16,
+        layer.shifts.len() / 4,
+    ]
+    .into_iter()
+    .fold(usize::MAX, usize::min);
+    if blocks == 0 || row_len == 0 {
+        return;
+    }
+    let four = |v: i8| u32::from_ne_bytes([v as u8; 4]);
+    let mut cursor = Cursor {
+        x: x.as_ptr(),
+        groups: row_len / 4,
+        offset: zero_offset(i32::from(params.input_zero_point)),
+        tail: row_len % 4,
+        weights: layer.weights.as_ptr(),
+        bias: layer.bias.as_ptr(),
+        multipliers: layer.multipliers.as_ptr(),
+        shifts: layer.shifts.as_ptr(),
+        out: y.as_mut_ptr(),
+        end: y.as_mut_ptr().wrapping_add(4 * blocks),
+        output_zero: i32::from(params.output_zero_point),
+        bounds: [four(params.activation_min), four(params.activation_max)],
+        saved_r6: 0,
+    };
+    // SAFETY: the loop runs `blocks` times (until `out` reaches `end`). A
+    // block reads `x`'s `row_len` bytes, `4 row_len` bytes of weights, 16 of
+    // bias, 16 of multipliers and 4 of shifts, and writes 4 bytes of `y`,
+    // each from where the previous block stopped; `blocks` is at most each
+    // slice's length over that amount, so every access is inside its slice
+    // (single-word loads and stores may be unaligned on Armv7-M,
+    // CCR.UNALIGN_TRP clear; `LDRD` reads only the word-aligned `Cursor`). The asm writes
+    // memory only there and in `cursor`, uses no stack, and restores r6
+    // before it ends; every other register it changes is declared.
+    unsafe {
+        asm!(
+            "str r6, [r0, #{saved}]",
+            "mov r6, r0",
+            "5:",
+            "ldr r0, [r6, #{x}]",
+            "ldr r1, [r6, #{weights}]",
+            "ldr r3, [r6, #{offset}]",
+            "ldr r10, [r6, #{bias}]",
+            "ldr r4, [r10], #4",
+            "ldr r5, [r10], #4",
+            "ldr r8, [r10], #4",
+            "ldr r9, [r10], #4",
+            "str r10, [r6, #{bias}]",
+            "ldr r2, [r6, #{groups}]",
+            groups!(),
+            "ldr r2, [r6, #{tail}]",
+            "cmp r2, #0",
+            "beq 7f",
+            tail_row!("r4"),
+            tail_row!("r5"),
+            tail_row!("r8"),
+            tail_row!("r9"),
+            "7:",
+            "str r1, [r6, #{weights}]",
+            "ldr r0, [r6, #{multipliers}]",
+            "ldr r1, [r6, #{shifts}]",
+            "ldr r2, [r6, #{zero}]",
+            requantize!("r4"),
+            requantize!("r5"),
+            requantize!("r8"),
+            requantize!("r9"),
+            "str r0, [r6, #{multipliers}]",
+            "str r1, [r6, #{shifts}]",
+            // Bytes (r4, r5, r8, r9) in one word, then each byte clamped to
+            // the bounds: SSUB8 sets a GE flag per byte, SEL picks by it.
+            "pkhbt r4, r4, r8, lsl #16",
+            "pkhbt r5, r5, r9, lsl #16",
+            "uxtb16 r4, r4",
+            "uxtb16 r5, r5",
+            "orr r4, r4, r5, lsl #8",
+            "ldrd r10, r11, [r6, #{bounds}]",
+            "ssub8 r12, r4, r10",
+            "sel r4, r4, r10",
+            "ssub8 r12, r11, r4",
+            "sel r4, r4, r11",
+            "ldr lr, [r6, #{out}]",
+            "str r4, [lr], #4",
+            "str lr, [r6, #{out}]",
+            "ldr r12, [r6, #{end}]",
+            "cmp lr, r12",
+            "bne 5b",
+            "ldr r6, [r6, #{saved}]",
+            saved = const offset_of!(Cursor, saved_r6),
+            x = const offset_of!(Cursor, x),
+            weights = const offset_of!(Cursor, weights),
+            offset = const offset_of!(Cursor, offset),
+            bias = const offset_of!(Cursor, bias),
+            groups = const offset_of!(Cursor, groups),
+            tail = const offset_of!(Cursor, tail),
+            multipliers = const offset_of!(Cursor, multipliers),
+            shifts = const offset_of!(Cursor, shifts),
+            zero = const offset_of!(Cursor, output_zero),
+            bounds = const offset_of!(Cursor, bounds),
+            out = const offset_of!(Cursor, out),
+            end = const offset_of!(Cursor, end),
+            inout("r0") &mut cursor => _,
+            out("r1") _,
+            out("r2") _,
+            out("r3") _,
+            out("r4") _,
+            out("r5") _,
+            out("r8") _,
+            out("r9") _,
+            out("r10") _,
+            out("r11") _,
+            out("r12") _,
+            out("lr") _,
+            options(nostack),
+        );
+    }
 }
