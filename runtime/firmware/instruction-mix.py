@@ -2,15 +2,17 @@
 """Dynamic instruction mix of each bench network's measured last op (a dense layer).
 
 What: for every `ticks <network> last-op ...` line of the golden-check firmware
-(src/main.rs), the instructions executed between its calls to the markers
-`mix_start` and `mix_end`, by class: loads (single: LDR*, VLDR; multi: LDRD,
-LDM, POP, VLDM, VPOP), stores (STR*, STM, PUSH, VSTR, VSTM, VPUSH), DSP
-(SXTB16/SXTAB16 and the other SXTA/UXTA, SMLA*/SMUL*/SMUAD/SMLSD/SMMUL,
-SMULL/SMLAL/UMULL/UMLAL, Q*ADD/Q*SUB, SSAT/USAT, the SIMD add/sub, SEL, PKH),
-FPU (every other V* instruction), branches (B, BL, BX, BLX, CBZ, CBNZ, TBB, TBH;
-a POP into pc counts as a multi load) and other integer instructions (IT
-included). Conditional instructions skipped in an IT block count too, as they
-do for `-icount` and so for SysTick.
+(src/main.rs), the instructions of the network's last op (a dense layer) by
+class: those executed in the bracketed run of all its ops less those of the
+bracketed run of the ops before it (the runs between the firmware's calls to
+the markers `mix_start` and `mix_end`). Classes: loads (single: LDR*, VLDR;
+multi: LDRD, LDM, POP, VLDM, VPOP), stores (STR*, STM, PUSH, VSTR, VSTM,
+VPUSH), DSP (SXTB16/SXTAB16 and the other SXTA/UXTA, SMLA*/SMUL*/SMUAD/SMLSD/
+SMMUL, SMULL/SMLAL/UMULL/UMLAL, Q*ADD/Q*SUB, SSAT/USAT, the SIMD add/sub, SEL,
+PKH), FPU (every other V* instruction), branches (B, BL, BX, BLX, CBZ, CBNZ,
+TBB, TBH; a POP into pc counts as a multi load) and other integer instructions
+(IT included). Conditional instructions skipped in an IT block count too, as
+they do for `-icount` and so for SysTick.
 
 How: qemu 7.2 has no TCG plugins, so it runs the firmware (`-icount shift=0`,
 as measure.sh does) with `-d in_asm,exec,nochain`: in_asm prints each
@@ -21,12 +23,13 @@ line each time a block runs (nochain: every time). A block can stop early:
 access under -icount, that was not the block's last instruction: only the
 instructions before <pc> ran, then <pc> runs as a block of its own) and
 `Stopped execution of TB chain` (the icount budget ran out: the block did not
-run). The marker addresses come from the ELF's symbol table (llvm-nm). Counted:
-the blocks after the one at `mix_start` up to, not including, the one at
-`mix_end`, i.e. the op plus the SysTick reads and the moves around them
-(about 16 instructions). Check: that total against the op's SysTick count,
-(last-op - overhead) x 40, which resolves 40 instructions; the difference is
-printed (about +16 +- 40), and outside [-40, +80] the script fails.
+run). The marker addresses come from the ELF's symbol table (llvm-nm). A
+bracket counts the blocks after the one at `mix_start` up to, not including,
+the one at `mix_end`: the run plus the SysTick reads and the moves around
+them, the same in both brackets of a line, so they cancel. Check: the
+difference against SysTick's, (with - before) x 40, where each count resolves
+40 instructions; the difference is printed, and outside [-80, +80] the script
+fails.
 
 Usage: python3 instruction-mix.py <firmware ELF> <llvm-nm>
 """
@@ -131,19 +134,22 @@ def main():
         with open(log_path, errors="replace") as log:
             brackets = mixes(log, start, end)
     ops = [line.split() for line in run.stdout.splitlines() if " last-op " in line]
-    if len(ops) != len(brackets):
+    if 2 * len(ops) != len(brackets):
         sys.exit(f"instruction-mix: {len(ops)} last-op lines, {len(brackets)} brackets")
     bad = False
-    for op, (counts, cut) in zip(ops, brackets):
-        systick = (int(op[3]) - int(op[5])) * 40
+    for op, before, with_last in zip(ops, brackets[0::2], brackets[1::2]):
+        counts = with_last[0].copy()
+        counts.subtract(before[0])
+        cut = before[1] + with_last[1]
+        systick = (int(op[6]) - int(op[4])) * 40
         diff = counts["total"] - systick
-        bad |= not -40 <= diff <= 80
-        print(f"{op[9]:8} {op[1]:11} {counts['total']:6} instr: "
+        bad |= not -80 <= diff <= 80
+        print(f"{op[10]:8} {op[1]:11} {counts['total']:6} instr: "
               f"loads {counts['loads']} (multi {counts['multi']}), stores {counts['stores']}, "
               f"dsp {counts['dsp']}, fpu {counts['fpu']}, branch {counts['branch']}, "
               f"other {counts['other']}; SysTick {systick} ({diff:+d}), blocks cut short {cut}")
     if bad:
-        sys.exit("instruction-mix: log and SysTick disagree beyond [-40, +80]")
+        sys.exit("instruction-mix: log and SysTick disagree beyond [-80, +80]")
 
 
 if __name__ == "__main__":

@@ -43,15 +43,16 @@ report() {
   echo "  RAM:   .data $data B, .bss $bss B (scratch arena included)"
   awk '/^memory/ { printf "  Model struct %d B, scratch arena %d B\n", $3, $5 }' <<<"$output"
   awk '/^stack/ { printf "  stack (painting, 32 B resolution), %s blob: Model::from_bytes %d B, deepest Executor::run %d B\n", $2, $4, $6 }' <<<"$output"
-  echo "dense layers (inputs x outputs), instructions (SysTick ticks x 40, less the empty measurement):"
+  echo "dense layers (inputs x outputs), instructions, decoding the op included (SysTick ticks x 40 of the"
+  echo "network's run less those of its run without the layer, its last op):"
   awk '/^ticks .* last-op/ {
-    instructions = ($4 - $6) * 40
-    printf "  %-8s %-11s %7d instructions, %.2f per multiply-accumulate\n", $10, $2, instructions, instructions / $8
+    instructions = ($7 - $5) * 40
+    printf "  %-8s %-11s %7d instructions, %.2f per multiply-accumulate\n", $11, $2, instructions, instructions / $9
   }' <<<"$output"
   echo "whole golden networks (case 0), instructions:"
   awk '/^ticks mix-.* run/ { printf "  %-11s %7d\n", $2, $4 * 40 }' <<<"$output"
   echo "dense layers' instruction mix (instruction-mix.py: qemu -d in_asm,exec between the mix_start/mix_end"
-  echo "markers), SysTick's count and the difference (about +16 for the markers' bracket, +-40 for the ticks):"
+  echo "markers: the run of all ops less the run without the last), SysTick's count and the difference (+-80):"
   sed 's/^/  /' <<<"$mix"
 }
 

@@ -392,6 +392,10 @@ pub(crate) fn dense_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params:
     let blocked = outputs_in_blocks(layer.weights.len() / row_len, &per_output);
     let (y_blocks, y_rest) = y.split_at_mut_checked(blocked).unwrap_or_default();
     blocks_w8a8(x, y_blocks, layer, params);
+    // Most layers end in a whole block; setting up the rest would cost more.
+    if y_rest.is_empty() {
+        return;
+    }
     let channels = i32s(from_output(layer.bias, blocked, 4)).zip(
         i32s(from_output(layer.multipliers, blocked, 4))
             .zip(from_output(layer.shifts, blocked, 1).iter()),

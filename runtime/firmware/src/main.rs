@@ -10,13 +10,15 @@
 //! Output lines (the host test in `tests/tests/firmware_qemu.rs` parses them):
 //! * `output <blob> <network> <case> <port> <hex>`
 //! * `ticks <network> run <n>`: SysTick ticks of one whole run (case 0)
-//! * `ticks <network> last-op <n> overhead <m> macs <k> shape <in>x<out>`:
-//!   the last op alone
+//! * `ticks <network> last-op before <b> with <w> macs <k> shape <in>x<out>`:
+//!   the ticks of the ops before the last (`b`) and of all ops (`w`); the
+//!   last op's own cost, its decoding included, is `w - b`
 //! * `stack <blob> load <bytes> run <bytes>`: stack of `Model::from_bytes`
 //!   and the deepest `Executor::run` of the blob's networks
 //!
-//! The measured last op is bracketed by calls to `mix_start` and `mix_end`,
-//! markers for `instruction-mix.py` (qemu's execution log); they print nothing.
+//! Both runs of a `last-op` line are bracketed by calls to `mix_start` and
+//! `mix_end`, markers for `instruction-mix.py` (qemu's execution log); they
+//! print nothing.
 //! * `memory model <bytes> scratch <bytes>`
 //! * `done`
 #![no_std]
@@ -184,26 +186,29 @@ fn print_outputs(tag: &str, case: usize, executor: &Executor<'_, '_, '_>) -> Res
     Ok(())
 }
 
-/// Counts the ticks of the network's last op alone, and of an empty
-/// measurement (the overhead to subtract).
+/// Counts the ticks of the network's ops before the last, then of all its
+/// ops: the difference is the last op's cost in a whole run. Running one op
+/// alone would not do, as reaching it decodes the ops before it.
 fn count_last_op(executor: &mut Executor<'_, '_, '_>, ticks: &Ticks) -> Result<(), Error> {
     let network = executor.network();
     let last = network
         .op_count()
         .checked_sub(1)
         .ok_or(Error::NoSuchOps { end: 1, count: 0 })?;
-    executor.run_ops(0..last)?;
-    mix_start();
-    let (result, op_ticks) = ticks.count(|| executor.run_ops(last..last + 1));
-    mix_end();
-    result?;
-    let ((), overhead) = ticks.count(|| ());
+    let mut bracketed = |ops| {
+        mix_start();
+        let (result, op_ticks) = ticks.count(|| executor.run_ops(ops));
+        mix_end();
+        result.map(|()| op_ticks)
+    };
+    let before = bracketed(0..last)?;
+    let with = bracketed(0..last + 1)?;
     let (n_in, n_out) = (network.input_len(0)?, network.output_len(0)?);
     hprintln!(
-        "ticks {} last-op {} overhead {} macs {} shape {}x{}",
+        "ticks {} last-op before {} with {} macs {} shape {}x{}",
         network.name(),
-        op_ticks,
-        overhead,
+        before,
+        with,
         n_in * n_out,
         n_in,
         n_out
@@ -211,7 +216,7 @@ fn count_last_op(executor: &mut Executor<'_, '_, '_>, ticks: &Ticks) -> Result<(
     Ok(())
 }
 
-/// Marks the start of the measured op for `instruction-mix.py`, which finds
+/// Marks the start of a measured run for `instruction-mix.py`, which finds
 /// this function's address in the symbol table and counts the instructions
 /// qemu executes from its return to the call of [`mix_end`]. Outside
 /// `ticks.count`, so SysTick does not see it. Distinct bodies keep the two
@@ -222,7 +227,7 @@ extern "C" fn mix_start() {
     core::hint::black_box(0x4d49_5853_u32); // "MIXS"
 }
 
-/// Marks the end of the measured op (see [`mix_start`]).
+/// Marks the end of a measured run (see [`mix_start`]).
 #[inline(never)]
 #[no_mangle]
 extern "C" fn mix_end() {
