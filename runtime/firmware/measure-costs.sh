@@ -29,15 +29,14 @@ run_ops() { # blob name -> ops output
 }
 
 report() {
-  echo "dense layers, instructions per multiply-accumulate (the op alone):"
+  echo "dense layers, instructions per multiply-accumulate (the op in a run, decoding it included):"
   run_ops layers
   awk 'NR == FNR { if ($1 == "layer") { key = $2 " " $3; dims[key] = $4 "x" $5; macs[key] = $4 * $5 } next }
-    $1 == "overhead" { overhead = $2 }
     $1 == "op" && (($2 " " $3) in macs) { ticks[$2 " " $3] = $4 }
     END {
       printf "  %-8s %8s %8s %8s\n", "in x out", "f32", "w8", "w8a8"
       n = split("12x64 64x162 162x48 48x48 48x128 128x128", order, " ")
-      for (k in ticks) { split(k, parts, " "); sub("layers-", "", parts[1]); per[dims[k] " " parts[1]] = (ticks[k] - overhead) * 40 / macs[k] }
+      for (k in ticks) { split(k, parts, " "); sub("layers-", "", parts[1]); per[dims[k] " " parts[1]] = ticks[k] * 40 / macs[k] }
       for (i = 1; i <= n; i++) printf "  %-8s %8.2f %8.2f %8.2f\n", order[i], per[order[i] " f32"], per[order[i] " w8"], per[order[i] " w8a8"]
     }' "$out/manifest.txt" "$out/layers.ops"
 

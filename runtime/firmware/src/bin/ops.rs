@@ -2,12 +2,15 @@
 //! firmware's blob region (`memory.x`; `measure-costs.sh` loads each blob
 //! there with qemu's generic loader, so one build serves them all), its
 //! inputs set to a fixed ramp, the SysTick ticks (40 instructions each under
-//! `qemu -icount shift=0`) of each op alone and of the whole run.
-//! `measure.sh` turns the lines into instructions per multiply-accumulate.
+//! `qemu -icount shift=0`) of each op in a run (decoding it included: the
+//! ops up to it less the ops before it, each count to a tick) and of the
+//! whole run. `measure-costs.sh` turns the lines into instructions per
+//! multiply-accumulate.
 //!
 //! Output lines: `blob <bytes> scratch <bytes>`, then per network
 //! `op <network> <index> <ticks>` and `run <network> <ticks>`, then
-//! `overhead <ticks>` (an empty measurement) and `done`.
+//! `overhead <ticks>` (an empty measurement, which the whole runs include)
+//! and `done`.
 #![no_std]
 #![no_main]
 #![deny(unsafe_code)]
@@ -48,10 +51,15 @@ fn run() -> Result<(), Error> {
             let len = network.input_len(port)?;
             executor.set_input(port, ramp.get(..len).unwrap_or_default())?;
         }
+        // Reaching an op decodes the ops before it, so an op's cost is the run up to and
+        // including it less the run up to it.
+        let (result, mut before) = ticks.count(|| executor.run_ops(0..0));
+        result?;
         for op in 0..network.op_count() {
-            let (result, op_ticks) = ticks.count(|| executor.run_ops(op..op + 1));
+            let (result, with) = ticks.count(|| executor.run_ops(0..op + 1));
             result?;
-            hprintln!("op {} {} {}", network.name(), op, op_ticks);
+            hprintln!("op {} {} {}", network.name(), op, with.wrapping_sub(before));
+            before = with;
         }
         let (result, run_ticks) = ticks.count(|| executor.run());
         result?;
