@@ -3,7 +3,7 @@
 use std::fmt;
 
 use microvalue_runtime::format::{
-    ControllerDesc, DenseLayer, Element, Head, NetworkDesc, Op, Prediction,
+    Activation, ControllerDesc, DenseLayer, Element, Head, NetworkDesc, Op, Prediction,
 };
 use microvalue_runtime::Model;
 use serde::Serialize;
@@ -25,6 +25,9 @@ pub struct NetworkSummary {
     pub ops: usize,
     /// Dense layers as `in x out` with their mode (`f32`, `w8`, `w8a8`).
     pub dense: Vec<String>,
+    /// Every op in order, as its kind and lengths (`dense 24x24 w8a8`,
+    /// `mish 24`, `layer-norm 24`, ...): what a per-op count is of.
+    pub op_labels: Vec<String>,
     /// Bytes of its op sequence (weights included).
     pub op_bytes: usize,
     /// Scratch bytes it needs.
@@ -223,6 +226,15 @@ fn dense_label(input: usize, output: usize, layer: &DenseLayer<'_>) -> String {
     format!("{input}x{output} {mode}")
 }
 
+fn activation_label(function: Activation) -> &'static str {
+    match function {
+        Activation::Relu => "relu",
+        Activation::Silu => "silu",
+        Activation::Mish => "mish",
+        Activation::Tanh => "tanh",
+    }
+}
+
 fn summarise_network(model: &Model<'_>, desc: &NetworkDesc<'_>) -> NetworkSummary {
     let len = |id: u8| {
         desc.buffers
@@ -230,6 +242,7 @@ fn summarise_network(model: &Model<'_>, desc: &NetworkDesc<'_>) -> NetworkSummar
             .map_or(0, |b| usize::from(b.len))
     };
     let mut dense = Vec::new();
+    let mut op_labels = Vec::new();
     let mut rest = desc.ops;
     for _ in 0..desc.op_count {
         // The model validated every op at load, so decoding cannot fail here.
@@ -237,14 +250,29 @@ fn summarise_network(model: &Model<'_>, desc: &NetworkDesc<'_>) -> NetworkSummar
             break;
         };
         rest = tail;
-        if let Op::Dense {
-            input,
-            output,
-            layer,
-        } = op
-        {
-            dense.push(dense_label(len(input), len(output), &layer));
-        }
+        let label = match op {
+            Op::Dense {
+                input,
+                output,
+                ref layer,
+            } => {
+                let label = dense_label(len(input), len(output), layer);
+                dense.push(label.clone());
+                format!("dense {label}")
+            }
+            Op::Activation { buffer, function } => {
+                format!("{} {}", activation_label(function), len(buffer))
+            }
+            Op::LayerNorm { buffer, .. } => format!("layer-norm {}", len(buffer)),
+            Op::Add { output, .. } => format!("add {}", len(output)),
+            Op::Concat { first, second, .. } => format!("concat {}+{}", len(first), len(second)),
+            Op::TimestepEmbedding { output, .. } => format!("timestep-embedding {}", len(output)),
+            Op::Quantize { output, .. } => format!("quantize {}", len(output)),
+            Op::Dequantize { output, .. } => format!("dequantize {}", len(output)),
+            Op::Copy { output, .. } => format!("copy {}", len(output)),
+            Op::Lookup { output, .. } => format!("lookup {}", len(output)),
+        };
+        op_labels.push(label);
     }
     let network = model.network(desc.name).ok();
     NetworkSummary {
@@ -259,6 +287,7 @@ fn summarise_network(model: &Model<'_>, desc: &NetworkDesc<'_>) -> NetworkSummar
             .count(),
         ops: usize::from(desc.op_count),
         dense,
+        op_labels,
         op_bytes: desc.ops.len(),
         scratch_bytes: network.map_or(0, |n| n.scratch_len()),
     }

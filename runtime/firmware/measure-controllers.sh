@@ -8,7 +8,9 @@
 # blob: one build serves them all, each blob loaded into the firmware's blob
 # region by qemu's generic loader (`start_serial` in sim-host/cli/src/pil/firmware.rs).
 # Blobs: random weights with the real shapes (tests/examples/controller_costs.rs).
-# Prints the table and writes it to docs/measurements/firmware-controllers.md (atomically).
+# Then the device DVF's step broken down: its denoiser pass op by op, the step into network
+# passes and the rest, and the method's N = 8, K = 4 against the 6.7 M budget (dvf-breakdown.py).
+# Prints the tables and writes them to docs/measurements/firmware-controllers.md (atomically).
 # Usage: bash runtime/firmware/measure-controllers.sh [EPISODES] (default 4)
 set -euo pipefail
 measurements="$(cd "$(dirname "$0")/../.." && pwd)/docs/measurements"
@@ -43,8 +45,23 @@ while read -r name blob_bytes scratch tasks; do
   for task in $tasks; do
     read -r steps mean max < <(costs steps "runtime/firmware/$elf" "runtime/firmware/$out/$name.mvb" "$task" "$episodes")
     row "%-13s %6d %8d %-9s %6d %10d %10d\n" "$name" "$blob_bytes" "$scratch" "$task" "$steps" "$mean" "$max"
+    [[ $name != dvf24-w8a8 || -n ${device_step:-} ]] || device_step=$mean
   done
 done < "$out/manifest.txt"
+
+# The device DVF's step broken down (dvf-breakdown.py): the `ops` firmware (one build for any
+# blob, as measure-costs.sh runs it) counts its ops, `inspect --json` names them.
+cargo build --release --bin ops --target-dir target/costs-build --quiet
+ops=target/costs-build/thumbv7em-none-eabihf/release/ops
+blob_region=0x$("$llvm_bin/llvm-nm" "$ops" | awk '$3 == "__blob_start" { print $1 }')
+timeout 300 qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -display none -monitor none \
+  -serial null -semihosting-config enable=on,target=native -icount shift=0 -kernel "$ops" \
+  -device "loader,file=$out/dvf24-w8a8.mvb,addr=$blob_region,force-raw=on" > "$out/dvf24-w8a8.ops"
+grep -qx done "$out/dvf24-w8a8.ops" || { echo "ops failed:"; cat "$out/dvf24-w8a8.ops"; exit 1; }
+(cd ../.. && cargo run -q --release -p microvalue-cli --bin microvalue -- inspect --json \
+  "runtime/firmware/$out/dvf24-w8a8.mvb") > "$out/dvf24-w8a8.json"
+row "\ndvf24-w8a8, the device DVF in w8a8 (first task above), broken down (dvf-breakdown.py):\n"
+python3 dvf-breakdown.py "$out/dvf24-w8a8.ops" "$out/dvf24-w8a8.json" "$device_step" | tee -a "$tmp"
 
 {
   echo '```'

@@ -32,7 +32,8 @@ report() {
   echo "dense layers, instructions per multiply-accumulate (the op in a run, decoding it included):"
   run_ops layers
   awk 'NR == FNR { if ($1 == "layer") { key = $2 " " $3; dims[key] = $4 "x" $5; macs[key] = $4 * $5 } next }
-    $1 == "op" && (($2 " " $3) in macs) { ticks[$2 " " $3] = $4 }
+    $1 == "repeat" { repeat = $2 }
+    $1 == "op" && (($2 " " $3) in macs) { ticks[$2 " " $3] = $4 / repeat }
     END {
       printf "  %-8s %8s %8s %8s\n", "in x out", "f32", "w8", "w8a8"
       n = split("12x64 64x162 162x48 48x48 48x128 128x128", order, " ")
