@@ -150,7 +150,7 @@ impl<'m, 'a> Network<'m, 'a> {
 }
 
 /// The values of an output buffer as f32, int8 ones dequantised.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Copy)]
 pub(crate) struct OutputValues<'b> {
     bytes: &'b [u8],
     element: Element,
@@ -160,21 +160,43 @@ impl OutputValues<'_> {
     fn width(&self) -> usize {
         crate::layout::element_bytes(self.element)
     }
+
+    /// Value `position` of the rest, read in place: a controller reading
+    /// many values of one output takes the output once, then this.
+    pub(crate) fn at(&self, position: usize) -> Option<f32> {
+        let width = self.width();
+        let start = position.checked_mul(width)?;
+        let bytes = self.bytes.get(start..start.checked_add(width)?)?;
+        match (self.element, bytes) {
+            (Element::F32, &[a, b, c, d]) => Some(f32::from_le_bytes([a, b, c, d])),
+            (Element::I8 { scale, zero_point }, &[q]) => {
+                Some(scale * (i32::from(q as i8) - i32::from(zero_point)) as f32)
+            }
+            _ => None,
+        }
+    }
+
+    /// [`OutputValues::at`], failing unless the value is finite.
+    pub(crate) fn finite_at(&self, position: usize) -> Result<f32> {
+        let value = self.at(position).ok_or(Error::WrongLength {
+            expected: position + 1,
+            found: position,
+        })?;
+        if value.is_finite() {
+            Ok(value)
+        } else {
+            Err(Error::NonFiniteOutput { position })
+        }
+    }
 }
 
 impl Iterator for OutputValues<'_> {
     type Item = f32;
 
     fn next(&mut self) -> Option<f32> {
-        let (head, rest) = self.bytes.split_at_checked(self.width())?;
-        self.bytes = rest;
-        Some(match (self.element, head) {
-            (Element::F32, &[a, b, c, d]) => f32::from_le_bytes([a, b, c, d]),
-            (Element::I8 { scale, zero_point }, &[q]) => {
-                scale * (i32::from(q as i8) - i32::from(zero_point)) as f32
-            }
-            _ => return None,
-        })
+        let value = self.at(0)?;
+        self.bytes = self.bytes.get(self.width()..).unwrap_or_default();
+        Some(value)
     }
 
     fn size_hint(&self) -> (usize, Option<usize>) {
@@ -273,22 +295,6 @@ impl<'m, 'a, 's> Executor<'m, 'a, 's> {
             bytes: self.buffer(id)?,
             element: self.network.element(id)?,
         })
-    }
-
-    /// Value `position` of output `index` as f32; fails if it is not finite.
-    pub(crate) fn output_at(&self, index: usize, position: usize) -> Result<f32> {
-        let value = self
-            .output_values(index)?
-            .nth(position)
-            .ok_or(Error::WrongLength {
-                expected: position + 1,
-                found: position,
-            })?;
-        if value.is_finite() {
-            Ok(value)
-        } else {
-            Err(Error::NonFiniteOutput { position })
-        }
     }
 
     /// Runs the whole op sequence.

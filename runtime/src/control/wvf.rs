@@ -11,7 +11,7 @@ use crate::format::{
     ControllerDesc, Head, WvfDesc, MAX_ACTIONS, MAX_GOAL_DIM, MAX_OBSERVATION_DIM,
 };
 use crate::model::Model;
-use crate::network::{Executor, Network};
+use crate::network::{Network, OutputValues};
 use crate::task::TaskAlgebra;
 
 /// Acts with the blob's World Value Function (`ControllerDesc::Wvf`).
@@ -113,6 +113,7 @@ impl<'m, 'a, 's> WvfController<'m, 'a, 's> {
         let at_goal = at_goal.get_mut(..actions).ok_or_else(corrupt)?;
         let mut allowed = [true; MAX_ACTIONS];
         let allowed = allowed.get_mut(..actions).ok_or_else(corrupt)?;
+        let heads = HeadIndex::of(&self.desc.heads);
         for g in 0..goal_count {
             let table_goal;
             let goal = match objective {
@@ -126,16 +127,17 @@ impl<'m, 'a, 's> WvfController<'m, 'a, 's> {
             let mut executor = self.q.executor(self.scratch)?;
             executor.set_input(0, input)?;
             executor.run()?;
+            let q = executor.output_values(0)?;
             for (action, slot) in at_goal.iter_mut().enumerate() {
                 *slot = match (objective, reach) {
                     (Objective::Task(task), _) => task.evaluate(&mut HeadAlgebra {
-                        executor: &executor,
-                        heads: &self.desc.heads,
+                        q,
+                        heads: &heads,
                         actions,
                         action,
                     })?,
                     (Objective::Goal(_), head) => {
-                        executor.output_at(0, head.unwrap_or(0) * actions + action)?
+                        q.finite_at(head.unwrap_or(0) * actions + action)?
                     }
                 };
             }
@@ -143,7 +145,7 @@ impl<'m, 'a, 's> WvfController<'m, 'a, 's> {
             let counted = at_goal.iter().zip(allowed.iter());
             for (slot, (&value, &ok)) in values.iter_mut().zip(counted) {
                 if ok {
-                    *slot = slot.max(value);
+                    *slot = larger(*slot, value);
                 }
             }
         }
@@ -191,12 +193,13 @@ impl<'m, 'a, 's> WvfController<'m, 'a, 's> {
         let mut executor = behaviour.executor(self.scratch)?;
         executor.set_input(0, input)?;
         executor.run()?;
+        let logits = executor.output_values(0)?;
         let mut top = f32::NEG_INFINITY;
         for action in 0..allowed.len() {
-            top = top.max(executor.output_at(0, action)?);
+            top = larger(top, logits.finite_at(action)?);
         }
         for (action, slot) in allowed.iter_mut().enumerate() {
-            let logit = executor.output_at(0, action)?;
+            let logit = logits.finite_at(action)?;
             // G(a|s,g) / max G = exp(logit - max logit), as discrete BCQ acts.
             *slot = libm::expf(logit - top) >= self.desc.tau;
         }
@@ -220,6 +223,26 @@ impl Controller for WvfController<'_, '_, '_> {
     }
 }
 
+/// The larger of two values that are not NaN (every value here is checked
+/// finite, or is the starting `-inf`): one compare, where `f32::max` is a
+/// libm call on the Cortex-M4, whose FPU has no VMAXNM.
+fn larger(a: f32, b: f32) -> f32 {
+    if b > a {
+        b
+    } else {
+        a
+    }
+}
+
+/// The smaller of two values that are not NaN (see [`larger`]).
+fn smaller(a: f32, b: f32) -> f32 {
+    if b < a {
+        b
+    } else {
+        a
+    }
+}
+
 /// Most values of a state-goal input.
 const STATE_GOAL: usize = MAX_OBSERVATION_DIM + 2 * MAX_GOAL_DIM;
 
@@ -232,49 +255,81 @@ fn state_goal(observation: &[f32], goal: &[f32], achieved: &[f32], input: &mut [
     }
 }
 
+/// Where the region, SUP and INF heads are among the q network's heads,
+/// found once per step rather than once per value read.
+struct HeadIndex {
+    /// By region letter, `A` first.
+    regions: [Option<usize>; 26],
+    sup: Option<usize>,
+    inf: Option<usize>,
+}
+
+impl HeadIndex {
+    fn of(heads: &[Head]) -> Self {
+        let mut index = HeadIndex {
+            regions: [None; 26],
+            sup: None,
+            inf: None,
+        };
+        // Backwards, so that a head listed twice is found at its first place.
+        for (position, head) in heads.iter().enumerate().rev() {
+            match *head {
+                Head::Region(name) => {
+                    let slot = index.regions.get_mut(usize::from(name.wrapping_sub(b'A')));
+                    if let Some(slot) = slot {
+                        *slot = Some(position);
+                    }
+                }
+                Head::Sup => index.sup = Some(position),
+                Head::Inf => index.inf = Some(position),
+                Head::Reach => {}
+            }
+        }
+        index
+    }
+}
+
 /// The WVF reading of a task for one action at one goal: leaves are the heads'
 /// values, `|` max, `&` min, `!x` = `SUP + INF - x`.
-struct HeadAlgebra<'e, 'm, 'a, 's> {
-    executor: &'e Executor<'m, 'a, 's>,
-    heads: &'e [Head],
+struct HeadAlgebra<'e> {
+    /// The q network's output, read in place.
+    q: OutputValues<'e>,
+    heads: &'e HeadIndex,
     actions: usize,
     action: usize,
 }
 
-impl HeadAlgebra<'_, '_, '_, '_> {
-    fn head(&self, wanted: Head) -> Option<Result<f32>> {
-        let head = self.heads.iter().position(|h| *h == wanted)?;
-        Some(
-            self.executor
-                .output_at(0, head * self.actions + self.action),
-        )
+impl HeadAlgebra<'_> {
+    fn value(&self, head: usize) -> Result<f32> {
+        self.q.finite_at(head * self.actions + self.action)
     }
 }
 
-impl TaskAlgebra for HeadAlgebra<'_, '_, '_, '_> {
+impl TaskAlgebra for HeadAlgebra<'_> {
     type Value = Result<f32>;
 
     fn leaf(&mut self, region: usize) -> Result<f32> {
-        // The task module keeps region indices below 26, so this is a capital letter.
-        let name = b'A'.saturating_add(region as u8);
-        self.head(Head::Region(name))
-            .unwrap_or(Err(Error::UnknownRegion {
-                name: char::from(name),
-            }))
+        match self.heads.regions.get(region).copied().flatten() {
+            Some(head) => self.value(head),
+            // The task module keeps region indices below 26, so this is a capital letter.
+            None => Err(Error::UnknownRegion {
+                name: char::from(b'A'.saturating_add(region as u8)),
+            }),
+        }
     }
 
     fn or(&mut self, a: Result<f32>, b: Result<f32>) -> Result<f32> {
-        Ok(a?.max(b?))
+        Ok(larger(a?, b?))
     }
 
     fn and(&mut self, a: Result<f32>, b: Result<f32>) -> Result<f32> {
-        Ok(a?.min(b?))
+        Ok(smaller(a?, b?))
     }
 
     fn not(&mut self, a: Result<f32>) -> Result<f32> {
         let a = a?;
-        let sup = self.head(Head::Sup).ok_or(Error::NoBounds)??;
-        let inf = self.head(Head::Inf).ok_or(Error::NoBounds)??;
+        let sup = self.value(self.heads.sup.ok_or(Error::NoBounds)?)?;
+        let inf = self.value(self.heads.inf.ok_or(Error::NoBounds)?)?;
         Ok((sup + inf) - a)
     }
 }
