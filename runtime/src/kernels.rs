@@ -8,6 +8,8 @@ use crate::format::Activation;
 
 #[cfg(microvalue_arm_dsp)]
 mod arm_dsp;
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+mod x86_sse2;
 
 /// The 4-byte words of a byte slice (a short tail is ignored). A mapped
 /// `chunks_exact` keeps random access, so zipped loops compile tight.
@@ -318,7 +320,10 @@ fn block_w8a8(
 
 /// The whole column groups of a block: 16 weight bytes (four from each row)
 /// per four inputs, as many groups as `x` has.
-#[cfg(not(microvalue_arm_dsp))]
+#[cfg(not(any(
+    microvalue_arm_dsp,
+    all(target_arch = "x86_64", target_feature = "sse2")
+)))]
 fn groups_w8a8(start: [i32; 4], w: &[u8], x: &[u8], zero: i32) -> [i32; 4] {
     let mut acc = start;
     for (w, x) in w.chunks_exact(16).zip(x.chunks_exact(4)) {
@@ -336,6 +341,8 @@ fn groups_w8a8(start: [i32; 4], w: &[u8], x: &[u8], zero: i32) -> [i32; 4] {
 
 #[cfg(microvalue_arm_dsp)]
 use arm_dsp::groups_w8a8;
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+use x86_sse2::groups_w8a8;
 
 /// The tail columns of a block: each row's last `x.len()` weights, row after
 /// row (`x` is not empty).

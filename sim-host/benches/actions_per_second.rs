@@ -59,5 +59,10 @@ fn env_step(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, env_step);
+criterion_group! {
+    name = benches;
+    // Criterion's plots need a system font, which a minimal machine lacks; the numbers print.
+    config = Criterion::default().without_plots();
+    targets = env_step
+}
 criterion_main!(benches);

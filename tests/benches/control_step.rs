@@ -70,5 +70,10 @@ fn dvf(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, wvf, dvf);
+criterion_group! {
+    name = benches;
+    // Criterion's plots need a system font, which a minimal machine lacks; the numbers print.
+    config = Criterion::default().without_plots();
+    targets = wvf, dvf
+}
 criterion_main!(benches);

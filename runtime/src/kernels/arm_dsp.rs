@@ -15,7 +15,7 @@
 //! blocks runs inside the asm, so a block costs its multiply-accumulates,
 //! about 19 instructions per output and about 30 of bookkeeping.
 //!
-//! This is the runtime's only `unsafe` code: two `asm!` blocks, which read
+//! With `x86_sse2.rs`, this is the runtime's `unsafe` code: two `asm!` blocks, which read
 //! and write through pointers made from slices whose lengths are checked
 //! first. Both keep the same registers for the same roles (the macros below
 //! name them): r0 inputs, r1 weights, r2 group count, r3 the zero point's
