@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Host time per control step of the runtime's controllers, every dense mode (criterion:
-# tests/benches/control_step.rs), written to docs/measurements/host-control-step.md.
+# Host time per control step of the runtime's controllers, and per pass of the WVF's q network
+# alone, every dense mode (criterion: tests/benches/control_step.rs), written to
+# docs/measurements/host-control-step.md.
 # Usage: bash tests/measure-control-step.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -17,11 +18,12 @@ trap 'rm -f "$tmp"' EXIT
 {
   echo 'Written by `bash tests/measure-control-step.sh`.'
   echo
-  echo "Time per control step of the runtime's controllers on the host, release build, one thread"
+  echo "Time per control step of the runtime's controllers, and per pass of the WVF's q network alone,"
+  echo "on the host, release build, one thread"
   echo "(criterion's typical time and spread as its bencher output prints them; networks random at the trainer's default sizes, see"
   echo "tests/benches/control_step.rs). $cpu; load average $load when it started."
   echo
-  echo "| controller / mode | µs per step | +/- µs |"
+  echo "| benchmark / mode | µs per step (per pass for q) | +/- µs |"
   echo "|---|---:|---:|"
   printf '%s\n' "$results"
   echo

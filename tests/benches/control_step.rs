@@ -3,8 +3,9 @@
 //! (the default) and recomputed for every denoiser pass.
 //!
 //! Networks are random at the trainer's default sizes: WVF `q` 12-64-64-6x27
-//! (regions4 heads) with a behaviour network over 8 goals; DVF denoiser
-//! h = 48, one residual block, time embedding 16, with N = 8, K = 4.
+//! (regions4 heads) with a behaviour network over 8 goals, and one pass of
+//! that `q` alone; DVF denoiser h = 48, one residual block, time embedding
+//! 16, with N = 8, K = 4.
 //!
 //! `cargo bench -p microvalue-tests --bench control_step`
 
@@ -31,6 +32,28 @@ fn wvf(c: &mut Criterion) {
                 controller
                     .act(&OBSERVATION, Objective::Task(&task), 0)
                     .unwrap()
+            })
+        });
+    }
+    group.finish();
+}
+
+/// One pass of the WVF's `q` network alone (12-64-64-162), the inference
+/// the kernels serve, without the controller around it.
+fn q_pass(c: &mut Criterion) {
+    let twin = WvfTwin::regions(1, &[64, 64], Some(0.3));
+    let input = [0.05f32, -0.02, 0.18, 0.1, 0.0, -0.1, 0.1, 0.1, 0.1, 0.05, 0.12, -0.08];
+    let mut group = c.benchmark_group("wvf q pass");
+    for mode in Mode::ALL {
+        let blob = twin.blob(mode);
+        let model = Model::from_bytes(&blob).unwrap();
+        let network = model.network("q").unwrap();
+        let mut scratch = vec![0u8; network.scratch_len()];
+        let mut executor = network.executor(&mut scratch).unwrap();
+        group.bench_function(mode.name(), |b| {
+            b.iter(|| {
+                executor.set_input(0, &input).unwrap();
+                executor.run().unwrap()
             })
         });
     }
@@ -74,6 +97,6 @@ criterion_group! {
     name = benches;
     // Criterion's plots need a system font, which a minimal machine lacks; the numbers print.
     config = Criterion::default().without_plots();
-    targets = wvf, dvf
+    targets = wvf, q_pass, dvf
 }
 criterion_main!(benches);
