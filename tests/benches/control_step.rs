@@ -42,7 +42,9 @@ fn wvf(c: &mut Criterion) {
 /// the kernels serve, without the controller around it.
 fn q_pass(c: &mut Criterion) {
     let twin = WvfTwin::regions(1, &[64, 64], Some(0.3));
-    let input = [0.05f32, -0.02, 0.18, 0.1, 0.0, -0.1, 0.1, 0.1, 0.1, 0.05, 0.12, -0.08];
+    let input = [
+        0.05f32, -0.02, 0.18, 0.1, 0.0, -0.1, 0.1, 0.1, 0.1, 0.05, 0.12, -0.08,
+    ];
     let mut group = c.benchmark_group("wvf q pass");
     for mode in Mode::ALL {
         let blob = twin.blob(mode);
