@@ -179,7 +179,7 @@ impl OutputValues<'_> {
     /// [`OutputValues::at`], failing unless the value is finite.
     pub(crate) fn finite_at(&self, position: usize) -> Result<f32> {
         let value = self.at(position).ok_or(Error::WrongLength {
-            expected: position + 1,
+            expected: position.saturating_add(1),
             found: position,
         })?;
         if value.is_finite() {

@@ -9,15 +9,15 @@
 //! loop's: only their association differs, and wrapping addition is
 //! associative.
 //!
-//! Requantisation ([`blocks_w8a8`]): the portable `W8A8Params::requantize`
-//! instruction for instruction in meaning, with the four outputs of a block
-//! clamped together by `SSUB8` / `SEL` and stored as one word. The loop over
-//! blocks runs inside the asm, so a block costs its multiply-accumulates,
-//! about 19 instructions per output and about 30 of bookkeeping.
+//! Requantisation ([`blocks_w8a8`]): the arithmetic of the portable
+//! `W8A8Params::requantize`, with the four outputs of a block clamped
+//! together by `SSUB8` / `SEL` and stored as one word. The loop over blocks
+//! runs inside the asm, so a block costs its multiply-accumulates, about 19
+//! instructions per output and about 35 of bookkeeping.
 //!
-//! With `x86_sse2.rs`, this is the runtime's `unsafe` code: two `asm!` blocks, which read
-//! and write through pointers made from slices whose lengths are checked
-//! first. Both keep the same registers for the same roles (the macros below
+//! With `x86_sse2.rs`, this is the runtime's `unsafe` code: two `asm!`
+//! blocks, which read and write through pointers made from slices whose
+//! lengths are checked first. Both keep the same registers for the same roles (the macros below
 //! name them): r0 inputs, r1 weights, r2 group count, r3 the zero point's
 //! offset, r4 r5 r8 r9 the four accumulators, r10 r11 split inputs, r12 and
 //! lr scratch.
@@ -254,7 +254,7 @@ pub(super) fn blocks_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params
     let row_len = x.len();
     let blocks = [
         y.len() / 4,
-        layer.weights.len() / (4 * row_len).max(1),
+        layer.weights.len() / row_len.saturating_mul(4).max(1),
         layer.bias.len() / 16,
         layer.multipliers.len() / 16,
         layer.shifts.len() / 4,
@@ -286,9 +286,10 @@ pub(super) fn blocks_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params
     // each from where the previous block stopped; `blocks` is at most each
     // slice's length over that amount, so every access is inside its slice
     // (single-word loads and stores may be unaligned on Armv7-M,
-    // CCR.UNALIGN_TRP clear; `LDRD` reads only the word-aligned `Cursor`). The asm writes
-    // memory only there and in `cursor`, uses no stack, and restores r6
-    // before it ends; every other register it changes is declared.
+    // CCR.UNALIGN_TRP clear; `LDRD` reads only the word-aligned `Cursor`).
+    // The asm writes memory only there and in `cursor`, uses no stack, and
+    // restores r6 before it ends; every other register it changes is
+    // declared.
     unsafe {
         asm!(
             "str r6, [r0, #{saved}]",

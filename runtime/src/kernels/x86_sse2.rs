@@ -33,9 +33,9 @@ fn groups(start: [i32; 4], w: &[u8], x: &[u8], zero: i32) -> [i32; 4] {
     for (w, x) in w.chunks_exact(16).zip(x.chunks_exact(4)) {
         let (low, high) = w.split_at(8);
         let weights = _mm_set_epi64x(le_i64(high), le_i64(low));
-        let inputs = _mm_cvtsi32_si128(le_i64(x) as i32);
+        let inputs = widen(_mm_cvtsi32_si128(le_i64(x) as i32));
         // Columns 0-3 twice, less the zero point.
-        let inputs = _mm_sub_epi16(_mm_unpacklo_epi64(widen(inputs), widen(inputs)), zero);
+        let inputs = _mm_sub_epi16(_mm_unpacklo_epi64(inputs, inputs), zero);
         rows01 = _mm_add_epi32(rows01, _mm_madd_epi16(widen(weights), inputs));
         rows23 = _mm_add_epi32(rows23, _mm_madd_epi16(widen_high(weights), inputs));
     }
