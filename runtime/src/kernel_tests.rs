@@ -362,8 +362,10 @@ proptest! {
 
     #[test]
     fn dense_w8a8_matches_tflite_reference(
-        (n_in, n_out) in (1usize..40, 1usize..24),
-        seed in proptest::collection::vec(any::<i8>(), 40 * 24 + 40),
+        // Long rows too: the x86-64 kernel widens the first 256 inputs once per layer and
+        // any further ones block by block.
+        (n_in, n_out) in prop_oneof![(1usize..40, 1usize..24), (250usize..300, 1usize..9)],
+        seed in proptest::collection::vec(any::<i8>(), 300 * 9 + 300),
         bias_scale in 0i32..2000,
         multiplier in (1i32 << 30)..i32::MAX,
         shift in -12i32..=1,
@@ -406,8 +408,10 @@ proptest! {
 
     #[test]
     fn dense_w8a8_to_f32_is_the_exact_sum_scaled(
-        (n_in, n_out) in (1usize..40, 1usize..24),
-        seed in proptest::collection::vec(any::<i8>(), 40 * 24 + 40),
+        // Long rows too: the x86-64 kernel widens the first 256 inputs once per layer and
+        // any further ones block by block.
+        (n_in, n_out) in prop_oneof![(1usize..40, 1usize..24), (250usize..300, 1usize..9)],
+        seed in proptest::collection::vec(any::<i8>(), 300 * 9 + 300),
         zero_point in any::<i8>(),
         scale in 1e-4f32..1.0,
     ) {

@@ -301,22 +301,52 @@ impl W8A8Params {
 }
 
 /// One block of four rows of an integer-only layer in block order (see
-/// `FORMAT.md`): the whole groups of four columns of `x_body` from the front
-/// of `block`, then the tail columns of `x_tail` from behind them.
+/// `FORMAT.md`): the whole groups of four columns from the front of `block`,
+/// then the tail columns of `x_tail` from behind them.
 #[inline(always)]
 fn block_w8a8(
     start: [i32; 4],
     block: &[u8],
-    (x_body, x_tail): (&[u8], &[u8]),
+    (groups, x_tail): (&GroupInputs<'_>, &[u8]),
     zero: i32,
 ) -> [i32; 4] {
-    let acc = groups_w8a8(start, block, x_body, zero);
+    let acc = groups.groups(start, block);
     if x_tail.is_empty() {
         return acc;
     }
-    let tail = block.get(4 * x_body.len()..).unwrap_or_default();
+    let tail = block.get(4 * groups.len()..).unwrap_or_default();
     tail_w8a8(acc, tail, x_tail, zero)
 }
+
+/// A layer's whole groups of four int8 inputs and their zero point, read by
+/// every block of the layer.
+#[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+struct GroupInputs<'a> {
+    x: &'a [u8],
+    zero: i32,
+}
+
+#[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+impl<'a> GroupInputs<'a> {
+    /// The whole groups of `x` (its length a multiple of four) less `zero`.
+    fn new(x: &'a [u8], zero: i32) -> Self {
+        GroupInputs { x, zero }
+    }
+
+    /// The block's accumulators `start` plus its whole groups: 16 weight
+    /// bytes of `w` (four from each row) per four inputs.
+    fn groups(&self, start: [i32; 4], w: &[u8]) -> [i32; 4] {
+        groups_w8a8(start, w, self.x, self.zero)
+    }
+
+    /// Inputs in the whole groups.
+    fn len(&self) -> usize {
+        self.x.len()
+    }
+}
+
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+use x86_sse2::GroupInputs;
 
 /// The whole column groups of a block: 16 weight bytes (four from each row)
 /// per four inputs, as many groups as `x` has.
@@ -341,8 +371,6 @@ fn groups_w8a8(start: [i32; 4], w: &[u8], x: &[u8], zero: i32) -> [i32; 4] {
 
 #[cfg(microvalue_arm_dsp)]
 use arm_dsp::groups_w8a8;
-#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-use x86_sse2::groups_w8a8;
 
 /// The tail columns of a block: each row's last `x.len()` weights, row after
 /// row (`x` is not empty).
@@ -366,12 +394,13 @@ fn blocks_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params: W8A8Param
             .chunks_exact(16)
             .zip(layer.shifts.chunks_exact(4)),
     );
-    let x_split = x
+    let (x_body, x_tail) = x
         .split_at_checked(row_len - row_len % 4)
         .unwrap_or_default();
+    let groups = GroupInputs::new(x_body, zero_in);
     let blocks = layer.weights.chunks_exact(4 * row_len.max(1)).zip(channels);
     for (out, (block, (bias, (multipliers, shifts)))) in y.chunks_exact_mut(4).zip(blocks) {
-        let sums = block_w8a8(four_i32s(bias), block, x_split, zero_in);
+        let sums = block_w8a8(four_i32s(bias), block, (&groups, x_tail), zero_in);
         let channels = i32s(multipliers).zip(shifts);
         for ((out, acc), (multiplier, &shift)) in out.iter_mut().zip(sums).zip(channels) {
             *out = params.requantize(acc, multiplier, shift);
@@ -432,13 +461,14 @@ pub(crate) fn dense_w8a8_to_f32(
     let per_output = [(y.len(), 4), (scales.len(), 4), (bias.len(), 4)];
     let blocked = outputs_in_blocks(weights.len() / row_len, &per_output);
     let (y_blocks, y_rest) = y.split_at_mut_checked(blocked * 4).unwrap_or_default();
-    let x_split = x
+    let (x_body, x_tail) = x
         .split_at_checked(row_len - row_len % 4)
         .unwrap_or_default();
+    let groups = GroupInputs::new(x_body, zero);
     let parameters = scales.chunks_exact(16).zip(bias.chunks_exact(16));
     let blocks = weights.chunks_exact(4 * row_len).zip(parameters);
     for (out, (block, (s, b))) in y_blocks.chunks_exact_mut(16).zip(blocks) {
-        let sums = block_w8a8([0; 4], block, x_split, zero);
+        let sums = block_w8a8([0; 4], block, (&groups, x_tail), zero);
         let outputs = sums
             .into_iter()
             .zip(f32s(s).zip(f32s(b)))
