@@ -69,9 +69,10 @@ pub struct TrainDvfArgs {
     /// for the K-step sampler of --distill-k.
     #[arg(long, default_value_t = DvfConfig::default().distill_steps)]
     pub distill_steps: u64,
-    /// Sampler steps K the distilled denoiser is made for.
-    #[arg(long, default_value_t = DvfConfig::default().distill_sampling_steps)]
-    pub distill_k: usize,
+    /// Sampler steps K the distilled denoiser is made for [default: 4, or with --device the
+    /// device configuration's K]. K = 1 distils a one-step sampler.
+    #[arg(long)]
+    pub distill_k: Option<usize>,
     /// Adam learning rate of the distillation steps.
     #[arg(long, default_value_t = DvfConfig::default().distill_lr)]
     pub distill_lr: f64,
@@ -82,7 +83,7 @@ pub struct TrainDvfArgs {
     #[arg(long, default_value_t = DvfConfig::default().int8_steps, value_name = "N")]
     pub int8_steps: u64,
     /// Train the Cortex-M4 configuration (`dvf::device::DEVICE`: its denoiser shape, and its
-    /// K for --distill-steps); overrides --hidden, --blocks and --distill-k.
+    /// K for --distill-steps unless --distill-k is given); overrides --hidden and --blocks.
     #[arg(long)]
     pub device: bool,
     /// Write a checkpoint every this many steps.
@@ -96,7 +97,7 @@ pub struct TrainDvfArgs {
 impl TrainDvfArgs {
     /// The learner configuration these arguments ask for.
     pub fn config(&self) -> DvfConfig {
-        let (shape, distill_sampling_steps) = if self.device {
+        let (shape, default_k) = if self.device {
             (DEVICE.shape, DEVICE.sampling_steps)
         } else {
             (
@@ -105,9 +106,10 @@ impl TrainDvfArgs {
                     blocks: self.blocks,
                     ..DenoiserShape::default()
                 },
-                self.distill_k,
+                DvfConfig::default().distill_sampling_steps,
             )
         };
+        let distill_sampling_steps = self.distill_k.unwrap_or(default_k);
         DvfConfig {
             seed: self.seed,
             steps: self.steps,
