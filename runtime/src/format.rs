@@ -114,7 +114,49 @@ pub struct Metadata<'a> {
     /// The program and version that wrote the blob, free text.
     pub producer: &'a str,
     /// Digest of the data set the model was trained on (the trainer's choice of hash).
+    #[serde(with = "digest")]
     pub dataset_digest: [u8; 32],
+}
+
+/// A 32-byte digest as serde's arrays are: a tuple of 32 bytes. serde's own
+/// impl unrolls all 32 elements; this loop is a fraction of its flash.
+mod digest {
+    use core::fmt;
+    use serde::de::{Error, SeqAccess, Visitor};
+    use serde::ser::SerializeTuple;
+    use serde::{Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(digest: &[u8; 32], serializer: S) -> Result<S::Ok, S::Error> {
+        let mut tuple = serializer.serialize_tuple(digest.len())?;
+        for byte in digest {
+            tuple.serialize_element(byte)?;
+        }
+        tuple.end()
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(deserializer: D) -> Result<[u8; 32], D::Error> {
+        deserializer.deserialize_tuple(32, DigestVisitor)
+    }
+
+    struct DigestVisitor;
+
+    impl<'de> Visitor<'de> for DigestVisitor {
+        type Value = [u8; 32];
+
+        fn expecting(&self, formatter: &mut fmt::Formatter<'_>) -> fmt::Result {
+            formatter.write_str("32 bytes")
+        }
+
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<[u8; 32], A::Error> {
+            let mut digest = [0u8; 32];
+            for (i, byte) in digest.iter_mut().enumerate() {
+                *byte = seq
+                    .next_element()?
+                    .ok_or_else(|| A::Error::invalid_length(i, &self))?;
+            }
+            Ok(digest)
+        }
+    }
 }
 
 /// One step of the DDIM sampler: the training timestep the denoiser is

@@ -451,3 +451,21 @@ proptest! {
         );
     }
 }
+
+/// The f32 tanh on a dense grid through both of its forms and the switch
+/// between them: within 4 ulp of f64 (the series rounds a few times; the
+/// difference from 1 amplifies the exponential's 1 ulp by at most
+/// `2 / tanh(1/4)` near the switch, and is exact itself).
+#[test]
+fn tanh_is_within_4_ulp_across_its_forms() {
+    for i in -40_000..=40_000 {
+        let x = i as f32 / 4_000.0;
+        let mut y = bytes_of(&[x]);
+        kernels::activation_in_place(Activation::Tanh, &mut y);
+        let (got, exact) = (f64::from(floats(&y)[0]), f64::from(x).tanh());
+        assert!(
+            (got - exact).abs() <= 4.0 * EPS * exact.abs(),
+            "tanh({x}) = {got}, not {exact}"
+        );
+    }
+}

@@ -8,6 +8,7 @@ use crate::format::Activation;
 
 #[cfg(microvalue_arm_dsp)]
 mod arm_dsp;
+mod sin_cos;
 #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
 mod x86_sse2;
 
@@ -483,6 +484,22 @@ pub(crate) fn dense_w8a8_to_f32(
     write_f32s(y_rest, outputs);
 }
 
+/// `tanh x` from one exponential, as `1 - 2 / (e^2|x| + 1)` with the sign of
+/// `x` (1 once the exponential overflows; NaN stays NaN), and below
+/// |x| = 1/4, where that difference would cancel, as its Taylor series to
+/// `x^9` (the next term is under 2^-26 of `x` there). libm's `tanhf` needs
+/// `expm1f` besides `expf`, half a kilobyte of flash more.
+fn tanh(x: f32) -> f32 {
+    let a = x.abs();
+    let t = if a < 0.25 {
+        let z = a * a;
+        a + a * z * (-1.0 / 3.0 + z * (2.0 / 15.0 + z * (-17.0 / 315.0 + z * (62.0 / 2835.0))))
+    } else {
+        1.0 - 2.0 / (libm::expf(2.0 * a) + 1.0)
+    };
+    t.copysign(x)
+}
+
 /// `x tanh(softplus(x))` with one exponential: with `n = e^x (e^x + 2)`,
 /// `tanh(ln(1 + e^x)) = n / (n + 2)` exactly; taken as `x` above 20, where
 /// `tanh(softplus(x))` is 1 in f32 (and `n` would overflow above 44).
@@ -510,7 +527,7 @@ impl Activation {
             }
             Activation::Silu => x / (1.0 + libm::expf(-x)),
             Activation::Mish => mish(x),
-            Activation::Tanh => libm::tanhf(x),
+            Activation::Tanh => tanh(x),
         }
     }
 }
@@ -562,8 +579,11 @@ pub(crate) fn timestep_embedding(t: f32, y: &mut [u8], max_period: f32) {
     let Some((sines, cosines)) = y.split_at_mut_checked(half * 4) else {
         return;
     };
-    write_f32s(sines, (0..half).map(|i| libm::sinf(t * frequency(i))));
-    write_f32s(cosines, (0..half).map(|i| libm::cosf(t * frequency(i))));
+    for (i, (sine, cosine)) in words_mut(sines).zip(words_mut(cosines)).enumerate() {
+        let (s, c) = sin_cos::sin_cos(t * frequency(i));
+        *sine = s.to_le_bytes();
+        *cosine = c.to_le_bytes();
+    }
 }
 
 /// f32 to int8: `clamp(round(x / scale) + zero_point, -128, 127)`.
