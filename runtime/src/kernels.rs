@@ -219,6 +219,22 @@ fn from_output(bytes: &[u8], first: usize, per: usize) -> &[u8] {
 }
 
 /// f32 dense layer: `y_j = b_j + sum_i w_ji x_i`, each sum in index order.
+/// [`dot4`] over f32 rows.
+#[cfg(not(all(microvalue_arm_dsp, target_abi = "eabihf")))]
+fn dot4_f32(start: [f32; 4], rows: [&[u8]; 4], x: &[u8]) -> [f32; 4] {
+    dot4(&F32Dot, start, rows, x)
+}
+
+/// [`dot4`] over f32 rows: the whole groups of four columns in assembly,
+/// then the tail columns as the portable loop takes them.
+#[cfg(all(microvalue_arm_dsp, target_abi = "eabihf"))]
+fn dot4_f32(start: [f32; 4], rows: [&[u8]; 4], x: &[u8]) -> [f32; 4] {
+    let acc = arm_dsp::groups_f32(start, rows, x);
+    let body = x.len() - x.len() % 16;
+    let tails = rows.map(|row| row.get(body..).unwrap_or_default());
+    dot4_block(&F32Dot, acc, tails, x.get(body..).unwrap_or_default())
+}
+
 pub(crate) fn dense_f32(x: &[u8], y: &mut [u8], weights: &[u8], bias: &[u8]) {
     let row_len = x.len();
     if row_len == 0 {
@@ -229,7 +245,7 @@ pub(crate) fn dense_f32(x: &[u8], y: &mut [u8], weights: &[u8], bias: &[u8]) {
     let blocks = weights.chunks_exact(4 * row_len).zip(bias.chunks_exact(16));
     for (out, (block, b)) in y_blocks.chunks_exact_mut(16).zip(blocks) {
         if let Some(rows) = four_rows(block, row_len) {
-            let sums = dot4(&F32Dot, four_f32s(b), rows, x);
+            let sums = dot4_f32(four_f32s(b), rows, x);
             write_f32s(out, sums.into_iter());
         }
     }

@@ -1,5 +1,5 @@
-//! The integer dense kernels on Armv7E-M (Cortex-M4, M7) with the DSP
-//! extension.
+//! The dense kernels on Armv7E-M (Cortex-M4, M7): integer ones with the DSP
+//! extension, and on cores with the FPU ([`groups_f32`]) the f32 one.
 //!
 //! Multiply-accumulate: each word of four int8 values is split by `SXTB16`
 //! into two words of two 16-bit lanes (bytes 0 and 2, then 1 and 3 after
@@ -15,9 +15,9 @@
 //! runs inside the asm, so a block costs its multiply-accumulates, about 19
 //! instructions per output and about 35 of bookkeeping.
 //!
-//! With `x86_sse2.rs`, this is the runtime's `unsafe` code: two `asm!`
+//! With `x86_sse2.rs`, this is the runtime's `unsafe` code: three `asm!`
 //! blocks, which read and write through pointers made from slices whose
-//! lengths are checked first. Both keep the same registers for the same roles (the macros below
+//! lengths are checked first. The two integer ones keep the same registers for the same roles (the macros below
 //! name them): r0 inputs, r1 weights, r2 group count, r3 the zero point's
 //! offset, r4 r5 r8 r9 the four accumulators, r10 r11 split inputs, r12 and
 //! lr scratch.
@@ -371,4 +371,109 @@ pub(super) fn blocks_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params
             options(nostack),
         );
     }
+}
+
+/// Two consecutive f32 words at `$ptr`, unaligned (`LDR` allows it, `VLDR`
+/// does not), into single-precision registers `$a` and `$b` by one `VMOV`.
+#[cfg(target_abi = "eabihf")]
+macro_rules! f32_pair {
+    ($ptr:literal, $a:literal, $b:literal) => {
+        concat!(
+            "ldr r8, [",
+            $ptr,
+            "], #4\n",
+            "ldr r9, [",
+            $ptr,
+            "], #4\n",
+            "vmov ",
+            $a,
+            ", ",
+            $b,
+            ", r8, r9\n",
+        )
+    };
+}
+
+/// The whole column groups of a block of four f32 rows: per four columns,
+/// the inputs into s4-s7, each row's weights into four of s8-s23, then
+/// `acc_r += w_rc * x_c` by `VMLA`, which rounds the product before the sum
+/// as the portable `acc + w * x` does, column after column for every row,
+/// so the sums are the portable loop's bit for bit. The rows' multiplies
+/// are interleaved so no `VMLA` waits on the one before.
+#[cfg(target_abi = "eabihf")]
+pub(super) fn groups_f32(start: [f32; 4], rows: [&[u8]; 4], x: &[u8]) -> [f32; 4] {
+    let groups = rows
+        .iter()
+        .fold(x.len() / 16, |groups, row| groups.min(row.len() / 16));
+    if groups == 0 {
+        return start;
+    }
+    let [mut a0, mut a1, mut a2, mut a3] = start.map(f32::to_bits);
+    // SAFETY: the loop runs `groups` times, reading 16 bytes of `x` and of
+    // each row per pass, and `groups` is at most each slice's length / 16,
+    // so every load is inside its slice. Word loads may be unaligned
+    // (Armv7-M's LDR allows it); no VLDR is used, which would fault. The
+    // block touches only the registers it names and the flags, and neither
+    // writes memory nor uses the stack.
+    unsafe {
+        asm!(
+            "vmov s0, {a0}",
+            "vmov s1, {a1}",
+            "vmov s2, {a2}",
+            "vmov s3, {a3}",
+            "2:",
+            f32_pair!("r0", "s4", "s5"),
+            f32_pair!("r0", "s6", "s7"),
+            f32_pair!("r1", "s8", "s9"),
+            f32_pair!("r1", "s10", "s11"),
+            f32_pair!("r2", "s12", "s13"),
+            f32_pair!("r2", "s14", "s15"),
+            f32_pair!("r3", "s16", "s17"),
+            f32_pair!("r3", "s18", "s19"),
+            f32_pair!("r4", "s20", "s21"),
+            f32_pair!("r4", "s22", "s23"),
+            "vmla.f32 s0, s8, s4",
+            "vmla.f32 s1, s12, s4",
+            "vmla.f32 s2, s16, s4",
+            "vmla.f32 s3, s20, s4",
+            "vmla.f32 s0, s9, s5",
+            "vmla.f32 s1, s13, s5",
+            "vmla.f32 s2, s17, s5",
+            "vmla.f32 s3, s21, s5",
+            "vmla.f32 s0, s10, s6",
+            "vmla.f32 s1, s14, s6",
+            "vmla.f32 s2, s18, s6",
+            "vmla.f32 s3, s22, s6",
+            "vmla.f32 s0, s11, s7",
+            "vmla.f32 s1, s15, s7",
+            "vmla.f32 s2, s19, s7",
+            "vmla.f32 s3, s23, s7",
+            "subs r5, r5, #1",
+            "bne 2b",
+            "vmov {a0}, s0",
+            "vmov {a1}, s1",
+            "vmov {a2}, s2",
+            "vmov {a3}, s3",
+            a0 = inout(reg) a0,
+            a1 = inout(reg) a1,
+            a2 = inout(reg) a2,
+            a3 = inout(reg) a3,
+            inout("r0") x.as_ptr() => _,
+            inout("r1") rows[0].as_ptr() => _,
+            inout("r2") rows[1].as_ptr() => _,
+            inout("r3") rows[2].as_ptr() => _,
+            inout("r4") rows[3].as_ptr() => _,
+            inout("r5") groups => _,
+            out("r8") _,
+            out("r9") _,
+            out("s0") _, out("s1") _, out("s2") _, out("s3") _,
+            out("s4") _, out("s5") _, out("s6") _, out("s7") _,
+            out("s8") _, out("s9") _, out("s10") _, out("s11") _,
+            out("s12") _, out("s13") _, out("s14") _, out("s15") _,
+            out("s16") _, out("s17") _, out("s18") _, out("s19") _,
+            out("s20") _, out("s21") _, out("s22") _, out("s23") _,
+            options(pure, readonly, nostack),
+        );
+    }
+    [a0, a1, a2, a3].map(f32::from_bits)
 }
