@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use microvalue_model::dvf::networks::{DenoiserShape, DenoiserWidths};
 
 /// Instructions per f32 multiply-accumulate on the Cortex-M4 (fitted).
-pub const INSTRUCTIONS_PER_MAC: usize = 5;
+pub const INSTRUCTIONS_PER_MAC: usize = 4;
 /// Instructions per Mish activation and the normalisation around it (fitted).
 pub const INSTRUCTIONS_PER_ACTIVATION: usize = 128;
 /// Instructions per denoiser pass besides its layers: the DDIM step, the reward of the sample
@@ -116,13 +116,13 @@ mod tests {
     fn the_estimate_is_within_a_tenth_of_the_firmwares_counts() {
         // measure-controllers.sh, f32 blobs, mean instructions per step on regions4 `!A`.
         let measured = [
-            (16, 2, 2, 1_779_020),
-            (24, 2, 2, 2_544_678),
-            (32, 2, 2, 3_428_823),
-            (24, 1, 2, 1_401_730),
-            (24, 4, 2, 4_831_932),
-            (24, 2, 4, 4_861_465),
-            (24, 2, 1, 1_388_213),
+            (16, 2, 2, 1_671_204),
+            (24, 2, 2, 2_341_696),
+            (32, 2, 2, 3_094_337),
+            (24, 1, 2, 1_262_913),
+            (24, 4, 2, 4_500_030),
+            (24, 2, 4, 4_473_741),
+            (24, 2, 1, 1_277_839),
         ];
         for (hidden, samples, sampling_steps, count) in measured {
             let config = DeviceConfig {
