@@ -218,7 +218,6 @@ fn from_output(bytes: &[u8], first: usize, per: usize) -> &[u8] {
     bytes.get(first * per..).unwrap_or_default()
 }
 
-/// f32 dense layer: `y_j = b_j + sum_i w_ji x_i`, each sum in index order.
 /// [`dot4`] over f32 rows.
 #[cfg(not(all(microvalue_arm_dsp, target_abi = "eabihf")))]
 fn dot4_f32(start: [f32; 4], rows: [&[u8]; 4], x: &[u8]) -> [f32; 4] {
@@ -235,6 +234,7 @@ fn dot4_f32(start: [f32; 4], rows: [&[u8]; 4], x: &[u8]) -> [f32; 4] {
     dot4_block(&F32Dot, acc, tails, x.get(body..).unwrap_or_default())
 }
 
+/// f32 dense layer: `y_j = b_j + sum_i w_ji x_i`, each sum in index order.
 pub(crate) fn dense_f32(x: &[u8], y: &mut [u8], weights: &[u8], bias: &[u8]) {
     let row_len = x.len();
     if row_len == 0 {

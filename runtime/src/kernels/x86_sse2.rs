@@ -29,8 +29,8 @@ pub(super) struct GroupInputs<'a> {
     widened: [__m128i; WIDENED_GROUPS],
     /// How many of `widened` hold groups.
     count: usize,
-    /// The inputs after the widened groups.
-    rest: &'a [u8],
+    /// The whole groups, the widened ones first.
+    x: &'a [u8],
     zero: i32,
 }
 
@@ -54,7 +54,7 @@ impl<'a> GroupInputs<'a> {
 
     /// Inputs in the whole groups.
     pub(super) fn len(&self) -> usize {
-        4 * self.count + self.rest.len()
+        self.x.len()
     }
 }
 
@@ -68,7 +68,7 @@ fn widen_groups(x: &[u8], zero: i32) -> GroupInputs<'_> {
     GroupInputs {
         widened,
         count,
-        rest: x.get(4 * count..).unwrap_or_default(),
+        x,
         zero,
     }
 }
@@ -99,7 +99,8 @@ fn groups(inputs: &GroupInputs<'_>, start: [i32; 4], w: &[u8]) -> [i32; 4] {
     for (w, &x) in w_widened.chunks_exact(16).zip(&inputs.widened) {
         madd(w, x);
     }
-    for (w, x) in w_rest.chunks_exact(16).zip(inputs.rest.chunks_exact(4)) {
+    let x_rest = inputs.x.get(4 * inputs.count..).unwrap_or_default();
+    for (w, x) in w_rest.chunks_exact(16).zip(x_rest.chunks_exact(4)) {
         madd(w, widen_inputs(x, inputs.zero));
     }
     let [a, b] = pair_sums(rows01);
