@@ -152,8 +152,10 @@ fn word(bytes: &[u8]) -> [u8; 4] {
 }
 
 /// f32 weights, f32 inputs.
+#[cfg(not(all(microvalue_arm_dsp, target_abi = "eabihf")))]
 struct F32Dot;
 
+#[cfg(not(all(microvalue_arm_dsp, target_abi = "eabihf")))]
 impl Dot for F32Dot {
     const X_BYTES: usize = 4;
     const W_BYTES: usize = 4;
@@ -184,6 +186,7 @@ impl Dot for W8Dot {
 }
 
 /// The four f32 values of a 16-byte block.
+#[cfg(not(all(microvalue_arm_dsp, target_abi = "eabihf")))]
 fn four_f32s(block: &[u8]) -> [f32; 4] {
     let mut values = [0.0f32; 4];
     for (value, x) in values.iter_mut().zip(f32s(block)) {
@@ -218,20 +221,62 @@ fn from_output(bytes: &[u8], first: usize, per: usize) -> &[u8] {
     bytes.get(first * per..).unwrap_or_default()
 }
 
-/// [`dot4`] over f32 rows.
+/// The outputs of `y`'s whole blocks of four rows, `y_j = b_j + sum_i w_ji x_i`.
 #[cfg(not(all(microvalue_arm_dsp, target_abi = "eabihf")))]
-fn dot4_f32(start: [f32; 4], rows: [&[u8]; 4], x: &[u8]) -> [f32; 4] {
-    dot4(&F32Dot, start, rows, x)
+fn blocks_f32(x: &[u8], y: &mut [u8], weights: &[u8], bias: &[u8]) {
+    let row_len = x.len();
+    let blocks = weights.chunks_exact(4 * row_len).zip(bias.chunks_exact(16));
+    for (out, (block, b)) in y.chunks_exact_mut(16).zip(blocks) {
+        if let Some(rows) = four_rows(block, row_len) {
+            let sums = dot4(&F32Dot, four_f32s(b), rows, x);
+            write_f32s(out, sums.into_iter());
+        }
+    }
 }
 
-/// [`dot4`] over f32 rows: the whole groups of four columns in assembly,
-/// then the tail columns as the portable loop takes them.
+/// The outputs of `y`'s whole blocks of four rows, eight rows at a time: the
+/// whole groups of four columns in assembly, then the tail columns as the
+/// portable loop takes them. A last block of four runs as eight rows with
+/// each row twice, through a local buffer, and its second four sums are
+/// dropped (one kernel, not a second for four rows).
 #[cfg(all(microvalue_arm_dsp, target_abi = "eabihf"))]
-fn dot4_f32(start: [f32; 4], rows: [&[u8]; 4], x: &[u8]) -> [f32; 4] {
-    let acc = arm_dsp::groups_f32(start, rows, x);
-    let body = x.len() - x.len() % 16;
-    let tails = rows.map(|row| row.get(body..).unwrap_or_default());
-    dot4_block(&F32Dot, acc, tails, x.get(body..).unwrap_or_default())
+fn blocks_f32(x: &[u8], y: &mut [u8], weights: &[u8], bias: &[u8]) {
+    let row_len = x.len();
+    let body = row_len - row_len % 16;
+    let x_tail = x.get(body..).unwrap_or_default();
+    let add_tails = |out: &mut [u8], rows: &[u8]| {
+        if x_tail.is_empty() {
+            return;
+        }
+        for (slot, row) in words_mut(out).zip(rows.chunks_exact(row_len)) {
+            let terms = f32s(row.get(body..).unwrap_or_default()).zip(f32s(x_tail));
+            let sum = terms.fold(f32::from_le_bytes(*slot), |acc, (w, x)| acc + w * x);
+            *slot = sum.to_le_bytes();
+        }
+    };
+    let mut outs = y.chunks_exact_mut(32);
+    let mut blocks = weights.chunks_exact(8 * row_len);
+    let mut biases = bias.chunks_exact(32);
+    let eights = outs.by_ref().zip(blocks.by_ref()).zip(biases.by_ref());
+    for ((out, block), b) in eights {
+        if let (Ok(out), Ok(b)) = (<&mut [u8; 32]>::try_from(out), <&[u8; 32]>::try_from(b)) {
+            arm_dsp::block8_f32(x, block, 4 * row_len, b, out);
+            add_tails(out, block);
+        }
+    }
+    let out = outs.into_remainder();
+    if out.len() == 16 {
+        let mut twice = [0u8; 32];
+        for (slot, &b) in twice.iter_mut().zip(biases.remainder().iter().cycle()) {
+            *slot = b;
+        }
+        let mut sums = [0u8; 32];
+        arm_dsp::block8_f32(x, blocks.remainder(), 0, &twice, &mut sums);
+        add_tails(&mut sums, blocks.remainder());
+        for (slot, sum) in out.iter_mut().zip(&sums) {
+            *slot = *sum;
+        }
+    }
 }
 
 /// f32 dense layer: `y_j = b_j + sum_i w_ji x_i`, each sum in index order.
@@ -242,13 +287,9 @@ pub(crate) fn dense_f32(x: &[u8], y: &mut [u8], weights: &[u8], bias: &[u8]) {
     }
     let blocked = outputs_in_blocks(weights.len() / row_len, &[(y.len(), 4), (bias.len(), 4)]);
     let (y_blocks, y_rest) = y.split_at_mut_checked(blocked * 4).unwrap_or_default();
-    let blocks = weights.chunks_exact(4 * row_len).zip(bias.chunks_exact(16));
-    for (out, (block, b)) in y_blocks.chunks_exact_mut(16).zip(blocks) {
-        if let Some(rows) = four_rows(block, row_len) {
-            let sums = dot4_f32(four_f32s(b), rows, x);
-            write_f32s(out, sums.into_iter());
-        }
-    }
+    let blocked_weights = weights.get(..blocked * row_len).unwrap_or_default();
+    let blocked_bias = bias.get(..blocked * 4).unwrap_or_default();
+    blocks_f32(x, y_blocks, blocked_weights, blocked_bias);
     let rows = from_output(weights, blocked, row_len).chunks_exact(row_len);
     let outputs = rows
         .zip(f32s(from_output(bias, blocked, 4)))

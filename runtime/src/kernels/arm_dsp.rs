@@ -1,5 +1,5 @@
 //! The dense kernels on Armv7E-M (Cortex-M4, M7): integer ones with the DSP
-//! extension, and on cores with the FPU ([`groups_f32`]) the f32 one.
+//! extension, and on cores with the FPU ([`block8_f32`]) the f32 one.
 //!
 //! Multiply-accumulate: each word of four int8 values is split by `SXTB16`
 //! into two words of two 16-bit lanes (bytes 0 and 2, then 1 and 3 after
@@ -379,101 +379,163 @@ pub(super) fn blocks_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params
 macro_rules! f32_pair {
     ($ptr:literal, $a:literal, $b:literal) => {
         concat!(
-            "ldr r8, [",
+            "ldr r12, [",
             $ptr,
             "], #4\n",
-            "ldr r9, [",
+            "ldr lr, [",
             $ptr,
             "], #4\n",
             "vmov ",
             $a,
             ", ",
             $b,
-            ", r8, r9\n",
+            ", r12, lr\n",
         )
     };
 }
 
-/// The whole column groups of a block of four f32 rows: per four columns,
-/// the inputs into s4-s7, each row's weights into four of s8-s23, then
-/// `acc_r += w_rc * x_c` by `VMLA`, which rounds the product before the sum
-/// as the portable `acc + w * x` does, column after column for every row,
-/// so the sums are the portable loop's bit for bit. The rows' multiplies
-/// are interleaved so no `VMLA` waits on the one before.
+/// `$acc += $w * $x`, the product rounded before the sum.
 #[cfg(target_abi = "eabihf")]
-pub(super) fn groups_f32(start: [f32; 4], rows: [&[u8]; 4], x: &[u8]) -> [f32; 4] {
-    let groups = rows
-        .iter()
-        .fold(x.len() / 16, |groups, row| groups.min(row.len() / 16));
-    if groups == 0 {
-        return start;
+macro_rules! vmla {
+    ($acc:literal, $w:literal, $x:literal) => {
+        concat!("vmla.f32 ", $acc, ", ", $w, ", ", $x, "\n")
+    };
+}
+
+/// Four rows' four weights of a group (row pointers `$r0`-`$r3`) into
+/// s12-s27, then `acc += w * x` for accumulators `$a0`-`$a3`, column after
+/// column, the rows interleaved so no `VMLA` waits on the one before.
+#[cfg(target_abi = "eabihf")]
+macro_rules! f32_quad {
+    ($r0:literal, $r1:literal, $r2:literal, $r3:literal,
+     $a0:literal, $a1:literal, $a2:literal, $a3:literal) => {
+        concat!(
+            f32_pair!($r0, "s12", "s13"),
+            f32_pair!($r0, "s14", "s15"),
+            f32_pair!($r1, "s16", "s17"),
+            f32_pair!($r1, "s18", "s19"),
+            f32_pair!($r2, "s20", "s21"),
+            f32_pair!($r2, "s22", "s23"),
+            f32_pair!($r3, "s24", "s25"),
+            f32_pair!($r3, "s26", "s27"),
+            vmla!($a0, "s12", "s8"),
+            vmla!($a1, "s16", "s8"),
+            vmla!($a2, "s20", "s8"),
+            vmla!($a3, "s24", "s8"),
+            vmla!($a0, "s13", "s9"),
+            vmla!($a1, "s17", "s9"),
+            vmla!($a2, "s21", "s9"),
+            vmla!($a3, "s25", "s9"),
+            vmla!($a0, "s14", "s10"),
+            vmla!($a1, "s18", "s10"),
+            vmla!($a2, "s22", "s10"),
+            vmla!($a3, "s26", "s10"),
+            vmla!($a0, "s15", "s11"),
+            vmla!($a1, "s19", "s11"),
+            vmla!($a2, "s23", "s11"),
+            vmla!($a3, "s27", "s11"),
+        )
+    };
+}
+
+/// Eight f32 outputs from the whole groups of four columns of `x`:
+/// `out_k = bias_k + sum_c w_kc x_c`, where row k < 4 starts at byte
+/// `k x.len()` of `weights` and row k >= 4 at `upper + (k - 4) x.len()`.
+/// Per group the inputs go into s8-s11 once for the eight rows, then the rows
+/// four at a time ([`f32_quad`]). `VMLA` rounds the product before the sum,
+/// as the portable `acc + w * x` does, and each row's terms go in column
+/// order, so the sums are the portable loop's bit for bit. Per 32
+/// multiply-accumulates: 6 instructions for the inputs, 48 for the weights,
+/// 32 `VMLA`, 2 for the loop. Nothing is written when `weights` is shorter
+/// than the rows.
+#[cfg(target_abi = "eabihf")]
+#[inline(never)] // one copy for both of `blocks_f32`'s calls
+pub(super) fn block8_f32(
+    x: &[u8],
+    weights: &[u8],
+    upper: usize,
+    bias: &[u8; 32],
+    out: &mut [u8; 32],
+) {
+    let row_len = x.len();
+    if upper.saturating_add(row_len.saturating_mul(4)) > weights.len() {
+        return;
     }
-    let [mut a0, mut a1, mut a2, mut a3] = start.map(f32::to_bits);
-    // SAFETY: the loop runs `groups` times, reading 16 bytes of `x` and of
-    // each row per pass, and `groups` is at most each slice's length / 16,
-    // so every load is inside its slice. Word loads may be unaligned
-    // (Armv7-M's LDR allows it); no VLDR is used, which would fault. The
-    // block touches only the registers it names and the flags, and neither
-    // writes memory nor uses the stack.
+    // SAFETY: the loop runs `x.len() / 16` times (not at all for zero),
+    // reading 16 bytes of `x` and of each row per pass; rows 0-3 lie in
+    // `weights[..4 x.len()]` and rows 4-7 in
+    // `weights[upper..upper + 4 x.len()]`, inside `weights` by the check
+    // above. It reads 32 bytes of `bias` and writes 32 of `out`. Word
+    // accesses may be unaligned (Armv7-M's LDR and STR allow it); no VLDR or
+    // VSTR is used, which would fault. `out`'s address waits in s31 while lr
+    // is scratch. The block writes memory only in `out`, touches only the
+    // registers it names and the flags, and uses no stack.
     unsafe {
         asm!(
-            "vmov s0, {a0}",
-            "vmov s1, {a1}",
-            "vmov s2, {a2}",
-            "vmov s3, {a3}",
+            "vmov s31, lr",
+            "ldr r3, [r12]",
+            "ldr r4, [r12, #4]",
+            "vmov s0, s1, r3, r4",
+            "ldr r3, [r12, #8]",
+            "ldr r4, [r12, #12]",
+            "vmov s2, s3, r3, r4",
+            "ldr r3, [r12, #16]",
+            "ldr r4, [r12, #20]",
+            "vmov s4, s5, r3, r4",
+            "ldr r3, [r12, #24]",
+            "ldr r4, [r12, #28]",
+            "vmov s6, s7, r3, r4",
+            "add r5, r1, r2",
+            "add r2, r1, r11",
+            "add r3, r2, r11",
+            "add r4, r3, r11",
+            "add r8, r5, r11",
+            "add r9, r8, r11",
+            "add r10, r9, r11",
+            "lsrs r11, r11, #4",
+            "beq 3f",
             "2:",
-            f32_pair!("r0", "s4", "s5"),
-            f32_pair!("r0", "s6", "s7"),
-            f32_pair!("r1", "s8", "s9"),
-            f32_pair!("r1", "s10", "s11"),
-            f32_pair!("r2", "s12", "s13"),
-            f32_pair!("r2", "s14", "s15"),
-            f32_pair!("r3", "s16", "s17"),
-            f32_pair!("r3", "s18", "s19"),
-            f32_pair!("r4", "s20", "s21"),
-            f32_pair!("r4", "s22", "s23"),
-            "vmla.f32 s0, s8, s4",
-            "vmla.f32 s1, s12, s4",
-            "vmla.f32 s2, s16, s4",
-            "vmla.f32 s3, s20, s4",
-            "vmla.f32 s0, s9, s5",
-            "vmla.f32 s1, s13, s5",
-            "vmla.f32 s2, s17, s5",
-            "vmla.f32 s3, s21, s5",
-            "vmla.f32 s0, s10, s6",
-            "vmla.f32 s1, s14, s6",
-            "vmla.f32 s2, s18, s6",
-            "vmla.f32 s3, s22, s6",
-            "vmla.f32 s0, s11, s7",
-            "vmla.f32 s1, s15, s7",
-            "vmla.f32 s2, s19, s7",
-            "vmla.f32 s3, s23, s7",
-            "subs r5, r5, #1",
+            f32_pair!("r0", "s8", "s9"),
+            f32_pair!("r0", "s10", "s11"),
+            f32_quad!("r1", "r2", "r3", "r4", "s0", "s1", "s2", "s3"),
+            f32_quad!("r5", "r8", "r9", "r10", "s4", "s5", "s6", "s7"),
+            "subs r11, r11, #1",
             "bne 2b",
-            "vmov {a0}, s0",
-            "vmov {a1}, s1",
-            "vmov {a2}, s2",
-            "vmov {a3}, s3",
-            a0 = inout(reg) a0,
-            a1 = inout(reg) a1,
-            a2 = inout(reg) a2,
-            a3 = inout(reg) a3,
+            "3:",
+            "vmov r12, s31",
+            "vmov r2, r3, s0, s1",
+            "str r2, [r12]",
+            "str r3, [r12, #4]",
+            "vmov r2, r3, s2, s3",
+            "str r2, [r12, #8]",
+            "str r3, [r12, #12]",
+            "vmov r2, r3, s4, s5",
+            "str r2, [r12, #16]",
+            "str r3, [r12, #20]",
+            "vmov r2, r3, s6, s7",
+            "str r2, [r12, #24]",
+            "str r3, [r12, #28]",
             inout("r0") x.as_ptr() => _,
-            inout("r1") rows[0].as_ptr() => _,
-            inout("r2") rows[1].as_ptr() => _,
-            inout("r3") rows[2].as_ptr() => _,
-            inout("r4") rows[3].as_ptr() => _,
-            inout("r5") groups => _,
+            inout("r1") weights.as_ptr() => _,
+            inout("r2") upper => _,
+            out("r3") _,
+            out("r4") _,
+            out("r5") _,
             out("r8") _,
             out("r9") _,
+            out("r10") _,
+            inout("r11") row_len => _,
+            inout("r12") bias.as_ptr() => _,
+            inout("lr") out.as_mut_ptr() => _,
             out("s0") _, out("s1") _, out("s2") _, out("s3") _,
             out("s4") _, out("s5") _, out("s6") _, out("s7") _,
             out("s8") _, out("s9") _, out("s10") _, out("s11") _,
             out("s12") _, out("s13") _, out("s14") _, out("s15") _,
             out("s16") _, out("s17") _, out("s18") _, out("s19") _,
             out("s20") _, out("s21") _, out("s22") _, out("s23") _,
-            options(pure, readonly, nostack),
+            out("s24") _, out("s25") _, out("s26") _, out("s27") _,
+            out("s31") _,
+            options(nostack),
         );
     }
-    [a0, a1, a2, a3].map(f32::from_bits)
 }

@@ -116,13 +116,13 @@ mod tests {
     fn the_estimate_is_within_a_tenth_of_the_firmwares_counts() {
         // measure-controllers.sh, f32 blobs, mean instructions per step on regions4 `!A`.
         let measured = [
-            (16, 2, 2, 1_671_204),
-            (24, 2, 2, 2_341_696),
-            (32, 2, 2, 3_094_337),
-            (24, 1, 2, 1_262_913),
-            (24, 4, 2, 4_500_030),
-            (24, 2, 4, 4_473_741),
-            (24, 2, 1, 1_277_839),
+            (16, 2, 2, 1_669_772),
+            (24, 2, 2, 2_330_247),
+            (32, 2, 2, 3_067_250),
+            (24, 1, 2, 1_258_326),
+            (24, 4, 2, 4_474_865),
+            (24, 2, 4, 4_448_089),
+            (24, 2, 1, 1_273_491),
         ];
         for (hidden, samples, sampling_steps, count) in measured {
             let config = DeviceConfig {
