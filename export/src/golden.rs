@@ -109,6 +109,7 @@ const HIDDEN: usize = 16;
 const EMBED: usize = 8;
 const NARROW: usize = 13;
 const OUT: usize = 5;
+const LONE: usize = 12;
 const CASES: usize = 4;
 
 fn normalisation() -> (Vec<f32>, Vec<f32>) {
@@ -166,6 +167,13 @@ fn float_network(name: &str, mode: FloatMode, seed: u64) -> Result<NetworkBuilde
     net.activation(h3, Activation::Relu)?;
     let last = DenseWeights::random(&mut numbers, NARROW, OUT);
     dense_float(&mut net, mode, h3, y, &last, NARROW)?;
+    // The timestep alone into twelve outputs: a layer without one whole group
+    // of four inputs, whose last block of four rows follows a block of eight
+    // (the edges of the Cortex-M4F's f32 kernel).
+    let lone = net.f32_buffer(LONE as u16)?;
+    net.output(lone);
+    let spread = DenseWeights::random(&mut numbers, 1, LONE);
+    dense_float(&mut net, mode, t, lone, &spread, 1)?;
     Ok(net)
 }
 
