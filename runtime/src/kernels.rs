@@ -12,6 +12,15 @@ mod sin_cos;
 #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
 mod x86_sse2;
 
+/// `sqrt(x)`, correctly rounded: the FPU's instruction where the core has
+/// one, libm's `sqrtf` elsewhere (the same bits).
+pub(crate) fn sqrtf(x: f32) -> f32 {
+    #[cfg(all(microvalue_arm_dsp, target_abi = "eabihf"))]
+    return arm_dsp::sqrtf(x);
+    #[cfg(not(all(microvalue_arm_dsp, target_abi = "eabihf")))]
+    return libm::sqrtf(x);
+}
+
 /// The 4-byte words of a byte slice (a short tail is ignored). A mapped
 /// `chunks_exact` keeps random access, so zipped loops compile tight.
 fn words(bytes: &[u8]) -> impl Iterator<Item = [u8; 4]> + '_ {
@@ -234,11 +243,9 @@ fn blocks_f32(x: &[u8], y: &mut [u8], weights: &[u8], bias: &[u8]) {
     }
 }
 
-/// The outputs of `y`'s whole blocks of four rows, eight rows at a time: the
-/// whole groups of four columns in assembly, then the tail columns as the
-/// portable loop takes them. A last block of four runs as eight rows with
-/// each row twice, through a local buffer, and its second four sums are
-/// dropped (one kernel, not a second for four rows).
+/// The outputs of `y`'s whole blocks of four rows, eight rows at a time and
+/// a last block of four: the whole groups of four columns in assembly, then
+/// the tail columns as the portable loop takes them.
 #[cfg(all(microvalue_arm_dsp, target_abi = "eabihf"))]
 fn blocks_f32(x: &[u8], y: &mut [u8], weights: &[u8], bias: &[u8]) {
     let row_len = x.len();
@@ -260,26 +267,19 @@ fn blocks_f32(x: &[u8], y: &mut [u8], weights: &[u8], bias: &[u8]) {
     let eights = outs.by_ref().zip(blocks.by_ref()).zip(biases.by_ref());
     for ((out, block), b) in eights {
         if let (Ok(out), Ok(b)) = (<&mut [u8; 32]>::try_from(out), <&[u8; 32]>::try_from(b)) {
-            arm_dsp::block8_f32(x, block, 4 * row_len, b, out);
+            arm_dsp::block8_f32(x, block, b, out);
             add_tails(out, block);
         }
     }
-    let out = outs.into_remainder();
-    if out.len() == 16 {
-        let mut twice = [0u8; 32];
-        for (slot, &b) in twice.iter_mut().zip(biases.remainder().iter().cycle()) {
-            *slot = b;
-        }
-        let mut sums = [0u8; 32];
-        arm_dsp::block8_f32(x, blocks.remainder(), 0, &twice, &mut sums);
-        add_tails(&mut sums, blocks.remainder());
-        for (slot, sum) in out.iter_mut().zip(&sums) {
-            *slot = *sum;
-        }
+    let out = <&mut [u8; 16]>::try_from(outs.into_remainder());
+    if let (Ok(out), Ok(b)) = (out, <&[u8; 16]>::try_from(biases.remainder())) {
+        arm_dsp::block4_f32(x, blocks.remainder(), b, out);
+        add_tails(out, blocks.remainder());
     }
 }
 
 /// f32 dense layer: `y_j = b_j + sum_i w_ji x_i`, each sum in index order.
+#[inline(never)] // its code the same whatever else the executor inlines
 pub(crate) fn dense_f32(x: &[u8], y: &mut [u8], weights: &[u8], bias: &[u8]) {
     let row_len = x.len();
     if row_len == 0 {
@@ -298,6 +298,7 @@ pub(crate) fn dense_f32(x: &[u8], y: &mut [u8], weights: &[u8], bias: &[u8]) {
 }
 
 /// Weight-only int8 dense layer: `y_j = scale_j * sum_i q_ji x_i + b_j`.
+#[inline(never)] // its code the same whatever else the executor inlines
 pub(crate) fn dense_w8(x: &[u8], y: &mut [u8], weights: &[u8], scales: &[u8], bias: &[u8]) {
     let row_len = x.len() / 4;
     if row_len == 0 {
@@ -471,6 +472,7 @@ use arm_dsp::blocks_w8a8;
 
 /// Integer-only dense layer, TFLite-Micro's per-channel fully connected
 /// kernel, over weights in block order.
+#[inline(never)] // its code the same whatever else the executor inlines
 pub(crate) fn dense_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params: W8A8Params) {
     let row_len = x.len();
     if row_len == 0 {
@@ -504,6 +506,7 @@ pub(crate) fn dense_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params:
 /// Integer multiply-accumulate with an f32 output: `y_j = scale_j * acc_j + b_j`,
 /// `acc_j = sum_i q_ji (x_i - zero)` over int8 input bytes and weights in
 /// block order, as [`dense_w8a8`] accumulates.
+#[inline(never)] // its code the same whatever else the executor inlines
 pub(crate) fn dense_w8a8_to_f32(
     x: &[u8],
     y: &mut [u8],
@@ -610,7 +613,7 @@ pub(crate) fn layer_norm(bytes: &mut [u8], gain: &[u8], bias: &[u8], epsilon: f3
     }
     let mean = f32s(bytes).fold(0.0f32, |acc, x| acc + x) / len;
     let variance = f32s(bytes).fold(0.0f32, |acc, x| acc + (x - mean) * (x - mean)) / len;
-    let inverse_std = 1.0 / libm::sqrtf(variance + epsilon);
+    let inverse_std = 1.0 / sqrtf(variance + epsilon);
     let scales = f32s(gain).zip(f32s(bias));
     for (slot, (g, b)) in words_mut(bytes).zip(scales) {
         let x = f32::from_le_bytes(*slot);

@@ -81,5 +81,5 @@ impl DerefMut for Point {
 /// Euclidean distance of two points, squares summed in index order over the shorter.
 pub(crate) fn distance(a: &[f32], b: &[f32]) -> f32 {
     let squares = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y));
-    libm::sqrtf(squares.fold(0.0, |sum, v| sum + v))
+    crate::kernels::sqrtf(squares.fold(0.0, |sum, v| sum + v))
 }

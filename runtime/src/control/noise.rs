@@ -85,7 +85,7 @@ impl NoiseRng {
         }
         let u = (self.next_24_bits() + 1.0) / TWO_TO_24;
         let v = self.next_24_bits() / TWO_TO_24;
-        let radius = libm::sqrtf(-2.0 * libm::logf(u));
+        let radius = crate::kernels::sqrtf(-2.0 * libm::logf(u));
         let angle = TAU * v;
         self.spare = Some(radius * libm::sinf(angle));
         radius * libm::cosf(angle)
@@ -177,7 +177,7 @@ pub fn standard_normal_quantile(p: f32) -> f32 {
             / ((((d0 * q + d1) * q + d2) * q + d3) * q + 1.0)
     };
     let x = if p < LOW {
-        tail(libm::sqrtf(-2.0 * libm::logf(p)))
+        tail(crate::kernels::sqrtf(-2.0 * libm::logf(p)))
     } else if p <= 1.0 - LOW {
         let q = p - 0.5;
         let r = q * q;
@@ -186,7 +186,7 @@ pub fn standard_normal_quantile(p: f32) -> f32 {
         (((((a0 * r + a1) * r + a2) * r + a3) * r + a4) * r + a5) * q
             / (((((b0 * r + b1) * r + b2) * r + b3) * r + b4) * r + 1.0)
     } else {
-        -tail(libm::sqrtf(-2.0 * libm::logf(1.0 - p)))
+        -tail(crate::kernels::sqrtf(-2.0 * libm::logf(1.0 - p)))
     };
     // One Halley step on Phi(x) - p, with Phi from erfc (accurate in f32).
     let e = 0.5 * libm::erfcf(-x * FRAC_1_SQRT_2) - p;

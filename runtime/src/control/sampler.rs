@@ -13,10 +13,13 @@ use crate::format::{Prediction, SchedulePair};
 /// amplifies any error in `o`. Velocity: `x0_hat = clip(sqrt(abar_t) x_t -
 /// sqrt(1 - abar_t) o, -1, 1)`, `e = sqrt(1 - abar_t) x_t + sqrt(abar_t) o`.
 pub(crate) fn ddim_step(x: &mut [f32], o: &[f32], step: &SchedulePair, prediction: Prediction) {
-    let (a, s) = (libm::sqrtf(step.abar_t), libm::sqrtf(1.0 - step.abar_t));
+    let (a, s) = (
+        crate::kernels::sqrtf(step.abar_t),
+        crate::kernels::sqrtf(1.0 - step.abar_t),
+    );
     let (a_prev, s_prev) = (
-        libm::sqrtf(step.abar_prev),
-        libm::sqrtf((1.0 - step.abar_prev).max(0.0)),
+        crate::kernels::sqrtf(step.abar_prev),
+        crate::kernels::sqrtf((1.0 - step.abar_prev).max(0.0)),
     );
     let split = |x: f32, o: f32| match prediction {
         Prediction::Noise => (((x - s * o) / a).clamp(-1.0, 1.0), o),

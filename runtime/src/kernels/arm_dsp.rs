@@ -438,95 +438,133 @@ macro_rules! f32_quad {
     };
 }
 
-/// Eight f32 outputs from the whole groups of four columns of `x`:
-/// `out_k = bias_k + sum_c w_kc x_c`, where row k < 4 starts at byte
-/// `k x.len()` of `weights` and row k >= 4 at `upper + (k - 4) x.len()`.
-/// Per group the inputs go into s8-s11 once for the eight rows, then the rows
-/// four at a time ([`f32_quad`]). `VMLA` rounds the product before the sum,
-/// as the portable `acc + w * x` does, and each row's terms go in column
-/// order, so the sums are the portable loop's bit for bit. Per 32
-/// multiply-accumulates: 6 instructions for the inputs, 48 for the weights,
-/// 32 `VMLA`, 2 for the loop. Nothing is written when `weights` is shorter
-/// than the rows.
+/// The bias words at `[r12]` into `$a`-`$d`, two by two through r3 and r4.
 #[cfg(target_abi = "eabihf")]
-#[inline(never)] // one copy for both of `blocks_f32`'s calls
-pub(super) fn block8_f32(
-    x: &[u8],
-    weights: &[u8],
-    upper: usize,
-    bias: &[u8; 32],
-    out: &mut [u8; 32],
-) {
-    let row_len = x.len();
-    if upper.saturating_add(row_len.saturating_mul(4)) > weights.len() {
-        return;
-    }
-    // SAFETY: the loop runs `x.len() / 16` times (not at all for zero),
-    // reading 16 bytes of `x` and of each row per pass; rows 0-3 lie in
-    // `weights[..4 x.len()]` and rows 4-7 in
-    // `weights[upper..upper + 4 x.len()]`, inside `weights` by the check
-    // above. It reads 32 bytes of `bias` and writes 32 of `out`. Word
-    // accesses may be unaligned (Armv7-M's LDR and STR allow it); no VLDR or
-    // VSTR is used, which would fault. `out`'s address waits in s31 while lr
-    // is scratch. The block writes memory only in `out`, touches only the
-    // registers it names and the flags, and uses no stack.
-    unsafe {
+macro_rules! f32_bias4 {
+    ($from:literal, $a:literal, $b:literal, $c:literal, $d:literal) => {
+        concat!(
+            "ldr r3, [r12, #",
+            $from,
+            "]\n",
+            "ldr r4, [r12, #",
+            $from,
+            " + 4]\n",
+            "vmov ",
+            $a,
+            ", ",
+            $b,
+            ", r3, r4\n",
+            "ldr r3, [r12, #",
+            $from,
+            " + 8]\n",
+            "ldr r4, [r12, #",
+            $from,
+            " + 12]\n",
+            "vmov ",
+            $c,
+            ", ",
+            $d,
+            ", r3, r4\n",
+        )
+    };
+}
+
+/// `$a`-`$d` into the words at `[r12]`, two by two through r2 and r3.
+#[cfg(target_abi = "eabihf")]
+macro_rules! f32_store4 {
+    ($to:literal, $a:literal, $b:literal, $c:literal, $d:literal) => {
+        concat!(
+            "vmov r2, r3, ",
+            $a,
+            ", ",
+            $b,
+            "\n",
+            "str r2, [r12, #",
+            $to,
+            "]\n",
+            "str r3, [r12, #",
+            $to,
+            " + 4]\n",
+            "vmov r2, r3, ",
+            $c,
+            ", ",
+            $d,
+            "\n",
+            "str r2, [r12, #",
+            $to,
+            " + 8]\n",
+            "str r3, [r12, #",
+            $to,
+            " + 12]\n",
+        )
+    };
+}
+
+/// The asm of [`block8_f32`] (`f32_block!(8, ...)`) and [`block4_f32`]
+/// (`f32_block!(4, ...)`): the bias from r12 into s0-s7, the row pointers
+/// from r1 by the row length in r11, per group of four columns the inputs
+/// and each quad of rows ([`f32_quad`]), then the sums to the address in lr;
+/// one operand list for both.
+#[cfg(target_abi = "eabihf")]
+macro_rules! f32_block {
+    (8, $x:expr, $weights:expr, $bias:expr, $out:expr) => {
+        f32_block!(
+            @asm $x, $weights, $bias, $out,
+            [
+                f32_bias4!("0", "s0", "s1", "s2", "s3"),
+                f32_bias4!("16", "s4", "s5", "s6", "s7"),
+                "add r2, r1, r11\nadd r3, r2, r11\nadd r4, r3, r11\nadd r5, r4, r11",
+                "add r8, r5, r11\nadd r9, r8, r11\nadd r10, r9, r11",
+            ],
+            [
+                f32_quad!("r1", "r2", "r3", "r4", "s0", "s1", "s2", "s3"),
+                f32_quad!("r5", "r8", "r9", "r10", "s4", "s5", "s6", "s7"),
+            ],
+            [
+                f32_store4!("0", "s0", "s1", "s2", "s3"),
+                f32_store4!("16", "s4", "s5", "s6", "s7"),
+            ]
+        )
+    };
+    (4, $x:expr, $weights:expr, $bias:expr, $out:expr) => {
+        f32_block!(
+            @asm $x, $weights, $bias, $out,
+            [
+                f32_bias4!("0", "s0", "s1", "s2", "s3"),
+                "add r2, r1, r11\nadd r3, r2, r11\nadd r4, r3, r11",
+            ],
+            [f32_quad!("r1", "r2", "r3", "r4", "s0", "s1", "s2", "s3"),],
+            [f32_store4!("0", "s0", "s1", "s2", "s3"),]
+        )
+    };
+    (@asm $x:expr, $weights:expr, $bias:expr, $out:expr,
+     [$($setup:tt)*], [$($quads:tt)*], [$($store:tt)*]) => {
         asm!(
             "vmov s31, lr",
-            "ldr r3, [r12]",
-            "ldr r4, [r12, #4]",
-            "vmov s0, s1, r3, r4",
-            "ldr r3, [r12, #8]",
-            "ldr r4, [r12, #12]",
-            "vmov s2, s3, r3, r4",
-            "ldr r3, [r12, #16]",
-            "ldr r4, [r12, #20]",
-            "vmov s4, s5, r3, r4",
-            "ldr r3, [r12, #24]",
-            "ldr r4, [r12, #28]",
-            "vmov s6, s7, r3, r4",
-            "add r5, r1, r2",
-            "add r2, r1, r11",
-            "add r3, r2, r11",
-            "add r4, r3, r11",
-            "add r8, r5, r11",
-            "add r9, r8, r11",
-            "add r10, r9, r11",
+            $($setup)*
             "lsrs r11, r11, #4",
             "beq 3f",
             "2:",
             f32_pair!("r0", "s8", "s9"),
             f32_pair!("r0", "s10", "s11"),
-            f32_quad!("r1", "r2", "r3", "r4", "s0", "s1", "s2", "s3"),
-            f32_quad!("r5", "r8", "r9", "r10", "s4", "s5", "s6", "s7"),
+            $($quads)*
             "subs r11, r11, #1",
             "bne 2b",
             "3:",
             "vmov r12, s31",
-            "vmov r2, r3, s0, s1",
-            "str r2, [r12]",
-            "str r3, [r12, #4]",
-            "vmov r2, r3, s2, s3",
-            "str r2, [r12, #8]",
-            "str r3, [r12, #12]",
-            "vmov r2, r3, s4, s5",
-            "str r2, [r12, #16]",
-            "str r3, [r12, #20]",
-            "vmov r2, r3, s6, s7",
-            "str r2, [r12, #24]",
-            "str r3, [r12, #28]",
-            inout("r0") x.as_ptr() => _,
-            inout("r1") weights.as_ptr() => _,
-            inout("r2") upper => _,
+            $($store)*
+            inout("r0") $x.as_ptr() => _,
+            inout("r1") $weights.as_ptr() => _,
+            out("r2") _,
             out("r3") _,
             out("r4") _,
             out("r5") _,
             out("r8") _,
             out("r9") _,
             out("r10") _,
-            inout("r11") row_len => _,
-            inout("r12") bias.as_ptr() => _,
-            inout("lr") out.as_mut_ptr() => _,
+            inout("r11") $x.len() => _,
+            inout("r12") $bias.as_ptr() => _,
+            inout("lr") $out.as_mut_ptr() => _,
             out("s0") _, out("s1") _, out("s2") _, out("s3") _,
             out("s4") _, out("s5") _, out("s6") _, out("s7") _,
             out("s8") _, out("s9") _, out("s10") _, out("s11") _,
@@ -536,6 +574,71 @@ pub(super) fn block8_f32(
             out("s24") _, out("s25") _, out("s26") _, out("s27") _,
             out("s31") _,
             options(nostack),
+        )
+    };
+}
+
+/// Eight f32 outputs from the whole groups of four columns of `x`:
+/// `out_k = bias_k + sum_c w_kc x_c`, where row k starts at byte `k x.len()`
+/// of `weights`. Per group the inputs go into s8-s11 once for the eight rows,
+/// then the rows four at a time ([`f32_quad`]). `VMLA` rounds the product
+/// before the sum, as the portable `acc + w * x` does, and each row's terms
+/// go in column order, so the sums are the portable loop's bit for bit. Per
+/// 32 multiply-accumulates: 6 instructions for the inputs, 48 for the
+/// weights, 32 `VMLA`, 2 for the loop. Nothing is written when `weights` is
+/// shorter than the rows.
+#[cfg(target_abi = "eabihf")]
+#[inline(never)] // one copy however many layers call it
+pub(super) fn block8_f32(x: &[u8], weights: &[u8], bias: &[u8; 32], out: &mut [u8; 32]) {
+    if x.len().saturating_mul(8) > weights.len() {
+        return;
+    }
+    // SAFETY: the loop runs `x.len() / 16` times (not at all for zero),
+    // reading 16 bytes of `x` and of each row per pass; the eight rows lie in
+    // `weights[..8 x.len()]`, inside `weights` by the check above. It reads 32
+    // bytes of `bias` and writes 32 of `out`. Word accesses may be unaligned
+    // (Armv7-M's LDR and STR allow it); no VLDR or VSTR is used, which would
+    // fault. `out`'s address waits in s31 while lr is scratch. The block
+    // writes memory only in `out`, touches only the registers it names and
+    // the flags, and uses no stack.
+    unsafe {
+        f32_block!(8, x, weights, bias, out);
+    }
+}
+
+/// [`block8_f32`] for four rows (a layer's last block when its outputs are
+/// 4 mod 8): 48 instructions per 16 multiply-accumulates.
+#[cfg(target_abi = "eabihf")]
+#[inline(never)] // one copy however many layers call it
+pub(super) fn block4_f32(x: &[u8], weights: &[u8], bias: &[u8; 16], out: &mut [u8; 16]) {
+    if x.len().saturating_mul(4) > weights.len() {
+        return;
+    }
+    // SAFETY: as in `block8_f32`, for four rows in `weights[..4 x.len()]`,
+    // 16 bytes of `bias` and 16 of `out`.
+    unsafe {
+        f32_block!(4, x, weights, bias, out);
+    }
+}
+
+/// `sqrt(x)` by the FPU's `VSQRT.F32`. IEEE 754 rounds a square root
+/// correctly, as libm's software `sqrtf` does, so the bits are the host's;
+/// the instruction saves that routine's flash.
+#[cfg(target_abi = "eabihf")]
+pub(super) fn sqrtf(x: f32) -> f32 {
+    let root: u32;
+    // SAFETY: register moves and one FPU operation on s0, which is declared;
+    // no memory, no stack.
+    unsafe {
+        asm!(
+            "vmov s0, {x}",
+            "vsqrt.f32 s0, s0",
+            "vmov {root}, s0",
+            x = in(reg) x.to_bits(),
+            root = lateout(reg) root,
+            out("s0") _,
+            options(pure, nomem, nostack),
         );
     }
+    f32::from_bits(root)
 }

@@ -116,13 +116,13 @@ mod tests {
     fn the_estimate_is_within_a_tenth_of_the_firmwares_counts() {
         // measure-controllers.sh, f32 blobs, mean instructions per step on regions4 `!A`.
         let measured = [
-            (16, 2, 2, 1_669_772),
-            (24, 2, 2, 2_330_247),
-            (32, 2, 2, 3_067_250),
-            (24, 1, 2, 1_258_326),
-            (24, 4, 2, 4_474_865),
-            (24, 2, 4, 4_448_089),
-            (24, 2, 1, 1_273_491),
+            (16, 2, 2, 1_606_115),
+            (24, 2, 2, 2_247_780),
+            (32, 2, 2, 2_966_303),
+            (24, 1, 2, 1_213_740),
+            (24, 4, 2, 4_316_621),
+            (24, 2, 4, 4_295_785),
+            (24, 2, 1, 1_225_940),
         ];
         for (hidden, samples, sampling_steps, count) in measured {
             let config = DeviceConfig {
