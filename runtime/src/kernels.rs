@@ -58,6 +58,12 @@ fn map_f32s_in_place(bytes: &mut [u8], f: impl Fn(f32) -> f32) {
     }
 }
 
+/// `acc + sum_i a_i b_i` of f32 bytes, one term after another in index order.
+#[inline(always)]
+fn add_products_f32(acc: f32, a: &[u8], b: &[u8]) -> f32 {
+    f32s(a).zip(f32s(b)).fold(acc, |acc, (a, b)| acc + a * b)
+}
+
 /// Dot product of f32 bytes, starting from `start`, in index order. Blocks
 /// of four keep the loop overhead off most terms without changing the order.
 fn dot_f32(start: f32, a: &[u8], b: &[u8]) -> f32 {
@@ -65,11 +71,9 @@ fn dot_f32(start: f32, a: &[u8], b: &[u8]) -> f32 {
     let tails = (blocks_a.remainder(), blocks_b.remainder());
     let mut acc = start;
     for (a, b) in blocks_a.zip(blocks_b) {
-        acc = f32s(a).zip(f32s(b)).fold(acc, |acc, (a, b)| acc + a * b);
+        acc = add_products_f32(acc, a, b);
     }
-    f32s(tails.0)
-        .zip(f32s(tails.1))
-        .fold(acc, |acc, (a, b)| acc + a * b)
+    add_products_f32(acc, tails.0, tails.1)
 }
 
 /// `sum_i q_i x_i` of int8 and f32 bytes in index order, in blocks of four.
@@ -256,9 +260,8 @@ fn blocks_f32(x: &[u8], y: &mut [u8], weights: &[u8], bias: &[u8]) {
             return;
         }
         for (slot, row) in words_mut(out).zip(rows.chunks_exact(row_len)) {
-            let terms = f32s(row.get(body..).unwrap_or_default()).zip(f32s(x_tail));
-            let sum = terms.fold(f32::from_le_bytes(*slot), |acc, (w, x)| acc + w * x);
-            *slot = sum.to_le_bytes();
+            let row_tail = row.get(body..).unwrap_or_default();
+            *slot = add_products_f32(f32::from_le_bytes(*slot), row_tail, x_tail).to_le_bytes();
         }
     };
     let mut outs = y.chunks_exact_mut(32);
