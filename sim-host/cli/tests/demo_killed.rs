@@ -42,9 +42,15 @@ fn a_killed_demo_leaves_no_step_running() {
         .unwrap();
     let started = Instant::now();
     // A step is a `microvalue` subprocess (the toolchain checks before it are short-lived).
+    // Between fork and exec a child still shows the demo's own command line, and it has not
+    // yet asked for its parent-death signal: stopping it then would keep it alive for good,
+    // so only a child that has exec'd (a command line other than the demo's) counts.
+    let demo_cmdline = std::fs::read(format!("/proc/{}/cmdline", demo.id())).unwrap();
     let is_step = |pid: &u32| {
         std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|cmdline| {
-            cmdline.split(|&b| b == 0).next() == Some(env!("CARGO_BIN_EXE_microvalue").as_bytes())
+            cmdline != demo_cmdline
+                && cmdline.split(|&b| b == 0).next()
+                    == Some(env!("CARGO_BIN_EXE_microvalue").as_bytes())
         })
     };
     let steps = loop {
