@@ -12,7 +12,10 @@ SMMUL, SMULL/SMLAL/UMULL/UMLAL, Q*ADD/Q*SUB, SSAT/USAT, the SIMD add/sub, SEL,
 PKH), FPU (every other V* instruction), branches (B, BL, BX, BLX, CBZ, CBNZ,
 TBB, TBH; a POP into pc counts as a multi load) and other integer instructions
 (IT included). Conditional instructions skipped in an IT block count too, as
-they do for `-icount` and so for SysTick.
+they do for `-icount` and so for SysTick. Each layer's count is also split by
+where the instructions lie (the symbol table's function ranges): in the
+runtime's `kernels` module (the dense kernel), or elsewhere (decoding the op
+from the blob, the executor's dispatch and checks).
 
 How: qemu 7.2 has no TCG plugins, so it runs the firmware (`-icount shift=0`,
 as measure.sh does) with `-d in_asm,exec,nochain`: in_asm prints each
@@ -33,6 +36,7 @@ fails.
 
 Usage: python3 instruction-mix.py <firmware ELF> <llvm-nm>
 """
+import bisect
 import collections
 import re
 import subprocess
@@ -47,6 +51,7 @@ DSP = ("sxtb16", "uxtb16", "sxta", "uxta", "smla", "smul", "smua", "smus",
        "qadd", "qsub", "qdadd", "qdsub", "qasx", "qsax", "sadd", "ssub",
        "sasx", "ssax", "shadd", "shsub", "uadd", "usub", "uasx", "usax",
        "uqadd", "uqsub", "uhadd", "uhsub", "usad", "sel", "pkh")
+KERNELS = "microvalue_runtime::kernels::"
 CLASSES = ("loads", "multi", "stores", "dsp", "fpu", "branch", "other")
 INSN = re.compile(r"^0x([0-9a-f]+):\s+[0-9a-f]{4}(?: [0-9a-f]{4})?\s+(\S+)")
 TRACE = re.compile(r"^Trace \d+: (0x[0-9a-f]+) \[[0-9a-f]+/([0-9a-f]+)/")
@@ -78,15 +83,39 @@ def symbol(nm_output, name):
     sys.exit(f"instruction-mix: no symbol {name}")
 
 
+def functions(nm_output):
+    """The firmware's functions as sorted (start, end, demangled name)."""
+    ranges = []
+    for line in nm_output.splitlines():
+        fields = line.split(maxsplit=3)
+        if len(fields) == 4 and fields[2] in "tT":
+            start = int(fields[0], 16) & ~1
+            ranges.append((start, start + int(fields[1], 16), fields[3]))
+    return sorted(ranges)
+
+
+def in_kernels(counts, ranges):
+    """How many of the counted instructions lie in the runtime's kernels module."""
+    starts = [r[0] for r in ranges]
+    total = 0
+    for address, n in counts.items():
+        if isinstance(address, int):
+            i = bisect.bisect_right(starts, address) - 1
+            if i >= 0 and address < ranges[i][1] and ranges[i][2].startswith(KERNELS):
+                total += n
+    return total
+
+
 def mixes(log, start, end):
-    """The class counts of each bracket, and the blocks cut short in them."""
+    """The class and per-address counts of each bracket, and the blocks cut short in them."""
     blocks = {}  # host address of a block -> [(guest address, classes)]
     pending = None  # the instructions of the block printed last, not yet run
     brackets, counts, last, state, cut = [], None, [], "out", 0
 
     def add(insns, sign):
         counts["total"] += sign * len(insns)
-        for _, classes in insns:
+        for address, classes in insns:
+            counts[address] += sign
             for c in classes:
                 counts[c] += sign
 
@@ -120,6 +149,9 @@ def mixes(log, start, end):
 def main():
     elf, llvm_nm = sys.argv[1], sys.argv[2]
     nm = subprocess.run([llvm_nm, elf], check=True, capture_output=True, text=True)
+    sized = subprocess.run([llvm_nm, "--print-size", "-C", elf], check=True,
+                           capture_output=True, text=True)
+    ranges = functions(sized.stdout)
     start, end = symbol(nm.stdout, "mix_start"), symbol(nm.stdout, "mix_end")
     with tempfile.TemporaryDirectory() as tmp:
         log_path = f"{tmp}/qemu.log"
@@ -148,6 +180,9 @@ def main():
               f"loads {counts['loads']} (multi {counts['multi']}), stores {counts['stores']}, "
               f"dsp {counts['dsp']}, fpu {counts['fpu']}, branch {counts['branch']}, "
               f"other {counts['other']}; SysTick {systick} ({diff:+d}), blocks cut short {cut}")
+        kernel, macs = in_kernels(counts, ranges), int(op[8])
+        print(f"{'':20} in {KERNELS}* {kernel} ({kernel / macs:.2f} per multiply-accumulate), "
+              f"decoding and dispatching the op {counts['total'] - kernel}")
     if bad:
         sys.exit("instruction-mix: log and SysTick disagree beyond [-80, +80]")
 

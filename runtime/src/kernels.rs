@@ -445,9 +445,10 @@ fn tail_w8a8(start: [i32; 4], w: &[u8], x: &[u8], zero: i32) -> [i32; 4] {
 }
 
 /// The outputs of an integer-only layer that fill whole blocks of four
-/// (`y.len() / 4` blocks, fewer if a slice is short), block after block.
+/// (`y.len() / 4` blocks, fewer if a slice is short), block after block;
+/// returns how many outputs it wrote.
 #[cfg(not(microvalue_arm_dsp))]
-fn blocks_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params: W8A8Params) {
+fn blocks_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params: W8A8Params) -> usize {
     let row_len = x.len();
     let zero_in = i32::from(params.input_zero_point);
     let channels = layer.bias.chunks_exact(16).zip(
@@ -461,13 +462,16 @@ fn blocks_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params: W8A8Param
         .unwrap_or_default();
     let groups = GroupInputs::new(x_body, zero_in);
     let blocks = layer.weights.chunks_exact(4 * row_len.max(1)).zip(channels);
+    let mut written = 0;
     for (out, (block, (bias, (multipliers, shifts)))) in y.chunks_exact_mut(4).zip(blocks) {
         let sums = block_w8a8(four_i32s(bias), block, (&groups, x_tail), zero_in);
         let channels = i32s(multipliers).zip(shifts);
         for ((out, acc), (multiplier, &shift)) in out.iter_mut().zip(sums).zip(channels) {
             *out = params.requantize(acc, multiplier, shift);
         }
+        written += 4;
     }
+    written
 }
 
 #[cfg(microvalue_arm_dsp)]
@@ -481,20 +485,25 @@ pub(crate) fn dense_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params:
     if row_len == 0 {
         return;
     }
-    let zero_in = i32::from(params.input_zero_point);
-    let per_output = [
-        (y.len(), 1),
-        (layer.bias.len(), 4),
-        (layer.multipliers.len(), 4),
-        (layer.shifts.len(), 1),
-    ];
-    let blocked = outputs_in_blocks(layer.weights.len() / row_len, &per_output);
-    let (y_blocks, y_rest) = y.split_at_mut_checked(blocked).unwrap_or_default();
-    blocks_w8a8(x, y_blocks, layer, params);
+    let blocked = blocks_w8a8(x, y, layer, params);
     // Most layers end in a whole block; setting up the rest would cost more.
-    if y_rest.is_empty() {
-        return;
+    if let Some(y_rest) = y.get_mut(blocked..).filter(|rest| !rest.is_empty()) {
+        rows_w8a8(x, y_rest, layer, params, blocked);
     }
+}
+
+/// `y_rest`, the outputs of an integer-only layer from output `blocked` on,
+/// one row at a time.
+#[inline(never)] // keeps the common case, a layer of whole blocks, short
+fn rows_w8a8(
+    x: &[u8],
+    y_rest: &mut [u8],
+    layer: W8A8Weights<'_>,
+    params: W8A8Params,
+    blocked: usize,
+) {
+    let row_len = x.len();
+    let zero_in = i32::from(params.input_zero_point);
     let channels = i32s(from_output(layer.bias, blocked, 4)).zip(
         i32s(from_output(layer.multipliers, blocked, 4))
             .zip(from_output(layer.shifts, blocked, 1).iter()),

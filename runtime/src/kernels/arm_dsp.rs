@@ -249,8 +249,13 @@ struct Cursor {
 /// The outputs of an integer-only layer that fill whole blocks of four:
 /// `y.len() / 4` blocks (fewer if a slice is short), each its four rows'
 /// sums from the bias, the whole groups and the tail columns, requantised
-/// and written as one word.
-pub(super) fn blocks_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params: W8A8Params) {
+/// and written as one word; returns how many outputs it wrote.
+pub(super) fn blocks_w8a8(
+    x: &[u8],
+    y: &mut [u8],
+    layer: W8A8Weights<'_>,
+    params: W8A8Params,
+) -> usize {
     let row_len = x.len();
     let blocks = [
         y.len() / 4,
@@ -262,7 +267,7 @@ pub(super) fn blocks_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params
     .into_iter()
     .fold(usize::MAX, usize::min);
     if blocks == 0 || row_len == 0 {
-        return;
+        return 0;
     }
     let four = |v: i8| u32::from_ne_bytes([v as u8; 4]);
     let mut cursor = Cursor {
@@ -371,6 +376,7 @@ pub(super) fn blocks_w8a8(x: &[u8], y: &mut [u8], layer: W8A8Weights<'_>, params
             options(nostack),
         );
     }
+    4 * blocks
 }
 
 /// Two consecutive f32 words at `$ptr`, unaligned (`LDR` allows it, `VLDR`
