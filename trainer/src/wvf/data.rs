@@ -277,10 +277,8 @@ impl WvfData {
                 &self.desired[i],
                 &mut batch.behaviour_state_goal,
             );
-            batch.obs.extend_from_slice(&norm.observation(&self.obs[i]));
-            batch
-                .next_obs
-                .extend_from_slice(&norm.observation(&self.next_obs[i]));
+            norm.push_observation(&self.obs[i], &mut batch.obs);
+            norm.push_observation(&self.next_obs[i], &mut batch.next_obs);
             batch.action_index.push(self.action_index[i] as i64);
             batch.action.extend_from_slice(&self.action[i]);
             self.extended_reward(i, goal, gamma, &mut batch.reward, &mut batch.discount);

@@ -156,24 +156,38 @@ impl Normaliser {
 
     /// Normalised observation.
     pub fn observation(&self, obs: &[f32]) -> Vec<f32> {
-        obs.iter()
-            .zip(self.mean.iter().zip(&self.std))
-            .map(|(o, (m, s))| (o - m) / s)
-            .collect()
+        let mut o = Vec::with_capacity(obs.len());
+        self.push_observation(obs, &mut o);
+        o
     }
 
-    /// Appends the network input of state `obs` and goal `goal` to `out`.
+    /// Appends the normalised observation to `out`.
+    pub fn push_observation(&self, obs: &[f32], out: &mut Vec<f32>) {
+        out.extend(
+            obs.iter()
+                .zip(self.mean.iter().zip(&self.std))
+                .map(|(o, (m, s))| (o - m) / s),
+        );
+    }
+
+    /// Appends the network input of state `obs` (of the fitted width: callers check it) and goal
+    /// `goal` to `out`.
+    ///
+    /// It is built in place, allocating nothing: a training batch calls this three times for
+    /// each transition it draws.
     pub fn push_state_goal(&self, obs: &[f32], goal: &[f32], out: &mut Vec<f32>) {
-        let o = self.observation(obs);
         let at = &self.goal_in_observation;
-        let g: Vec<f32> = goal
-            .iter()
-            .zip(at)
-            .map(|(v, &i)| (v - self.mean[i]) / self.std[i])
-            .collect();
-        out.extend_from_slice(&o);
-        out.extend_from_slice(&g);
-        out.extend(g.iter().zip(at).map(|(g, &i)| g - o[i]));
+        let o = out.len();
+        self.push_observation(obs, out);
+        let g = out.len();
+        out.extend(
+            goal.iter()
+                .zip(at)
+                .map(|(v, &i)| (v - self.mean[i]) / self.std[i]),
+        );
+        for (k, &i) in at.iter().enumerate().take(out.len() - g) {
+            out.push(out[g + k] - out[o + i]);
+        }
     }
 }
 
