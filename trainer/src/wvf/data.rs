@@ -8,20 +8,28 @@ use microvalue_model::dataset::{Dataset, Region};
 use microvalue_model::wvf::inputs::{distance, farthest_points, Head, Normaliser, Rewards};
 
 /// The dataset flattened into transitions, with the goal buffer.
+///
+/// The vectors of every transition lie back to back in one array per kind (row `i` of `obs`
+/// is `obs[i * O..(i + 1) * O]`): a batch draws transitions at random, and one array per kind
+/// costs one cache miss per row where a vector of vectors costs two.
 #[derive(Clone, Debug)]
 pub struct WvfData {
-    /// s_t.
-    pub obs: Vec<Vec<f32>>,
-    /// s_{t+1}.
-    pub next_obs: Vec<Vec<f32>>,
-    /// Continuous action a_t.
-    pub action: Vec<Vec<f32>>,
+    /// s_t, rows of the observation width O.
+    obs: Vec<f32>,
+    /// s_{t+1}, rows of O.
+    next_obs: Vec<f32>,
+    /// Continuous action a_t, rows of [`WvfData::action_dim`].
+    action: Vec<f32>,
     /// Index of a_t in the action table.
     pub action_index: Vec<u16>,
-    /// phi(s_{t+1}).
-    pub achieved: Vec<Vec<f32>>,
-    /// The goal the behaviour was heading for (its episode's desired goal).
-    pub desired: Vec<Vec<f32>>,
+    /// phi(s_{t+1}), rows of the goal width G.
+    achieved: Vec<f32>,
+    /// The goal the behaviour was heading for (its episode's desired goal), rows of G.
+    desired: Vec<f32>,
+    /// Observation width O.
+    obs_dim: usize,
+    /// Goal width G.
+    goal_dim: usize,
     /// Whether s_{t+1} is absorbing (the episode terminated there).
     pub terminal: Vec<bool>,
     /// Name of the region s_{t+1} lies in, for terminal transitions of a regions scenario.
@@ -100,6 +108,11 @@ impl WvfData {
         if actions == 0 {
             return Err(TrainerError::BadDataset("the action table is empty".into()));
         }
+        let widths = (
+            dataset.meta.observation_dim(),
+            dataset.meta.goal_dim(),
+            dataset.meta.action_dim(),
+        );
         let mut data = WvfData {
             obs: vec![],
             next_obs: vec![],
@@ -107,6 +120,8 @@ impl WvfData {
             action_index: vec![],
             achieved: vec![],
             desired: vec![],
+            obs_dim: widths.0,
+            goal_dim: widths.1,
             terminal: vec![],
             region: vec![],
             episode_end: vec![],
@@ -114,10 +129,10 @@ impl WvfData {
             goals: vec![],
             goal_regions: vec![],
             heads,
-            normaliser: Normaliser::fit(&[], Vec::new()),
+            normaliser: Normaliser::fit(&[], 0, Vec::new()),
             rewards: Rewards::for_dataset(dataset, gamma),
             actions,
-            action_dim: dataset.meta.action_dim(),
+            action_dim: widths.2,
             regions: regions.clone(),
         };
         for (e, episode) in dataset.episodes.iter().enumerate() {
@@ -125,7 +140,7 @@ impl WvfData {
             if n == 0 {
                 continue;
             }
-            let start = data.obs.len();
+            let start = data.len();
             let region_name = match episode.region_entered {
                 Some(i) => Some(regions.get(i as usize).map(|r| r.name).ok_or_else(|| {
                     TrainerError::BadDataset(format!(
@@ -146,16 +161,29 @@ impl WvfData {
                     )));
                 }
                 let last = t + 1 == n;
-                data.obs.push(step.observation.clone());
-                data.next_obs.push(if last {
-                    episode.final_observation.clone()
+                let next = if last {
+                    &episode.final_observation
                 } else {
-                    episode.steps[t + 1].observation.clone()
-                });
-                data.action.push(step.action.clone());
+                    &episode.steps[t + 1].observation
+                };
+                let vectors = [
+                    (&mut data.obs, &step.observation, widths.0),
+                    (&mut data.next_obs, next, widths.0),
+                    (&mut data.action, &step.action, widths.2),
+                    (&mut data.achieved, &step.achieved_goal, widths.1),
+                    (&mut data.desired, &episode.desired_goal, widths.1),
+                ];
+                for (rows, vector, width) in vectors {
+                    if vector.len() != width {
+                        return Err(TrainerError::BadDataset(format!(
+                            "episode {e} step {t}: a vector of {} numbers where the dataset's \
+                             widths (observation, goal, action) are {widths:?}",
+                            vector.len()
+                        )));
+                    }
+                    rows.extend_from_slice(vector);
+                }
                 data.action_index.push(step.action_index);
-                data.achieved.push(step.achieved_goal.clone());
-                data.desired.push(episode.desired_goal.clone());
                 let terminal = last && episode.terminated;
                 data.terminal.push(terminal);
                 data.region.push(if terminal { region_name } else { None });
@@ -167,7 +195,7 @@ impl WvfData {
                 data.goal_regions.push(region_name);
             }
         }
-        if data.obs.is_empty() {
+        if data.is_empty() {
             return Err(TrainerError::BadDataset("no transitions".into()));
         }
         if data.goals.is_empty() {
@@ -175,18 +203,30 @@ impl WvfData {
                 "no episode terminated, so the goal buffer is empty".into(),
             ));
         }
-        data.normaliser = Normaliser::fit(&data.obs, goal_in_observation);
+        data.normaliser = Normaliser::fit(&data.obs, data.obs_dim, goal_in_observation);
         Ok(data)
     }
 
     /// Number of transitions.
     pub fn len(&self) -> usize {
-        self.obs.len()
+        self.action_index.len()
     }
 
     /// Whether there are no transitions (never true for a constructed value).
     pub fn is_empty(&self) -> bool {
-        self.obs.is_empty()
+        self.action_index.is_empty()
+    }
+
+    fn obs(&self, i: usize) -> &[f32] {
+        row(&self.obs, self.obs_dim, i)
+    }
+
+    fn next_obs(&self, i: usize) -> &[f32] {
+        row(&self.next_obs, self.obs_dim, i)
+    }
+
+    fn achieved(&self, i: usize) -> &[f32] {
+        row(&self.achieved, self.goal_dim, i)
     }
 
     fn is_regions(&self) -> bool {
@@ -209,7 +249,7 @@ impl WvfData {
                     return goal;
                 }
             } else {
-                return &self.achieved[rng.random_range(i..self.episode_end[i])];
+                return self.achieved(rng.random_range(i..self.episode_end[i]));
             }
         }
         &self.goals[rng.random_range(0..self.goals.len())]
@@ -236,7 +276,7 @@ impl WvfData {
         let at_goal = if self.is_regions() {
             self.terminal[i] && self.region[i].is_some() && self.region[i] == self.region_of(goal)
         } else {
-            distance(&self.achieved[i], goal) < r.goal_tolerance
+            distance(self.achieved(i), goal) < r.goal_tolerance
         };
         let terminal = if self.is_regions() {
             self.terminal[i]
@@ -270,17 +310,17 @@ impl WvfData {
             let i = rng.random_range(0..self.len());
             let goal = self.sample_goal(i, sampling, rng);
             let norm = &self.normaliser;
-            norm.push_state_goal(&self.obs[i], goal, &mut batch.state_goal);
-            norm.push_state_goal(&self.next_obs[i], goal, &mut batch.next_state_goal);
-            norm.push_state_goal(
-                &self.obs[i],
-                &self.desired[i],
-                &mut batch.behaviour_state_goal,
-            );
-            norm.push_observation(&self.obs[i], &mut batch.obs);
-            norm.push_observation(&self.next_obs[i], &mut batch.next_obs);
+            let (obs, next_obs) = (self.obs(i), self.next_obs(i));
+            norm.push_state_goal(obs, goal, &mut batch.state_goal);
+            norm.push_state_goal(next_obs, goal, &mut batch.next_state_goal);
+            let desired = row(&self.desired, self.goal_dim, i);
+            norm.push_state_goal(obs, desired, &mut batch.behaviour_state_goal);
+            norm.push_observation(obs, &mut batch.obs);
+            norm.push_observation(next_obs, &mut batch.next_obs);
             batch.action_index.push(self.action_index[i] as i64);
-            batch.action.extend_from_slice(&self.action[i]);
+            batch
+                .action
+                .extend_from_slice(row(&self.action, self.action_dim, i));
             self.extended_reward(i, goal, gamma, &mut batch.reward, &mut batch.discount);
         }
         batch
@@ -306,4 +346,9 @@ impl WvfData {
         }
         set
     }
+}
+
+/// Row `i` of `rows`, `width` numbers each.
+fn row(rows: &[f32], width: usize, i: usize) -> &[f32] {
+    &rows[i * width..(i + 1) * width]
 }

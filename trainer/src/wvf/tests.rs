@@ -216,6 +216,14 @@ fn a_dataset_without_terminal_states_is_refused() {
 }
 
 #[test]
+fn a_vector_of_the_wrong_width_is_refused_where_it_lies() {
+    let mut data = synthetic::dataset(5, false, 7);
+    data.episodes[2].steps[1].achieved_goal.pop();
+    let err = WvfData::new(&data, 0.98).unwrap_err();
+    assert!(err.to_string().contains("episode 2 step 1"), "{err}");
+}
+
+#[test]
 fn the_learning_rate_decays_harmonically_and_old_configs_keep_a_constant_one() {
     let config = WvfConfig::new(Algo::Bcq);
     assert_eq!(config.learning_rate(0), config.lr);

@@ -114,20 +114,16 @@ pub struct Normaliser {
 }
 
 impl Normaliser {
-    /// The per-dimension mean and standard deviation (at least 1e-3) of `observations`, whose
-    /// achieved goal is at `goal_in_observation`.
-    pub fn fit(observations: &[Vec<f32>], goal_in_observation: Vec<usize>) -> Self {
-        let n = observations.len().max(1) as f64;
-        let width = observations.first().map_or(0, Vec::len);
+    /// The per-dimension mean and standard deviation (at least 1e-3) of `observations`, rows
+    /// of `width` numbers back to back, whose achieved goal is at `goal_in_observation`.
+    pub fn fit(observations: &[f32], width: usize, goal_in_observation: Vec<usize>) -> Self {
+        let rows = || observations.chunks_exact(width.max(1));
+        let n = rows().len().max(1) as f64;
         let mut mean = vec![0.0f32; width];
         let mut std = vec![0.0f32; width];
         for d in 0..width {
-            let m = observations.iter().map(|o| o[d] as f64).sum::<f64>() / n;
-            let v = observations
-                .iter()
-                .map(|o| (o[d] as f64 - m).powi(2))
-                .sum::<f64>()
-                / n;
+            let m = rows().map(|o| o[d] as f64).sum::<f64>() / n;
+            let v = rows().map(|o| (o[d] as f64 - m).powi(2)).sum::<f64>() / n;
             mean[d] = m as f32;
             std[d] = (v.sqrt() as f32).max(1e-3);
         }
