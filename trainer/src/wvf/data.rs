@@ -217,18 +217,6 @@ impl WvfData {
         self.action_index.is_empty()
     }
 
-    fn obs(&self, i: usize) -> &[f32] {
-        row(&self.obs, self.obs_dim, i)
-    }
-
-    fn next_obs(&self, i: usize) -> &[f32] {
-        row(&self.next_obs, self.obs_dim, i)
-    }
-
-    fn achieved(&self, i: usize) -> &[f32] {
-        row(&self.achieved, self.goal_dim, i)
-    }
-
     fn is_regions(&self) -> bool {
         !matches!(self.heads[..], [Head::Reach])
     }
@@ -249,7 +237,11 @@ impl WvfData {
                     return goal;
                 }
             } else {
-                return self.achieved(rng.random_range(i..self.episode_end[i]));
+                return row(
+                    &self.achieved,
+                    self.goal_dim,
+                    rng.random_range(i..self.episode_end[i]),
+                );
             }
         }
         &self.goals[rng.random_range(0..self.goals.len())]
@@ -276,7 +268,7 @@ impl WvfData {
         let at_goal = if self.is_regions() {
             self.terminal[i] && self.region[i].is_some() && self.region[i] == self.region_of(goal)
         } else {
-            distance(self.achieved(i), goal) < r.goal_tolerance
+            distance(row(&self.achieved, self.goal_dim, i), goal) < r.goal_tolerance
         };
         let terminal = if self.is_regions() {
             self.terminal[i]
@@ -310,7 +302,8 @@ impl WvfData {
             let i = rng.random_range(0..self.len());
             let goal = self.sample_goal(i, sampling, rng);
             let norm = &self.normaliser;
-            let (obs, next_obs) = (self.obs(i), self.next_obs(i));
+            let obs = row(&self.obs, self.obs_dim, i);
+            let next_obs = row(&self.next_obs, self.obs_dim, i);
             norm.push_state_goal(obs, goal, &mut batch.state_goal);
             norm.push_state_goal(next_obs, goal, &mut batch.next_state_goal);
             let desired = row(&self.desired, self.goal_dim, i);
